@@ -249,13 +249,16 @@ def resolve_metadata(spec: str | Path | None) -> Path:
             raise InputError(path, "no such MJCF file")
         meta = metadata_path_for(path)
         if not meta.is_file():
-            raise InputError(path, f"no robot metadata beside it (expected {meta.name}; `hmpc robot import-body` writes one)")
+            raise InputError(
+                path, f"no robot metadata beside it (expected {meta.name}; `hmpc robot import-body` writes one)"
+            )
         return meta
     if re.fullmatch(r"[A-Za-z0-9_\-]+", text):
         meta = robots_dir() / f"{text}.robot.yaml"
         if meta.is_file():
             return meta
-        raise InputError(None, f"unknown robot {text!r} (registered: {', '.join(registered_robots())}; or give an MJCF or metadata path)")
+        known = ", ".join(registered_robots())
+        raise InputError(None, f"unknown robot {text!r} (registered: {known}; or give an MJCF or metadata path)")
     raise InputError(path, "not a robot: give a registered name, an .xml MJCF or a .robot.yaml metadata file")
 
 

@@ -197,7 +197,8 @@ class RobotSpec:
         fi = " ".join(_num(v) for v in (full[0, 0], full[1, 1], full[2, 2], full[0, 1], full[0, 2], full[1, 2]))
         out.append(f'{ind}  <inertial pos="{_vec(inr.com)}" mass="{_num(inr.mass)}" fullinertia="{fi}"/>')
         for geom in link.geoms:
-            attrs = f'type="{geom.type}" size="{" ".join(_num(s) for s in geom.size)}" {_pose_attrs(geom.pos, geom.rot)}'
+            size = " ".join(_num(s) for s in geom.size)
+            attrs = f'type="{geom.type}" size="{size}" {_pose_attrs(geom.pos, geom.rot)}'
             if geom.name:
                 attrs = f"name={quoteattr(geom.name)} " + attrs
             if not geom.collide:
