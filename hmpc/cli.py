@@ -1,0 +1,163 @@
+"""The `hmpc` command line.
+
+Every command prints readable text by default and exactly one JSON object on stdout
+with --json. Exit codes: 0 success, 2 bad input (one line naming the file and the
+problem), 1 internal failure, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+
+from hmpc.errors import InputError
+
+EXAMPLES = {
+    "robot info": "hmpc robot info --json\n  hmpc robot info robots/humanoid32.xml",
+    "robot check": "hmpc robot check --samples 50 --json",
+    "robot import-body": "hmpc robot import-body my_robot.body -o my_robot.xml\n"
+                         "  hmpc robot info my_robot.xml",
+}
+
+
+def _robot_info(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc.robot import Robot
+
+    robot = Robot.load(args.robot)
+    limbs = robot.limb_mass
+    ratio = {
+        "arm": (limbs["left_arm"] + limbs["right_arm"]) / (2.0 * robot.mass),
+        "leg": (limbs["left_leg"] + limbs["right_leg"]) / (2.0 * robot.mass),
+    }
+    info = {
+        "name": robot.name,
+        "mjcf": str(robot.mjcf_path),
+        "n_dof": robot.n_dof,
+        "mass": robot.mass,
+        "mass_ratio": ratio,
+        "limb_mass": limbs,
+        "feet": [robot.meta.feet[s].frame for s in ("left", "right")],
+        "base_link": robot.meta.base_link,
+        "nominal_base_height": robot.meta.nominal_base_height,
+        "joints": robot.joint_names,
+        "groups": robot.meta.groups,
+    }
+    lines = [
+        f"robot {robot.name}  ({robot.mjcf_path})",
+        f"  actuated joints  {robot.n_dof}",
+        f"  mass             {robot.mass:.3f} kg  (each arm {100 * ratio['arm']:.1f} %, each leg "
+        f"{100 * ratio['leg']:.1f} %)",
+        f"  base link        {robot.meta.base_link}, nominal height {robot.meta.nominal_base_height:.3f} m",
+        f"  feet             {', '.join(info['feet'])}",
+    ]
+    for group, joints in robot.meta.groups.items():
+        lines.append(f"  {group:<16} {' '.join(joints)}")
+    return info, "\n".join(lines)
+
+
+def _robot_check(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc.robot import Robot
+    from hmpc.robot_check import check_robot
+
+    if args.samples < 1:
+        raise InputError(None, "--samples must be at least 1")
+    report = check_robot(Robot.load(args.robot), samples=args.samples, seed=args.seed)
+    report["tolerance"] = args.tol
+    report["passed"] = all(v <= args.tol for v in report["max_err"].values())
+    lines = [f"robot {report['robot']}: {report['samples']} random states (seed {report['seed']}), "
+             "symbolic vs pinocchio vs MuJoCo, worst absolute error (SI units)"]
+    for name, err in report["max_err"].items():
+        lines.append(f"  {name:<24} {err:9.2e}  {'ok' if err <= args.tol else 'FAIL'}")
+    lines.append("passed" if report["passed"] else f"FAILED: errors above {args.tol:g}")
+    return report, "\n".join(lines)
+
+
+def _robot_import_body(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc.body_import import import_body
+
+    feet = tuple(args.feet.split(",")) if args.feet else None
+    if feet is not None and len(feet) != 2:
+        raise InputError(None, "--feet takes two link names, left and right: --feet L_FOOT,R_FOOT")
+    res = import_body(args.body, args.out, feet=feet)
+    info = {"out": str(res.out), "metadata": str(res.meta_path), "n_dof": res.n_dof, "mass": res.mass,
+            "notes": res.notes}
+    lines = [f"wrote {res.out} and {res.meta_path}: {res.n_dof} joints, {res.mass:.3f} kg"]
+    lines += [f"  note: {n}" for n in res.notes]
+    return info, "\n".join(lines)
+
+
+def _add_robot_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("robot", nargs="?", default=None, metavar="ROBOT",
+                   help="registered name, MJCF path or .robot.yaml metadata path (default: humanoid32)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hmpc", description="Humanoid optimal control with CasADi: robots, choreography, hybrid MPC dance.",
+        epilog="example:\n  hmpc robot info --json", formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    robot = sub.add_parser("robot", help="inspect, check and import robot models",
+                           description="Inspect, check and import robot models.")
+    rsub = robot.add_subparsers(dest="robot_command", required=True, metavar="SUBCOMMAND")
+
+    def command(parent, name: str, full: str, func: Callable, help_text: str) -> argparse.ArgumentParser:
+        p = parent.add_parser(name, help=help_text, description=help_text, epilog="example:\n  " + EXAMPLES[full],
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+        p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+        p.set_defaults(func=func)
+        return p
+
+    p = command(rsub, "info", "robot info", _robot_info, "Name, joints, mass and per-limb mass ratios, feet.")
+    _add_robot_arg(p)
+    p = command(rsub, "check", "robot check", _robot_check,
+                "Self-check: symbolic kinematics vs pinocchio vs MuJoCo at random states (CoM, foot poses and "
+                "velocities, composite inertia, centroidal and local angular momentum, Jacobians). Exit 1 if any "
+                "error exceeds --tol.")
+    _add_robot_arg(p)
+    p.add_argument("--samples", type=int, default=20, help="random states to compare (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--tol", type=float, default=1e-8, help="largest accepted absolute error (default 1e-8)")
+    p = command(rsub, "import-body", "robot import-body", _robot_import_body,
+                "Convert a Choreonoid .body file (format 2.0) to MJCF plus hmpc robot metadata.")
+    p.add_argument("body", metavar="FILE.body", help="Choreonoid body file")
+    p.add_argument("-o", "--out", required=True, metavar="OUT.xml", help="MJCF to write (metadata goes beside it)")
+    p.add_argument("--feet", metavar="LEFT,RIGHT", help="foot link names (default: footLinks or the lowest links)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        info, text = args.func(args)
+    except InputError as exc:
+        print(f"hmpc: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hmpc: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # an internal failure: one line, the traceback on request
+        if os.environ.get("HMPC_DEBUG"):
+            traceback.print_exc()
+        print(f"hmpc: internal error: {type(exc).__name__}: {exc} (set HMPC_DEBUG=1 for the traceback)",
+              file=sys.stderr)
+        return 1
+    print(json.dumps(info, indent=2, default=_jsonable) if args.json else text)
+    return 1 if info.get("passed") is False else 0
+
+
+def _jsonable(obj):
+    if isinstance(obj, Path):
+        return str(obj)
+    if hasattr(obj, "tolist"):
+        return obj.tolist()
+    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,49 @@
+"""`hmpc robot ...` as a user runs it."""
+
+from __future__ import annotations
+
+import pytest
+from cli import assert_bad_input, hmpc
+
+
+def test_robot_info_json():
+    info = hmpc("robot", "info", "--json").json
+    assert info["name"] == "humanoid32" and info["n_dof"] == 32
+    assert info["mass"] == pytest.approx(57.32, abs=1e-9)
+    assert info["mass_ratio"]["arm"] == pytest.approx(0.1378, abs=1e-3)
+    assert info["mass_ratio"]["leg"] == pytest.approx(0.1432, abs=1e-3)
+    assert info["feet"] == ["l_sole", "r_sole"]
+
+
+def test_robot_info_text_by_mjcf_path(robot):
+    res = hmpc("robot", "info", robot.mjcf_path)
+    assert res.code == 0 and "57.320 kg" in res.stdout
+
+
+def test_robot_check_json():
+    res = hmpc("robot", "check", "--json", "--samples", "25")
+    assert res.code == 0, res.stderr
+    report = res.json
+    assert report["samples"] == 25 and report["passed"]
+    for key in ("com", "foot_pose", "centroidal_momentum", "composite_inertia"):
+        assert report["max_err"][key] <= 1e-8
+
+
+def test_robot_check_fails_loudly_on_impossible_tolerance():
+    res = hmpc("robot", "check", "--samples", "2", "--tol", "0")
+    assert res.code == 1 and "FAIL" in res.stdout
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (("robot", "info", "no_such_robot"), ("unknown robot",)),
+    (("robot", "info", "/nonexistent/bot.xml"), ("/nonexistent/bot.xml", "no such MJCF file")),
+    (("robot", "check", "--samples", "0"), ("--samples",)),
+])
+def test_robot_bad_input(args, fragments):
+    assert_bad_input(hmpc(*args), *fragments)
+
+
+def test_every_command_has_help_with_example():
+    for args in (("robot", "info"), ("robot", "check"), ("robot", "import-body")):
+        res = hmpc(*args, "--help")
+        assert res.code == 0 and "example:" in res.stdout and "hmpc " + " ".join(args) in res.stdout
