@@ -27,6 +27,7 @@ import pinocchio as pin
 
 from hmpc.errors import InputError
 from hmpc.robot_meta import SIDES, RobotMeta, metadata_path_for
+from hmpc.rotations import quat_to_matrix
 
 DEFAULT_ROBOT = "humanoid32"
 
@@ -38,18 +39,6 @@ def robots_dir() -> Path:
 
 def registered_robots() -> list[str]:
     return sorted(p.name[: -len(".robot.yaml")] for p in robots_dir().glob("*.robot.yaml"))
-
-
-def quat_to_matrix(quat_wxyz) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = np.asarray(quat_wxyz, dtype=float) / np.linalg.norm(quat_wxyz)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 @dataclass

@@ -14,6 +14,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from hmpc.rotations import matrix_to_quat
+
 GEOM_TYPES = ("box", "sphere", "capsule", "cylinder")
 
 
@@ -226,28 +228,8 @@ def _pose_attrs(pos, rot) -> str:
     attrs = f'pos="{_vec(pos)}"'
     rot = np.asarray(rot, dtype=float)
     if not np.allclose(rot, np.eye(3), atol=0.0, rtol=0.0):
-        attrs += f' quat="{_vec(quat_from_matrix(rot))}"'
+        attrs += f' quat="{_vec(matrix_to_quat(rot))}"'
     return attrs
-
-
-def quat_from_matrix(rot: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (Shepperd's method)."""
-    r = np.asarray(rot, dtype=float)
-    tr = np.trace(r)
-    if tr > 0.0:
-        s = 2.0 * np.sqrt(1.0 + tr)
-        q = np.array([0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s])
-    else:
-        i = int(np.argmax(np.diag(r)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + r[i, i] - r[j, j] - r[k, k])
-        q = np.empty(4)
-        q[0] = (r[k, j] - r[j, k]) / s
-        q[1 + i] = 0.25 * s
-        q[1 + j] = (r[j, i] + r[i, j]) / s
-        q[1 + k] = (r[k, i] + r[i, k]) / s
-    q /= np.linalg.norm(q)
-    return q if q[0] >= 0.0 else -q
 
 
 def axis_angle_matrix(axis, angle: float) -> np.ndarray:

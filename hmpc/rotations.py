@@ -1,0 +1,118 @@
+"""Numeric rotations (numpy): quaternions (w, x, y, z), matrices, roll-pitch-yaw, slerp.
+
+Every function accepts one rotation or a stack of them along the leading axes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def quat_to_matrix(quat) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of quaternions (..., 4) = (w, x, y, z), normalized here."""
+    q = np.asarray(quat, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def matrix_to_quat(rot) -> np.ndarray:
+    """Unit quaternions (..., 4) with w >= 0 of rotation matrices (..., 3, 3) (Shepperd's method)."""
+    r = np.asarray(rot, dtype=float)
+    flat = r.reshape(-1, 3, 3)
+    out = np.empty((len(flat), 4))
+    for n, m in enumerate(flat):
+        tr = np.trace(m)
+        if tr > 0.0:
+            s = 2.0 * np.sqrt(1.0 + tr)
+            q = np.array([0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s])
+        else:
+            i = int(np.argmax(np.diag(m)))
+            j, k = (i + 1) % 3, (i + 2) % 3
+            s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
+            q = np.empty(4)
+            q[0] = (m[k, j] - m[j, k]) / s
+            q[1 + i] = 0.25 * s
+            q[1 + j] = (m[j, i] + m[i, j]) / s
+            q[1 + k] = (m[k, i] + m[i, k]) / s
+        q /= np.linalg.norm(q)
+        out[n] = q if q[0] >= 0.0 else -q
+    return out.reshape(r.shape[:-2] + (4,))
+
+
+def rpy_to_matrix(rpy) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) for (..., 3) = (roll, pitch, yaw) [rad]."""
+    a = np.asarray(rpy, dtype=float)
+    cr, sr = np.cos(a[..., 0]), np.sin(a[..., 0])
+    cp, sp = np.cos(a[..., 1]), np.sin(a[..., 1])
+    cy, sy = np.cos(a[..., 2]), np.sin(a[..., 2])
+    return np.stack([
+        np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1),
+        np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1),
+        np.stack([-sp, cp * sr, cp * cr], -1),
+    ], -2)
+
+
+def matrix_to_rpy(rot) -> np.ndarray:
+    """(roll, pitch, yaw) [rad] of R = Rz Ry Rx, pitch in [-pi/2, pi/2]."""
+    r = np.asarray(rot, dtype=float)
+    return np.stack([
+        np.arctan2(r[..., 2, 1], r[..., 2, 2]),
+        np.arcsin(np.clip(-r[..., 2, 0], -1.0, 1.0)),
+        np.arctan2(r[..., 1, 0], r[..., 0, 0]),
+    ], -1)
+
+
+def rotation_error(rot) -> np.ndarray:
+    """How far matrices (..., 3, 3) are from a rotation: max |R^T R - I| and |det R - 1|."""
+    r = np.asarray(rot, dtype=float)
+    ortho = np.abs(np.swapaxes(r, -1, -2) @ r - np.eye(3)).max(axis=(-1, -2))
+    return np.maximum(ortho, np.abs(np.linalg.det(r) - 1.0))
+
+
+def quat_multiply(a, b) -> np.ndarray:
+    """Hamilton product a * b of quaternions (..., 4)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ], -1)
+
+
+def quat_log(q) -> np.ndarray:
+    """Rotation vectors (..., 3) [rad] of unit quaternions (the shorter way round)."""
+    q = np.asarray(q, dtype=float)
+    q = np.where(q[..., :1] < 0.0, -q, q)
+    vec = q[..., 1:]
+    s = np.linalg.norm(vec, axis=-1)
+    angle = 2.0 * np.arctan2(s, q[..., 0])
+    scale = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0 / np.maximum(q[..., 0], 1e-300))
+    return vec * scale[..., None]
+
+
+def quat_exp(v) -> np.ndarray:
+    """Unit quaternions of rotation vectors (..., 3) [rad]."""
+    v = np.asarray(v, dtype=float)
+    angle = np.linalg.norm(v, axis=-1)
+    half = 0.5 * angle
+    sinc = np.where(angle > 1e-12, np.sin(half) / np.where(angle > 1e-12, angle, 1.0), 0.5 - angle**2 / 48.0)
+    return np.concatenate([np.cos(half)[..., None], v * sinc[..., None]], -1)
+
+
+def slerp(q0, q1, s) -> tuple[np.ndarray, np.ndarray]:
+    """Spherical interpolation q(s) = q0 exp(s log(q0^-1 q1)) for s in [0, 1], and the
+    rotation vector of the whole way, log(q0^-1 q1) in q0's frame [rad] (so the angular
+    velocity in the world is R(q0) @ that / duration)."""
+    q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
+    q0_inv = q0 * np.array([1.0, -1.0, -1.0, -1.0])
+    delta = quat_log(quat_multiply(q0_inv, q1))
+    s = np.asarray(s, dtype=float)[..., None]
+    return quat_multiply(q0, quat_exp(s * delta)), delta
