@@ -18,6 +18,9 @@ from pathlib import Path
 from hmpc.errors import InputError
 
 EXAMPLES = {
+    "choreo info": "hmpc choreo info --json\n  hmpc choreo info ../shared/reference/choreonoid/motion/boxstep.pseq",
+    "choreo check": "hmpc choreo check my_dance.yaml",
+    "choreo import": "hmpc choreo import boxstep.pseq -o boxstep.yaml\n  hmpc choreo info boxstep.yaml",
     "robot info": "hmpc robot info --json\n  hmpc robot info robots/humanoid32.xml",
     "robot check": "hmpc robot check --samples 50 --json",
     "robot import-body": "hmpc robot import-body my_robot.body -o my_robot.xml\n"
@@ -91,6 +94,68 @@ def _robot_import_body(args: argparse.Namespace) -> tuple[dict, str]:
     return info, "\n".join(lines)
 
 
+def _choreo_info(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc import choreography
+    from hmpc.robot import Robot
+
+    robot = Robot.load(args.robot)
+    choreo = choreography.load(args.choreo, robot)
+    speed, fastest = choreography.max_joint_speed(choreo)
+    lifts = choreo.lift_offs()
+    info = {
+        "name": choreo.name,
+        "source": str(choreo.source),
+        "robot": robot.name,
+        "n_keyframes": choreo.n_keyframes,
+        "duration": choreo.duration,
+        "n_steps": len(lifts),
+        "lift_offs": [{"foot": side, "time": t} for side, t in lifts],
+        "max_joint_speed": speed,
+        "max_joint_speed_joint": fastest,
+        "feet": [robot.meta.feet[s].frame for s in ("left", "right")],
+        "contact_phases": choreo.contact_phases(),
+        "notes": choreo.notes,
+    }
+    per_foot = {s: sum(1 for side, _ in lifts if side == s) for s in ("left", "right")}
+    lines = [
+        f"choreography {choreo.name}  ({choreo.source})  for robot {robot.name}",
+        f"  key frames       {choreo.n_keyframes} over {choreo.duration:.3f} s",
+        f"  foot lift-offs   {len(lifts)} (left {per_foot['left']}, right {per_foot['right']})",
+        f"  max joint speed  {speed:.2f} rad/s ({fastest})",
+    ] + [f"  note: {n}" for n in choreo.notes]
+    return info, "\n".join(lines)
+
+
+def _choreo_check(args: argparse.Namespace) -> tuple[dict, str]:
+    info, _ = _choreo_info(args)
+    return {"valid": True, "n_keyframes": info["n_keyframes"], "source": info["source"]}, \
+        f"{info['source']}: valid, {info['n_keyframes']} key frames over {info['duration']:.3f} s"
+
+
+def _choreo_import(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc.pseq import import_pseq
+    from hmpc.robot import Robot
+
+    if Path(args.pseq).suffix != ".pseq":
+        raise InputError(args.pseq, "expected a Choreonoid .pseq file")
+    robot = Robot.load(args.robot)
+    choreo = import_pseq(args.pseq, robot)
+    out = Path(args.out)
+    try:
+        choreo.save(out)
+    except OSError as exc:
+        raise InputError(out, f"cannot write: {exc.strerror}") from None
+    info = {"out": str(out), "n_keyframes": choreo.n_keyframes, "duration": choreo.duration, "notes": choreo.notes}
+    lines = [f"wrote {out}: {choreo.n_keyframes} key frames over {choreo.duration:.3f} s"]
+    return info, "\n".join(lines + [f"  note: {n}" for n in choreo.notes])
+
+
+def _add_choreo_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("choreo", nargs="?", default=None, metavar="CHOREO",
+                   help="built-in name, hmpc YAML or Choreonoid .pseq (default: the built-in dance)")
+    p.add_argument("--robot", default=None, metavar="ROBOT", help="robot name or path (default: humanoid32)")
+
+
 def _add_robot_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("robot", nargs="?", default=None, metavar="ROBOT",
                    help="registered name, MJCF path or .robot.yaml metadata path (default: humanoid32)")
@@ -128,6 +193,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("body", metavar="FILE.body", help="Choreonoid body file")
     p.add_argument("-o", "--out", required=True, metavar="OUT.xml", help="MJCF to write (metadata goes beside it)")
     p.add_argument("--feet", metavar="LEFT,RIGHT", help="foot link names (default: footLinks or the lowest links)")
+
+    choreo = sub.add_parser("choreo", help="inspect, check and import key-pose choreographies",
+                            description="Inspect, check and import key-pose choreographies.")
+    csub = choreo.add_subparsers(dest="choreo_command", required=True, metavar="SUBCOMMAND")
+    p = command(csub, "info", "choreo info", _choreo_info,
+                "Key frames, duration, foot lift-offs, peak joint speed and contact phases of a choreography.")
+    _add_choreo_args(p)
+    p = command(csub, "check", "choreo check", _choreo_check, "Validate a choreography against a robot.")
+    _add_choreo_args(p)
+    p = command(csub, "import", "choreo import", _choreo_import,
+                "Convert a Choreonoid pose sequence (.pseq) to an hmpc choreography YAML.")
+    p.add_argument("pseq", metavar="FILE.pseq", help="Choreonoid pose sequence")
+    p.add_argument("--robot", default=None, metavar="ROBOT", help="robot name or path (default: humanoid32)")
+    p.add_argument("-o", "--out", required=True, metavar="OUT.yaml", help="choreography YAML to write")
     return parser
 
 
