@@ -1,0 +1,79 @@
+"""Inverse-dynamics torque control (paper §IV-A): joint torques from desired joint
+accelerations and contact wrenches.
+
+Given the measured state, desired joint accelerations ddtheta [rad/s^2] and desired
+contact wrenches on the feet, the base acceleration is the one the floating-base
+rows of the equations of motion allow,
+
+    M_bb a_b = J_b^T f - h_b - M_bj ddtheta          (6 equations: the centroidal dynamics)
+
+so that it is consistent with the wrenches, and the joint torques are then the joint
+rows of pinocchio's RNEA with the wrenches as external forces, plus the joint
+damping of the model (known friction is compensated), clipped to the torque limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from hmpc.robot import Robot, RobotState
+from hmpc.robot_meta import SIDES
+
+
+@dataclass
+class Wrench:
+    """Contact wrench on a foot: force f [N] and moment eta [N m] about the sole frame
+    origin, both in world axes."""
+
+    force: np.ndarray
+    moment: np.ndarray
+
+
+@dataclass
+class TorqueCommand:
+    tau: np.ndarray  # (n_dof,) N m, hmpc order, within the limits
+    base_acc: np.ndarray  # (6,) pinocchio free-flyer acceleration (local frame) used
+    saturated: bool  # some joint hit its torque limit
+
+
+class InverseDynamics:
+    """Torques for a desired motion and contact wrenches, by pinocchio RNEA."""
+
+    def __init__(self, robot: Robot):
+        self.robot = robot
+        self.model = robot.pin_model
+        self.data = self.model.createData()
+        self.sole_frames = {side: self.model.getFrameId(robot.meta.feet[side].frame) for side in SIDES}
+        self.damping = np.array(self.model.damping[6:])
+        self.limit = robot.torque_limit
+
+    def external_forces(self, wrenches: dict[str, Wrench]) -> list:
+        """pinocchio external forces (one per joint, joint frame) of the foot wrenches.
+        Needs the frame placements of the current configuration."""
+        m, d = self.model, self.data
+        fext = [pin.Force.Zero() for _ in range(m.njoints)]
+        for side, w in wrenches.items():
+            fid = self.sole_frames[side]
+            p = d.oMf[fid].translation
+            world = pin.Force(np.asarray(w.force, float), np.asarray(w.moment, float) + np.cross(p, w.force))
+            joint = m.frames[fid].parentJoint
+            fext[joint] = fext[joint] + d.oMi[joint].actInv(world)
+        return fext
+
+    def command(self, state: RobotState, ddtheta: np.ndarray, wrenches: dict[str, Wrench]) -> TorqueCommand:
+        m, d = self.model, self.data
+        q, v = self.robot.to_pinocchio(state)
+        pin.framesForwardKinematics(m, d, q)
+        fext = self.external_forces(wrenches)
+        # floating-base rows: RNEA with zero base acceleration gives M_bj ddtheta + h_b - J_b^T f
+        acc = np.concatenate([np.zeros(6), ddtheta])
+        residual = pin.rnea(m, d, q, v, acc, fext)[:6]
+        mass_matrix = pin.crba(m, d, q)
+        base_acc = np.linalg.solve(np.triu(mass_matrix)[:6, :6] + np.triu(mass_matrix, 1)[:6, :6].T, -residual)
+        acc[:6] = base_acc
+        tau = pin.rnea(m, d, q, v, acc, fext)[6:] + self.damping * state.dtheta
+        clipped = np.clip(tau, -self.limit, self.limit)
+        return TorqueCommand(clipped, base_acc, bool(np.any(clipped != tau)))
