@@ -77,11 +77,12 @@ class Choreography:
         return self.contact[1:] & self.contact[:-1] & ~moved
 
     def lift_offs(self) -> list[tuple[str, float]]:
-        """(side, time [s]) of every lift-off: a key frame where a foot on the ground leaves it
-        (in contact at the key, swinging over the interval after it; a foot that only touches
-        down for an instant between two swing intervals leaves the ground too)."""
+        """(side, time [s]) of every lift-off: a foot on the ground at a key frame that moves in
+        the interval after it (a foot that only touches down for an instant between two swing
+        intervals leaves the ground too). The time is when the motion starts."""
         leave = self.contact[:-1] & ~self.stance()
-        return sorted(((SIDES[i], float(self.times[k])) for k, i in zip(*np.nonzero(leave))), key=lambda e: e[1])
+        start = self.times[1:] - self.transition[1:]
+        return sorted(((SIDES[i], float(start[k])) for k, i in zip(*np.nonzero(leave))), key=lambda e: e[1])
 
     def contact_phases(self) -> dict[str, list[dict]]:
         """Per foot, the maximal runs of stance or swing intervals: {start, end, stance}."""

@@ -226,7 +226,7 @@ def test_sparse_pseq_semantics(tmp_path, robot):
     # the foot link pose becomes the sole pose (0.104 m below the ankle on this robot)
     assert choreo.foot_pos[1, 0] == pytest.approx([0.1, 0.08, 0.046])
     assert choreo.base_pos[1] == pytest.approx([0.05, 0.0, 0.85])
-    assert choreo.lift_offs() == [("left", 0.0)]
+    assert choreo.lift_offs() == [("left", 0.75)]  # held until maxTransitionTime before the key
 
 
 @pytest.mark.parametrize("damage, fragment", [
@@ -255,3 +255,15 @@ def test_bad_pseq(tmp_path, damage, fragment):
 
 def test_unknown_choreography_name():
     assert_bad_input(hmpc("choreo", "info", "no_such_dance"), "unknown choreography")
+
+
+def test_documented_example_loads(tmp_path, robot):
+    from conftest import REPO
+
+    text = (REPO / "docs" / "choreography.md").read_text()
+    example = text.split("```yaml\n")[1].split("```")[0]
+    path = tmp_path / "hello.yaml"
+    path.write_text(example)
+    choreo = choreography.load(path, robot)
+    assert choreo.n_keyframes == 4 and choreo.transition[2] == 0.3
+    assert choreo.lift_offs() == [("left", pytest.approx(1.2))]
