@@ -1,0 +1,552 @@
+"""Closed-form centroidal dynamics and the CD-MPC model (paper §III–IV-B, DESIGN §5).
+
+Part 1, the closed form. With contacts l of stiffness λ_l ≥ 0, force-line offset r_l and moment
+η_l held constant over an interval, and the contact force f_l = m λ_l² (p − (p_l + r_l)) (eq. 3),
+the centroidal dynamics p̈ = Σ f_l / m + g, L̇ = Σ [η_l + (p_l − p) × f_l] integrate exactly:
+
+    μ = λ̄² = Σ λ_l²,   a0 = μ p0 − Σ λ_l² (p_l + r_l) + g          (the initial acceleration)
+    p(t) = p0 + S v0 + C a0,   v(t) = cosh(λ̄t) v0 + S a0,   ∫₀ᵗ p = p0 t + C v0 + D a0
+    L(t) = L0 + t Σ η_l + m Σ λ_l² (∫₀ᵗ p − t p_l) × r_l
+
+with S = sinh(λ̄t)/λ̄, C = (cosh(λ̄t) − 1)/λ̄², D = (sinh(λ̄t) − λ̄t)/λ̄³. (L̇ simplifies because
+(p_l − p) × f_l = m λ_l² (p − p_l) × r_l: the part of f_l along p − p_l has no moment about p.)
+S, C, D and cosh are entire functions of x = μ t²; they are evaluated by a Taylor series for
+x ≤ X_SWITCH and the closed form above, so flight (μ = 0) is the exact ballistic motion and every
+derivative is finite. No square root of μ and no ε.
+
+Part 2, CD-MPC: an `hmpc.ocp` stage and terminal model per key-frame interval (state 25, input
+25, output 50), normalized by physical scales, weighted as the paper's Table I(b), plus a helper
+that builds the per-stage references and parameters from a numeric key-frame schedule.
+
+Units SI (m, s, kg, N, rad); every vector is in world axes unless its name says local.
+Everything here builds CasADi expressions (SX, MX or numeric DM); nothing imports MuJoCo or
+pinocchio.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import casadi as ca
+import numpy as np
+
+from hmpc.ocp import OCP, StageModel, TerminalModel
+
+Expr = Any  # ca.SX | ca.MX | ca.DM, or a number / numpy array where a constant is meant
+GRAVITY = (0.0, 0.0, -9.80665)  # m/s², world frame
+FEET = ("left", "right")
+
+# ---------------------------------------------------------------------------------------------
+# Entire functions of x = μ t² (and of θ² for rotations), switched Taylor series / closed form
+# ---------------------------------------------------------------------------------------------
+
+X_SWITCH = 4.0  # series for x ≤ 4 (λ̄t ≤ 2), closed form above
+_N_SERIES = 12  # truncation 4^12/26! < 1e-19 relative at the switch; both sides accurate to < 1e-15
+_HYP_C2 = tuple(1.0 / math.factorial(2 * k + 2) for k in range(_N_SERIES))  # (cosh y − 1)/y²
+_HYP_S3 = tuple(1.0 / math.factorial(2 * k + 3) for k in range(_N_SERIES))  # (sinh y − y)/y³
+_TRIG_S1 = tuple((-1) ** k / math.factorial(2 * k + 1) for k in range(_N_SERIES))  # sin y / y
+_TRIG_C2 = tuple((-1) ** k / math.factorial(2 * k + 2) for k in range(_N_SERIES))  # (1 − cos y)/y²
+_LOG_SWITCH = 1e-2  # θ/sin θ by its series in sin²θ below (θ < 0.1 rad), atan2 above
+_ASIN_S1 = tuple(math.comb(2 * k, k) / (4**k * (2 * k + 1)) for k in range(9))  # asin(s)/s in s²; 9 terms: < 1e-18
+
+
+def _cas(a: Expr) -> Expr:
+    """A CasADi value: symbols pass through, numbers and arrays become DM."""
+    return a if isinstance(a, ca.SX | ca.MX | ca.DM) else ca.DM(np.asarray(a, dtype=float))
+
+
+def _horner(x: Expr, coeffs: Sequence[float]) -> Expr:
+    """Σ_k coeffs[k] x^k."""
+    out = coeffs[-1]
+    for c in reversed(coeffs[:-1]):
+        out = out * x + c
+    return out
+
+
+def _switched(x: Expr, coeffs: Sequence[float], closed: Callable[[Expr], Expr], x_switch: float) -> Expr:
+    """Series Σ coeffs[k] x^k for x ≤ x_switch, closed(x) above.
+
+    Each branch sees a clamped argument that is never tied at the switch (fmin/fmax have derivative
+    1/2 at a tie): the closed form never sees x < x_switch/2, so its square roots and divisions stay
+    finite in the discarded branch (values and AD sensitivities alike, no 0·∞), and the series never
+    sees x > 2 x_switch, so it cannot overflow. For x < 0 the series is the analytic continuation.
+    """
+    series = _horner(ca.fmin(x, 2.0 * x_switch), coeffs)
+    return ca.if_else(x <= x_switch, series, closed(ca.fmax(x, 0.5 * x_switch)))
+
+
+def _cosh_c2(x: Expr) -> Expr:
+    """(cosh √x − 1)/x = 2 sinh²(√x/2)/x (no cancellation); 1/2 at x = 0."""
+    return _switched(x, _HYP_C2, lambda z: 2.0 * ca.sinh(0.5 * ca.sqrt(z)) ** 2 / z, X_SWITCH)
+
+
+def _sinh_s3(x: Expr) -> Expr:
+    """(sinh √x − √x)/x^{3/2}; 1/6 at x = 0 (closed form relative error ≈ 3 ε above the switch)."""
+
+    def closed(z: Expr) -> Expr:
+        y = ca.sqrt(z)
+        return (ca.sinh(y) - y) / (y * z)
+
+    return _switched(x, _HYP_S3, closed, X_SWITCH)
+
+
+class Kernels(NamedTuple):
+    """Time functions of the interval solution for μ = λ̄² [1/s²] ≥ 0 and time t [s]."""
+
+    cosh: Expr  # cosh(λ̄t)                     [-]
+    S: Expr  # sinh(λ̄t)/λ̄                     [s]
+    C: Expr  # (cosh(λ̄t) − 1)/λ̄²              [s²]
+    D: Expr  # (sinh(λ̄t) − λ̄t)/λ̄³            [s³]
+
+
+def hyperbolic_kernels(mu: Expr, t: Expr) -> Kernels:
+    """cosh, S, C, D of the interval solution, smooth in (μ, t) at μ = 0 (t, t²/2, t³/6 there).
+
+    Built from c2 = (cosh y − 1)/y² and s3 = (sinh y − y)/y³ of x = y² = μ t² by the exact identities
+    cosh = 1 + x c2, S = t (1 + x s3), C = t² c2, D = t³ s3, so S' = cosh, C' = S, D' = C hold in AD.
+    """
+    x = mu * t * t
+    c2, s3 = _cosh_c2(x), _sinh_s3(x)
+    return Kernels(cosh=1.0 + x * c2, S=t * (1.0 + x * s3), C=t * t * c2, D=t * t * t * s3)
+
+
+# ---------------------------------------------------------------------------------------------
+# Closed-form centroidal prediction
+# ---------------------------------------------------------------------------------------------
+
+
+class Contact(NamedTuple):
+    """One contact held over an interval (zero-order hold); world frame."""
+
+    stiffness: Expr  # λ_l ≥ 0 [1/s]
+    offset: Expr  # r_l (3,) [m], CMP offset; (r_x, r_y, 0) on flat ground
+    moment: Expr  # η_l (3,) [N m]
+    position: Expr  # p_l (3,) [m], contact point (sole reference point)
+
+
+class CentroidalState(NamedTuple):
+    p: Expr  # CoM position (3,) [m]
+    v: Expr  # CoM velocity (3,) [m/s]
+    L: Expr  # angular momentum about the CoM (3,) [kg m²/s]
+
+
+@dataclass(frozen=True, eq=False)
+class CentroidalInterval:
+    """The solution over one interval from (p0, v0, L0), evaluated at any t by `at`.
+
+    Holds the interval constants μ = Σ λ_l² [1/s²], a0 [m/s²], ρ = Σ λ_l² r_l [m/s²] and
+    ζ = Σ η_l − m Σ λ_l² p_l × r_l [N m], so that L(t) = L0 + t ζ + m (∫₀ᵗ p) × ρ.
+    """
+
+    p0: Expr
+    v0: Expr
+    L0: Expr
+    mass: Expr
+    mu: Expr
+    a0: Expr
+    rho: Expr
+    zeta: Expr
+
+    @classmethod
+    def build(cls, p0: Expr, v0: Expr, L0: Expr, contacts: Sequence[Contact], mass: Expr,
+              gravity: Expr = GRAVITY) -> CentroidalInterval:
+        p0, v0, L0 = _cas(p0), _cas(v0), _cas(L0)
+        mu, anchor = ca.DM(0.0), ca.DM.zeros(3)  # Σ λ², Σ λ² (p_l + r_l)
+        rho, zeta = ca.DM.zeros(3), ca.DM.zeros(3)
+        for c in contacts:
+            lam2 = c.stiffness * c.stiffness
+            r, pl = _cas(c.offset), _cas(c.position)
+            mu = mu + lam2
+            anchor = anchor + lam2 * (pl + r)
+            rho = rho + lam2 * r
+            zeta = zeta + _cas(c.moment) - mass * lam2 * ca.cross(pl, r)
+        return cls(p0, v0, L0, mass, mu, mu * p0 - anchor + _cas(gravity), rho, zeta)
+
+    def kernels(self, t: Expr) -> Kernels:
+        return hyperbolic_kernels(self.mu, t)
+
+    def at(self, t: Expr) -> CentroidalState:
+        """(p, v, L) at time t [s] after the interval start."""
+        k = self.kernels(t)
+        p = self.p0 + k.S * self.v0 + k.C * self.a0
+        v = k.cosh * self.v0 + k.S * self.a0
+        p_integral = t * self.p0 + k.C * self.v0 + k.D * self.a0
+        L = self.L0 + t * self.zeta + self.mass * ca.cross(p_integral, self.rho)
+        return CentroidalState(p, v, L)
+
+
+def centroidal_prediction(p0: Expr, v0: Expr, L0: Expr, t: Expr, contacts: Sequence[Contact], mass: Expr,
+                          gravity: Expr = GRAVITY) -> CentroidalState:
+    """(p, v, L) after time t [s] under the held contacts (any number, 0 = flight); see the module."""
+    return CentroidalInterval.build(p0, v0, L0, contacts, mass, gravity).at(t)
+
+
+# ---------------------------------------------------------------------------------------------
+# Rotations
+# ---------------------------------------------------------------------------------------------
+
+
+def skew(w: Expr) -> Expr:
+    """[w]×, so that skew(w) @ a = w × a."""
+    w = _cas(w)
+    return ca.vertcat(ca.horzcat(0, -w[2], w[1]), ca.horzcat(w[2], 0, -w[0]), ca.horzcat(-w[1], w[0], 0))
+
+
+def rotation_exp(w: Expr) -> Expr:
+    """Rotation matrix of the rotation vector w [rad]: I + A [w]× + B [w]×², A = sin θ/θ, B = (1 − cos θ)/θ².
+
+    A and B are series in θ² = w·w below θ = 2 rad, so Exp is smooth (all derivatives) at w = 0.
+    """
+    w = _cas(w)
+    z = ca.dot(w, w)
+    a = _switched(z, _TRIG_S1, lambda s: ca.sin(ca.sqrt(s)) / ca.sqrt(s), X_SWITCH)
+    b = _switched(z, _TRIG_C2, lambda s: 2.0 * ca.sin(0.5 * ca.sqrt(s)) ** 2 / s, X_SWITCH)
+    k = skew(w)
+    return ca.DM.eye(3) + a * k + b * ca.mtimes(k, k)
+
+
+def rotation_log(R: Expr) -> Expr:
+    """Rotation vector [rad] of a rotation matrix: (θ / sin θ) v with v = vee(R − Rᵀ)/2 = sin θ · axis.
+
+    θ/sin θ is the series of asin(s)/s in s² = v·v near the identity (θ < 0.1 rad), else
+    atan2(|v|, (tr R − 1)/2)/|v|: smooth with finite derivatives at R = I. Valid for θ < π; within
+    ~1e-6 rad of π the antisymmetric part loses the axis (the inherent cut of the principal log).
+    """
+    R = _cas(R)
+    v = 0.5 * ca.vertcat(R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1])
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    s2 = ca.dot(v, v)
+    series = _horner(ca.fmin(s2, 2.0 * _LOG_SWITCH), _ASIN_S1)
+    s = ca.sqrt(ca.fmax(s2, 1e-20))
+    factor = ca.if_else(ca.logic_and(s2 <= _LOG_SWITCH, c > 0), series, ca.atan2(s, c) / s)
+    return factor * v
+
+
+def rpy_matrix(rpy: Expr) -> Expr:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) of (roll, pitch, yaw) [rad] (the foot-orientation coordinates)."""
+    rpy = _cas(rpy)
+    cr, sr, cp, sp, cy, sy = (ca.cos(rpy[0]), ca.sin(rpy[0]), ca.cos(rpy[1]), ca.sin(rpy[1]),
+                              ca.cos(rpy[2]), ca.sin(rpy[2]))
+    return ca.vertcat(ca.horzcat(cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+                      ca.horzcat(sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+                      ca.horzcat(-sp, cp * sr, cp * cr))
+
+
+def _solve3(A: Expr, b: Expr) -> Expr:
+    """A⁻¹ b for a 3x3 A by its adjugate (rows c2×c3, c3×c1, c1×c2 of the columns c_i)."""
+    c1, c2, c3 = A[:, 0], A[:, 1], A[:, 2]
+    r1, r2, r3 = ca.cross(c2, c3), ca.cross(c3, c1), ca.cross(c1, c2)
+    return ca.vertcat(ca.dot(r1, b), ca.dot(r2, b), ca.dot(r3, b)) / ca.dot(c1, r1)
+
+
+def base_rotation_substeps(R0: Expr, interval: CentroidalInterval, tau: Expr, inertias: Sequence[Expr],
+                           local_momenta: Sequence[Expr]) -> list[Expr]:
+    """Base rotations R_0 .. R_n over an interval of length tau [s] split into n = len(inertias) sub-steps.
+
+    Explicit Euler on SO(3) (paper eq. 2): R_{j+1} = Exp(ω_j Δ) R_j, Δ = tau/n,
+    ω_j = I_j⁻¹ (L(jΔ) − R_j L̂_j) [rad/s, world], with L from the closed form of `interval`, I_j the
+    composite inertia about the CoM (3x3, world) [kg m²] and L̂_j the local angular momentum (3, base
+    frame) [kg m²/s] of sub-step j (reference data).
+    """
+    n = len(inertias)
+    delta = tau / n
+    rots = [_cas(R0)]
+    for j, (inertia, local) in enumerate(zip(inertias, local_momenta)):
+        L = interval.at(j * delta).L
+        omega = _solve3(_cas(inertia), L - ca.mtimes(rots[-1], _cas(local)))
+        rots.append(ca.mtimes(rotation_exp(omega * delta), rots[-1]))
+    return rots
+
+
+# ---------------------------------------------------------------------------------------------
+# CD-MPC: layout, scales, weights
+# ---------------------------------------------------------------------------------------------
+
+
+class _Field(NamedTuple):
+    name: str
+    size: int
+    scale: str  # attribute of Scales
+    weight: str  # key of TABLE_1B_WEIGHTS
+
+
+_X_FIELDS = (
+    _Field("p", 3, "length", "com_position"),
+    _Field("v", 3, "velocity", "com_velocity"),
+    _Field("L", 3, "angular_momentum", "angular_momentum"),
+    _Field("t", 1, "time", "time"),
+    _Field("base_rot", 3, "angle", "base_rotation"),  # rotation vector, world: R_base = Exp(base_rot)
+    *(f for side in FEET for f in (_Field(f"{side}_pos", 3, "length", "foot_position"),
+                                   _Field(f"{side}_rpy", 3, "angle", "foot_rotation"))),
+)
+_U_FIELDS = (
+    _Field("tau", 1, "time", "duration"),
+    *(f for side in FEET for f in (_Field(f"{side}_lambda", 1, "stiffness", "foot_stiffness"),
+                                   _Field(f"{side}_r", 2, "length", "foot_cmp_offset"),
+                                   _Field(f"{side}_eta", 3, "moment", "foot_moment"),
+                                   _Field(f"{side}_vel", 3, "velocity", "foot_velocity"),
+                                   _Field(f"{side}_omega", 3, "angular_velocity", "foot_angular_velocity"))),
+)
+
+
+def _slices(fields: Sequence[_Field]) -> dict[str, slice]:
+    out, i = {}, 0
+    for f in fields:
+        out[f.name] = slice(i, i + f.size)
+        i += f.size
+    return out
+
+
+X = _slices(_X_FIELDS)  # state layout, name -> slice of x (25)
+U = _slices(_U_FIELDS)  # input layout, name -> slice of u (25)
+NX, NU = X["right_rpy"].stop, U["right_omega"].stop
+PAR_CONTACT = slice(0, 2)  # stage parameters: contact flags (left, right) ∈ {0, 1}, then per sub-step j
+PAR_PER_SUBSTEP = 12  # I_j (9, row-major) [kg m²], L̂_j (3) [kg m²/s]
+
+TABLE_1B_WEIGHTS: dict[str, float] = {  # paper Table I(b), applied to the normalized variables
+    "com_position": 10.0, "com_velocity": 10.0, "base_rotation": 10.0, "angular_momentum": 10.0,
+    "time": 1.0, "foot_position": 10.0, "foot_rotation": 1.0, "duration": 1.0, "foot_velocity": 1.0,
+    "foot_angular_velocity": 1.0, "foot_stiffness": 1.0, "foot_cmp_offset": 100.0, "foot_moment": 100.0,
+}
+
+
+@dataclass(frozen=True)
+class Scales:
+    """Physical normalization: length l [m] (nominal CoM height), time T = √(l/g) [s], mass m [kg]."""
+
+    mass: float
+    length: float = 0.9
+    gravity: float = 9.80665  # |g| [m/s²]
+
+    @property
+    def time(self) -> float:
+        return math.sqrt(self.length / self.gravity)
+
+    @property
+    def velocity(self) -> float:
+        return self.length / self.time
+
+    @property
+    def angular_velocity(self) -> float:
+        return 1.0 / self.time
+
+    @property
+    def stiffness(self) -> float:  # λ: λ² ~ g/l
+        return 1.0 / self.time
+
+    @property
+    def force(self) -> float:
+        return self.mass * self.gravity
+
+    @property
+    def moment(self) -> float:
+        return self.mass * self.gravity * self.length
+
+    @property
+    def angular_momentum(self) -> float:
+        return self.mass * self.length**2 / self.time
+
+    @property
+    def angle(self) -> float:
+        return 1.0
+
+    def vector(self, fields: Sequence[_Field]) -> np.ndarray:
+        """The scale of every entry of a layout."""
+        return np.concatenate([np.full(f.size, getattr(self, f.scale)) for f in fields])
+
+
+def _weight_vector(fields: Sequence[_Field], weights: Mapping[str, float]) -> np.ndarray:
+    return np.concatenate([np.full(f.size, float(weights[f.weight])) for f in fields])
+
+
+# ---------------------------------------------------------------------------------------------
+# CD-MPC: dynamics, output, models
+# ---------------------------------------------------------------------------------------------
+
+
+def cd_mpc_dynamics(x: Expr, u: Expr, par: Expr, mass: float, n_substeps: int, gravity: Expr = GRAVITY) -> Expr:
+    """x+ of one key-frame interval of duration τ = u[tau] (see `cd_mpc_models` for the layouts).
+
+    The contact flags c_l = par[PAR_CONTACT] mask the wrench (λ_l, η_l) of a swing foot and the
+    velocity (v_l, ω_l) of a stance foot, so contact consistency holds exactly in every back-end.
+    """
+    tau = u[U["tau"]]
+    contacts, feet = [], []
+    for i, side in enumerate(FEET):
+        c = par[PAR_CONTACT][i]
+        r = ca.vertcat(u[U[f"{side}_r"]], 0.0)
+        pos = x[X[f"{side}_pos"]]
+        contacts.append(Contact(c * u[U[f"{side}_lambda"]], r, c * u[U[f"{side}_eta"]], pos))
+        feet += [pos + (1 - c) * tau * u[U[f"{side}_vel"]], x[X[f"{side}_rpy"]] + (1 - c) * tau * u[U[f"{side}_omega"]]]
+    interval = CentroidalInterval.build(x[X["p"]], x[X["v"]], x[X["L"]], contacts, mass, gravity)
+    end = interval.at(tau)
+    blocks = [par[PAR_CONTACT.stop + j * PAR_PER_SUBSTEP:PAR_CONTACT.stop + (j + 1) * PAR_PER_SUBSTEP]
+              for j in range(n_substeps)]
+    inertias = [ca.reshape(b[:9], 3, 3).T for b in blocks]
+    rots = base_rotation_substeps(rotation_exp(x[X["base_rot"]]), interval, tau, inertias, [b[9:] for b in blocks])
+    return ca.vertcat(end.p, end.v, end.L, x[X["t"]] + tau, rotation_log(rots[-1]), *feet)
+
+
+def stage_parameters(contact: Sequence[bool], inertias: np.ndarray, local_momenta: np.ndarray) -> np.ndarray:
+    """Stage parameter vector: contact flags (left, right), then per sub-step I_j (row-major 9), L̂_j (3)."""
+    inertias = np.asarray(inertias, dtype=float).reshape(-1, 9)
+    local_momenta = np.asarray(local_momenta, dtype=float).reshape(-1, 3)
+    return np.concatenate([np.asarray(contact, dtype=float), np.hstack([inertias, local_momenta]).ravel()])
+
+
+@dataclass(frozen=True, eq=False)
+class CDMPCModels:
+    """The CD-MPC models: one stage model per contact mode (shared Functions, own bounds), the terminal."""
+
+    dynamics: ca.Function  # (x 25, u 25, p 2+12n) -> x+ 25
+    output: ca.Function  # (x, u, p) -> y 50 = [x / x_scale, u / u_scale]
+    terminal: TerminalModel  # (x, p 0) -> x / x_scale
+    stages: dict[tuple[bool, bool], StageModel]  # by (left, right) contact
+    scales: Scales
+    n_substeps: int
+    gravity: np.ndarray
+    x_scale: np.ndarray
+    u_scale: np.ndarray
+
+    def stage(self, contact: Sequence[bool]) -> StageModel:
+        return self.stages[tuple(bool(c) for c in contact)]
+
+    def normalize(self, x: np.ndarray, u: np.ndarray | None = None) -> np.ndarray:
+        """The output y for given x (and u): the reference of a stage (terminal without u)."""
+        y = np.asarray(x, dtype=float) / self.x_scale
+        return y if u is None else np.concatenate([y, np.asarray(u, dtype=float) / self.u_scale])
+
+
+def _input_bounds(contact: tuple[bool, bool], min_duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """τ ≥ min_duration; λ ≥ 0; swing foot: λ = r = η = 0; stance foot: v = ω = 0."""
+    lo, hi = np.full(NU, -np.inf), np.full(NU, np.inf)
+    lo[U["tau"]] = min_duration
+    for side, c in zip(FEET, contact):
+        lo[U[f"{side}_lambda"]] = 0.0
+        pinned = ("vel", "omega") if c else ("lambda", "r", "eta")
+        for name in pinned:
+            lo[U[f"{side}_{name}"]] = hi[U[f"{side}_{name}"]] = 0.0
+    return lo, hi
+
+
+def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float] | None = None,
+                  scales: Scales | None = None, gravity: Sequence[float] = GRAVITY,
+                  min_duration: float = 0.02) -> CDMPCModels:
+    """The CD-MPC stage and terminal models of paper §IV-B.
+
+    State x (25): p [m], v [m/s], L [kg m²/s] (about the CoM), t [s] (start of the interval),
+    base rotation vector [rad] (world, R = Exp), then per foot (left, right) position [m] and
+    roll-pitch-yaw [rad] (R = Rz Ry Rx). Input u (25): τ [s], then per foot λ [1/s], r (x, y) [m],
+    η [N m], v [m/s], rpy rate [rad/s] (= the world angular velocity for a level foot).
+    Stage parameters (2 + 12 n_substeps): contact flags and the I_j / L̂_j samples (`stage_parameters`).
+    Output y = [x / x_scale, u / u_scale] with weights TABLE_1B_WEIGHTS (overridable by `weights`);
+    scales default to `Scales(mass)` (l = 0.9 m). The stage model of contact mode c bounds the inputs
+    (`_input_bounds`); the masking in `cd_mpc_dynamics` makes contact consistency exact without them.
+
+    Foot orientation is roll-pitch-yaw, not a rotation vector: the yaw of a footstep is then one
+    coordinate with no cut at ±π (turns accumulate), roll and pitch are the flatness (0 in contact),
+    and the rpy rate integrated by rpy += τ ω equals the world angular velocity of a level foot.
+    The base rotation vector is principal (|θ| < π): a choreography turning the base by more than
+    ~π needs references re-centred (a chart per stage). The I_j, L̂_j samples are per sub-step: when
+    the optimizer changes τ they are stretched with the interval.
+    """
+    scales = scales or Scales(mass, gravity=float(np.linalg.norm(gravity)))
+    w = {**TABLE_1B_WEIGHTS, **(weights or {})}
+    x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
+    par = ca.SX.sym("p", PAR_CONTACT.stop + PAR_PER_SUBSTEP * n_substeps)
+    x_scale, u_scale = scales.vector(_X_FIELDS), scales.vector(_U_FIELDS)
+    y_x = x / ca.DM(x_scale)
+    dynamics = ca.Function("cd_dynamics", [x, u, par], [cd_mpc_dynamics(x, u, par, mass, n_substeps, gravity)],
+                           ["x", "u", "p"], ["x_next"])
+    output = ca.Function("cd_output", [x, u, par], [ca.vertcat(y_x, u / ca.DM(u_scale))], ["x", "u", "p"], ["y"])
+    w_x, w_u = _weight_vector(_X_FIELDS, w), _weight_vector(_U_FIELDS, w)
+    terminal_par = ca.SX.sym("p", 0)
+    terminal = TerminalModel(ca.Function("cd_terminal", [x, terminal_par], [y_x], ["x", "p"], ["y"]), w_x.copy())
+    stages = {(cl, cr): StageModel(dynamics, output, np.concatenate([w_x, w_u]),
+                                   u_bounds=_input_bounds((cl, cr), min_duration))
+              for cl in (True, False) for cr in (True, False)}
+    return CDMPCModels(dynamics, output, terminal, stages, scales, n_substeps, np.asarray(gravity, dtype=float),
+                       x_scale, u_scale)
+
+
+# ---------------------------------------------------------------------------------------------
+# CD-MPC: references from a key-frame schedule
+# ---------------------------------------------------------------------------------------------
+
+
+def static_stiffness(com_height: float, n_contacts: int, gravity: float = 9.80665) -> float:
+    """λ [1/s] of each of n_contacts feet statically carrying the weight, shared equally in λ².
+
+    With r = 0 and the CoM at height h above the soles, Σ_l m λ_l² h = m g (vertical balance), so
+    λ_l = √(g / (n h)); the single-support value is √(g/h). 0 when no foot is in contact.
+    """
+    if n_contacts == 0:
+        return 0.0
+    if com_height <= 0:
+        raise ValueError("static_stiffness: the CoM must be above the soles")
+    return math.sqrt(gravity / (n_contacts * com_height))
+
+
+@dataclass(frozen=True, eq=False)
+class CDMPCReference:
+    """Per-stage data of an N-interval CD-MPC problem (physical x_ref, u_ref; normalized refs)."""
+
+    x_ref: np.ndarray  # (N+1, 25)
+    u_ref: np.ndarray  # (N, 25)
+    contacts: list[tuple[bool, bool]]  # N
+    params: list[np.ndarray]  # N+1 (the terminal's is empty)
+    refs: list[np.ndarray]  # N+1, in output units
+
+
+def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray, base_rot: np.ndarray,
+                     foot_pos: np.ndarray, foot_rpy: np.ndarray, contact: np.ndarray, inertias: np.ndarray,
+                     local_momenta: np.ndarray, com_vel: np.ndarray | None = None) -> CDMPCReference:
+    """References and parameters of the intervals [t_k, t_{k+1}] of a key-frame schedule, k = 0 .. N-1.
+
+    key_times (N+1,) [s]; com, com_vel (N+1, 3) [m, m/s] (com_vel default 0); base_rot (N+1, 3) rotation
+    vectors [rad]; foot_pos, foot_rpy (N+1, 2, 3) [m, rad] (left, right; yaw unwrapped); contact (N, 2)
+    the contact state of each foot over interval k; inertias (N, n, 3, 3) [kg m²] and local_momenta
+    (N, n, 3) [kg m²/s] at the n sub-steps of each interval. Desired: L = 0, t = key times,
+    τ = t_{k+1} − t_k, λ = `static_stiffness` of the CoM height above the mean sole height of the
+    stance feet at t_k (0 in swing), r = η = 0, swing-foot velocities (pose_{k+1} − pose_k)/τ (0 in stance).
+    """
+    key_times, com = np.asarray(key_times, dtype=float), np.asarray(com, dtype=float)
+    foot_pos, foot_rpy = np.asarray(foot_pos, dtype=float), np.asarray(foot_rpy, dtype=float)
+    contact = np.asarray(contact, dtype=bool)
+    n, n_sub = len(key_times) - 1, models.n_substeps
+    if contact.shape != (n, 2) or np.any(np.diff(key_times) <= 0):
+        raise ValueError("cd_mpc_reference: need N+1 increasing key times and (N, 2) contact flags")
+    if np.shape(inertias) != (n, n_sub, 3, 3) or np.shape(local_momenta) != (n, n_sub, 3):
+        raise ValueError(f"cd_mpc_reference: need (N, {n_sub}, 3, 3) inertias and (N, {n_sub}, 3) local momenta")
+    tau = np.diff(key_times)
+    com_vel = np.zeros((n + 1, 3)) if com_vel is None else np.asarray(com_vel, dtype=float)
+    x_ref = np.zeros((n + 1, NX))
+    x_ref[:, X["p"]], x_ref[:, X["v"]], x_ref[:, X["t"]] = com, com_vel, key_times[:, None]
+    x_ref[:, X["base_rot"]] = base_rot
+    u_ref = np.zeros((n, NU))
+    u_ref[:, U["tau"]] = tau[:, None]
+    for i, side in enumerate(FEET):
+        x_ref[:, X[f"{side}_pos"]], x_ref[:, X[f"{side}_rpy"]] = foot_pos[:, i], foot_rpy[:, i]
+        moving = np.where(contact[:, i], 0.0, 1.0 / tau)[:, None]  # a stance foot stays, a swing foot
+        u_ref[:, U[f"{side}_vel"]] = moving * np.diff(foot_pos[:, i], axis=0)  # reaches its next key pose
+        u_ref[:, U[f"{side}_omega"]] = moving * np.diff(foot_rpy[:, i], axis=0)
+
+    for k in range(n):
+        stance = np.flatnonzero(contact[k])
+        height = com[k, 2] - foot_pos[k, stance, 2].mean() if stance.size else 0.0
+        lam = static_stiffness(height, stance.size, models.scales.gravity)
+        for i in stance:
+            u_ref[k, U[f"{FEET[i]}_lambda"]] = lam
+    contacts = [tuple(bool(c) for c in row) for row in contact]
+    params = [stage_parameters(contact[k], inertias[k], local_momenta[k]) for k in range(n)] + [np.zeros(0)]
+    refs = [models.normalize(x_ref[k], u_ref[k]) for k in range(n)] + [models.normalize(x_ref[n])]
+    return CDMPCReference(x_ref, u_ref, contacts, params, refs)
+
+
+def cd_mpc_ocp(models: CDMPCModels, ref: CDMPCReference, x0: np.ndarray | None = None) -> OCP:
+    """The OCP of a reference (the stage model of each interval's contact mode), from x0 (default x_ref[0])."""
+    x0 = ref.x_ref[0].copy() if x0 is None else np.asarray(x0, dtype=float)
+    return OCP([models.stage(c) for c in ref.contacts], models.terminal, x0, list(ref.params), list(ref.refs))
