@@ -1,0 +1,383 @@
+"""Multiple-shooting Gauss-Newton DDP for an hmpc `OCP` (the readable reference implementation).
+
+Iterate (xs, us); states are decision variables, so the iterate may violate the dynamics. Its
+defects are d_0 = x_0 - x0 and d_{k+1} = F_k(x_k, u_k, p_k) - x_{k+1}. One iteration:
+
+1. Linearize (one mapped CasADi call per stage model): A_k = dF/dx, B_k = dF/du, and the weighted
+   residuals r_k with their Jacobians R_x, R_u. Gauss-Newton cost expansion: l_x = R_x' r,
+   l_u = R_u' r, l_xx = R_x' R_x, l_ux = R_u' R_x, l_uu = R_u' R_u (second derivatives of F and y
+   are dropped, so the expansion is convex).
+2. Backward pass on the linear model dx_{k+1} = A dx + B du + d_{k+1}, dx_0 = -d_0 (the defects
+   enter as V_x + V_xx d, as in Crocoddyl's FDDP / multiple-shooting iLQR). Levenberg-Marquardt
+   regularization mu on Q_uu gives the policy du = k + K dx.
+3. Stop when max |defect| <= tol and max_k |Q_u,k|_inf <= tol (stationarity: with the defects
+   closed Q_u,k is the gradient of the cost w.r.t. u_k along the dynamics).
+4. Forward pass: the nonlinear rollout x^_0 = x_0 - a d_0, u^_k = u_k + a k_k + K_k (x^_k - x_k),
+   x^_{k+1} = F_k(x^_k, u^_k) - (1 - a) d_{k+1}: a step a scales every defect by (1 - a) and the
+   full step closes them (one accumulated CasADi call per run of stages). Backtracking
+   a = 1, 1/2, ..., alpha_min on the l1 merit phi = cost + nu ||d||_1;
+   a step is accepted when the actual merit decrease is at least `accept_ratio` times the decrease
+   predicted by the quadratic model, m(a) = a g'dw + a^2/2 dw'H dw - a nu ||d||_1 (dw the linear
+   rollout of the policy, the derivative of the nonlinear rollout at a = 0). nu is raised so that
+   the model predicts a decrease (Nocedal & Wright eq. 18.36; it never decreases within a solve);
+   a step whose predicted change is at round-off level is taken as is. Why this test rather than FDDP's
+   cost-only expected improvement: the merit weighs cost against feasibility in one number, so a
+   step that trades cost for closing defects is judged consistently, and on a linear-quadratic
+   problem model and merit agree exactly, so the full step is always taken (one iteration).
+
+Regularization schedule: mu starts at `mu0` (0: a pure Gauss-Newton step). A failed Cholesky of
+Q_uu + mu I, or a failed line search, raises mu to max(mu_min, mu * mu_factor) and repeats the
+backward pass; every accepted step lowers it to mu / mu_factor, and to 0 below mu_min. Above
+mu_max the solve stops unconverged. Box bounds of the models are not enforced by this solver.
+"""
+
+from __future__ import annotations
+
+import time
+import weakref
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
+
+
+@dataclass
+class DDPOptions:
+    """Settings of `DDP` (see the module docstring for their role)."""
+
+    max_iter: int = 100
+    tol: float = 1e-8  # on max |defect| and on max |Q_u|_inf
+    mu0: float = 0.0
+    mu_min: float = 1e-8
+    mu_max: float = 1e10
+    mu_factor: float = 10.0
+    alpha_min: float = 2.0**-10
+    accept_ratio: float = 0.1
+    merit_rho: float = 0.5  # the penalty nu keeps this fraction of the feasibility decrease
+    parallelization: str = "serial"  # Function.map mode for the linearization ("serial" | "openmp" | "thread")
+    verbose: bool = False
+
+
+# ---------------------------------------------------------------- compiled model functions
+
+
+@dataclass(frozen=True)
+class _StageFunctions:
+    """The CasADi functions of one stage model; `rollout` is one forward-pass stage (see `_rollout`)."""
+
+    linearization: ca.Function  # (x, u, p, ref, w) -> F, F_x, F_u, r, r_x, r_u
+    rollout: ca.Function  # (x^, x, u, k, vec(K), d+, p, ref, w, alpha) -> x^+, u^, 1/2 |r(x^, u^)|^2
+    maps: dict = field(default_factory=dict)  # (kind, n) -> map / mapaccum of the above over n stages
+
+
+@dataclass(frozen=True)
+class _TerminalFunctions:
+    linearization: ca.Function  # (x, p, ref, w) -> r, r_x
+    cost: ca.Function  # (x, p, ref, w) -> 1/2 |r|^2
+
+
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # model -> its compiled functions
+
+
+def _symbols(sym: type, model: StageModel | TerminalModel) -> tuple:
+    """Symbols x, u, p, ref, w of a model (u is empty for a terminal)."""
+    nu = model.nu if isinstance(model, StageModel) else 0
+    return tuple(sym.sym(name, n) for name, n in zip("xupry", (model.nx, nu, model.npar, model.ny, model.ny)))
+
+
+def _build_stage(model: StageModel, sym: type) -> _StageFunctions:
+    x, u, p, ref, w = _symbols(sym, model)
+    xn = model.dynamics(x, u, p)
+    r = w * (model.output(x, u, p) - ref)
+    jac = [ca.densify(ca.jacobian(e, v)) for e, v in ((xn, x), (xn, u), (r, x), (r, u))]
+    lin = ca.Function("ddp_lin", [x, u, p, ref, w], [xn, jac[0], jac[1], r, jac[2], jac[3]])
+    xt, k, d, alpha = sym.sym("xt", model.nx), sym.sym("k", model.nu), sym.sym("d", model.nx), sym.sym("alpha")
+    K = sym.sym("K", model.nu * model.nx)
+    ut = u + alpha * k + ca.mtimes(ca.reshape(K, model.nu, model.nx), xt - x)
+    rt = w * (model.output(xt, ut, p) - ref)
+    xt_next = model.dynamics(xt, ut, p) - (1 - alpha) * d
+    roll = ca.Function("ddp_roll", [xt, x, u, k, K, d, p, ref, w, alpha], [xt_next, ut, 0.5 * ca.sumsqr(rt)])
+    return _StageFunctions(lin, roll)
+
+
+def _build_terminal(model: TerminalModel, sym: type) -> _TerminalFunctions:
+    x, _, p, ref, w = _symbols(sym, model)
+    r = w * (model.output(x, p) - ref)
+    return _TerminalFunctions(
+        linearization=ca.Function("ddp_lin_N", [x, p, ref, w], [r, ca.densify(ca.jacobian(r, x))]),
+        cost=ca.Function("ddp_cost_N", [x, p, ref, w], [0.5 * ca.sumsqr(r)]),
+    )
+
+
+def compiled(model: StageModel | TerminalModel) -> _StageFunctions | _TerminalFunctions:
+    """The DDP functions of a model, built once per model object (SX where the model expands, else MX)."""
+    if model not in _CACHE:
+        build = _build_stage if isinstance(model, StageModel) else _build_terminal
+        try:
+            _CACHE[model] = build(model, ca.SX)
+        except (RuntimeError, NotImplementedError):  # a model that does not expand to SX (e.g. an integrator)
+            _CACHE[model] = build(model, ca.MX)
+    return _CACHE[model]
+
+
+def _mapped(fns: _StageFunctions, kind: str, n: int, mode: str) -> ca.Function:
+    """The linearization mapped over n stages, or the rollout accumulated over n stages; built once."""
+    key = (kind, n, mode)
+    if key not in fns.maps:
+        f = fns.linearization.map(n, mode) if kind == "linearization" else fns.rollout.mapaccum("ddp_rollacc", n)
+        fns.maps[key] = f
+    return fns.maps[key]
+
+
+def _segments(stages: list[StageModel]) -> list[tuple[_StageFunctions, int, int]]:
+    """Runs [start, stop) of consecutive stages sharing one model, with that model's functions."""
+    out: list[tuple[_StageFunctions, int, int]] = []
+    for k, s in enumerate(stages):
+        if out and stages[out[-1][1]] is s:
+            out[-1] = (out[-1][0], out[-1][1], k + 1)
+        else:
+            out.append((compiled(s), k, k + 1))
+    return out
+
+
+def _cols(a) -> np.ndarray:
+    """Stack per-stage vectors (or matrices, flattened column-major) as the columns of one matrix."""
+    a = np.asarray(a, dtype=float)
+    return a.transpose(0, *range(a.ndim - 1, 0, -1)).reshape(len(a), -1).T
+
+
+def _unstack(m: ca.DM, n: int) -> np.ndarray:
+    """The (n, rows, cols) stack of a mapped output horzcat(M_0, ..., M_{n-1})."""
+    a = np.asarray(m)
+    return a.reshape(a.shape[0], n, -1).transpose(1, 0, 2)
+
+
+# ---------------------------------------------------------------- the quadratic model of one iterate
+
+
+@dataclass
+class _Expansion:
+    """Defects and Gauss-Newton expansion at an iterate, in blocks z = (x, u) of each stage."""
+
+    d: np.ndarray  # (N+1, nx) defects
+    AB: np.ndarray  # (N, nx, nx+nu) [A_k B_k]
+    cost: float
+    lz: np.ndarray  # (N, nx+nu) cost gradient (l_x, l_u)
+    lzz: np.ndarray  # (N, nx+nu, nx+nu) Gauss-Newton cost Hessian [[l_xx, l_xu], [l_ux, l_uu]]
+    lxN: np.ndarray  # (nx,) terminal gradient
+    lxxN: np.ndarray  # (nx, nx) terminal Hessian
+
+
+@dataclass
+class _Policy:
+    k: np.ndarray  # (N, nu) feedforward
+    K: np.ndarray  # (N, nu, nx) feedback
+    stationarity: float  # max_k |Q_u,k|_inf
+
+
+def shift(xs: np.ndarray, us: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Warm start for the next MPC solve: drop the first stage and repeat the last."""
+    return np.concatenate([xs[1:], xs[-1:]]), np.concatenate([us[1:], us[-1:]])
+
+
+class DDP:
+    """Gauss-Newton multiple-shooting DDP of an `OCP`; the OCP's data are read at every `solve`."""
+
+    name = "ddp"
+
+    def __init__(self, ocp: OCP, options: DDPOptions | None = None) -> None:
+        self.ocp = ocp
+        self.options = options or DDPOptions()
+        nus = {s.nu for s in ocp.stages}
+        if len(nus) != 1:
+            raise ValueError("DDP: every stage must have the same input size")
+        self.nx, self.nu = ocp.nx, nus.pop()
+        self._segments = _segments(ocp.stages)  # runs of consecutive stages with one model, for the rollout
+        groups: dict[StageModel, list[int]] = {}  # all stages of each model, for the linearization
+        for k, s in enumerate(ocp.stages):
+            groups.setdefault(s, []).append(k)
+        self._groups = [(compiled(m), np.array(idx)) for m, idx in groups.items()]
+        self._terminal = compiled(ocp.terminal)
+
+    # -------------------------------------------------------- evaluation
+
+    def _data(self, idx: Sequence[int]) -> list[np.ndarray]:
+        """Parameters, references and weights of the stages idx, one column per stage."""
+        ocp = self.ocp
+        return [
+            _cols([ocp.params[k] for k in idx]),
+            _cols([ocp.refs[k] for k in idx]),
+            _cols([ocp.weights[k] for k in idx]),
+        ]
+
+    def _terminal_args(self, xN: np.ndarray) -> list[np.ndarray]:
+        n = self.ocp.N
+        return [xN, self.ocp.params[n], self.ocp.refs[n], self.ocp.weights[n]]
+
+    def _expand(self, xs: np.ndarray, us: np.ndarray) -> _Expansion:
+        """Defects and Gauss-Newton expansion at (xs, us): one mapped call per stage model."""
+        N, nx, nz = self.ocp.N, self.nx, self.nx + self.nu
+        d, AB = np.empty((N + 1, nx)), np.empty((N, nx, nz))
+        lz, lzz = np.empty((N, nz)), np.empty((N, nz, nz))
+        d[0] = xs[0] - self.ocp.x0
+        cost = 0.0
+        for fns, idx in self._groups:
+            f = _mapped(fns, "linearization", len(idx), self.options.parallelization)
+            out = f(xs[idx].T, us[idx].T, *self._data(idx))
+            d[idx + 1] = np.asarray(out[0]).T - xs[idx + 1]
+            AB[idx] = np.concatenate([_unstack(out[1], len(idx)), _unstack(out[2], len(idx))], axis=2)
+            r, rz = np.asarray(out[3]).T, np.concatenate([_unstack(out[4], len(idx)), _unstack(out[5], len(idx))], 2)
+            cost += 0.5 * float(np.sum(r * r))
+            lz[idx], lzz[idx] = np.einsum("kij,ki->kj", rz, r), np.einsum("kij,kil->kjl", rz, rz)
+        r, rx = (np.asarray(v) for v in self._terminal.linearization(*self._terminal_args(xs[N])))
+        r = r.ravel()
+        return _Expansion(d, AB, cost + 0.5 * float(r @ r), lz, lzz, rx.T @ r, rx.T @ rx)
+
+    # -------------------------------------------------------- the algorithm
+
+    def _backward(self, e: _Expansion, mu: float) -> _Policy | None:
+        """Riccati recursion with the defects; None when Q_uu + mu I is not positive definite."""
+        N, nx, nu = self.ocp.N, self.nx, self.nu
+        k_ff, K = np.empty((N, nu)), np.empty((N, nu, nx))
+        Vx, Vxx = e.lxN, e.lxxN
+        eye = np.eye(nu)
+        stationarity = 0.0
+        for k in reversed(range(N)):
+            AB = e.AB[k]
+            q = e.lz[k] + AB.T @ (Vx + Vxx @ e.d[k + 1])  # (Q_x, Q_u)
+            Q = e.lzz[k] + AB.T @ Vxx @ AB  # [[Q_xx, Q_xu], [Q_ux, Q_uu]]
+            Qx, Qu, Qxx, Qux, Quu = q[:nx], q[nx:], Q[:nx, :nx], Q[nx:, :nx], Q[nx:, nx:]
+            try:
+                Linv = np.linalg.inv(np.linalg.cholesky(Quu + mu * eye))
+            except np.linalg.LinAlgError:
+                return None
+            sol = -Linv.T @ (Linv @ np.column_stack([Qu, Qux]))
+            k_ff[k], K[k] = kk, Kk = sol[:, 0], sol[:, 1:]
+            stationarity = max(stationarity, float(np.abs(Qu).max()))
+            # value of the policy under the unregularized Q (Tassa et al. 2012, eq. 11)
+            Vx = Qx + Kk.T @ (Quu @ kk + Qu) + Qux.T @ kk
+            Vxx = Qxx + Kk.T @ (Quu @ Kk + Qux) + Qux.T @ Kk
+            Vxx = 0.5 * (Vxx + Vxx.T)
+        return _Policy(k_ff, K, stationarity)
+
+    def _model(self, e: _Expansion, pol: _Policy) -> tuple[float, float]:
+        """Slope g'dw and curvature dw'H dw of the cost along the linear rollout dw of the policy."""
+        dx = -e.d[0]
+        slope = curvature = 0.0
+        for k in range(self.ocp.N):
+            dz = np.concatenate([dx, pol.k[k] + pol.K[k] @ dx])
+            slope += e.lz[k] @ dz
+            curvature += dz @ e.lzz[k] @ dz
+            dx = e.AB[k] @ dz + e.d[k + 1]
+        return float(slope + e.lxN @ dx), float(curvature + dx @ e.lxxN @ dx)
+
+    def _rollout(self, xs: np.ndarray, us: np.ndarray, e: _Expansion, pol: _Policy, alpha: float) -> tuple:
+        """Nonlinear rollout of step alpha, one accumulated call per run of stages: (xs, us, cost).
+
+        Every defect of the trial point is (1 - alpha) times the old one."""
+        xt, ut = np.empty_like(xs), np.empty_like(us)
+        xt[0] = xs[0] - alpha * e.d[0]
+        cost = 0.0
+        for fns, a, b in self._segments:
+            policy = [pol.k[a:b].T, _cols(pol.K[a:b]), e.d[a + 1 : b + 1].T]
+            out = _mapped(fns, "rollout", b - a, "")(
+                xt[a], xs[a:b].T, us[a:b].T, *policy, *self._data(range(a, b)), alpha
+            )
+            xt[a + 1 : b + 1], ut[a:b] = np.asarray(out[0]).T, np.asarray(out[1]).T
+            cost += float(np.sum(np.asarray(out[2])))
+        cost += float(self._terminal.cost(*self._terminal_args(xt[-1])))
+        return xt, ut, cost
+
+    def _line_search(
+        self, xs: np.ndarray, us: np.ndarray, e: _Expansion, pol: _Policy, nu_merit: float
+    ) -> tuple | None:
+        """Backtracking on the l1 merit; (xs, us, alpha, nu) of the accepted step, or None."""
+        o = self.options
+        slope, curvature = self._model(e, pol)
+        infeas = float(np.sum(np.abs(e.d)))
+        if infeas > 0.0:  # nu such that the model predicts a decrease (N&W 18.36)
+            nu_merit = max(nu_merit, (slope + 0.5 * curvature) / ((1.0 - o.merit_rho) * infeas))
+        phi0 = e.cost + nu_merit * infeas
+        noise = 1e-13 * (1.0 + abs(phi0))
+        alpha = 1.0
+        while alpha >= o.alpha_min:
+            predicted = alpha * (slope + 0.5 * alpha * curvature - nu_merit * infeas)
+            xt, ut, cost = self._rollout(xs, us, e, pol, alpha)
+            actual = cost + nu_merit * (1.0 - alpha) * infeas - phi0
+            # at round-off level the merit cannot tell a step apart: take it (a Newton step near the optimum)
+            if abs(predicted) <= noise or (predicted < 0.0 and actual <= o.accept_ratio * predicted):
+                return xt, ut, alpha, nu_merit
+            alpha *= 0.5
+        return None
+
+    def _raise_mu(self, mu: float) -> float:
+        return max(self.options.mu_min, mu * self.options.mu_factor)
+
+    def _lower_mu(self, mu: float) -> float:
+        mu /= self.options.mu_factor
+        return mu if mu >= self.options.mu_min else 0.0
+
+    def _initial_guess(self, xs_init, us_init) -> tuple[np.ndarray, np.ndarray]:
+        N = self.ocp.N
+        x0 = np.asarray(self.ocp.x0, dtype=float)
+        xs = np.tile(x0, (N + 1, 1)) if xs_init is None else np.array(xs_init, dtype=float).reshape(N + 1, self.nx)
+        us = np.zeros((N, self.nu)) if us_init is None else np.array(us_init, dtype=float).reshape(N, self.nu)
+        return xs, us
+
+    def solve(self, xs_init=None, us_init=None, max_iter: int | None = None, tol: float | None = None) -> Solution:
+        """Solve from (xs_init, us_init) (default: every state x0, every input 0)."""
+        o = self.options
+        max_iter = o.max_iter if max_iter is None else max_iter
+        tol = o.tol if tol is None else tol
+        t0 = time.perf_counter()
+        xs, us = self._initial_guess(xs_init, us_init)
+        mu, nu_merit, it, status, alphas = o.mu0, 0.0, 0, "max_iter", []
+        while True:
+            e = self._expand(xs, us)
+            pol = self._backward(e, mu)
+            while pol is None and mu <= o.mu_max:
+                mu = self._raise_mu(mu)
+                pol = self._backward(e, mu)
+            max_defect = float(np.max(np.abs(e.d)))
+            if pol is None:
+                status = "regularization_exceeded"
+                break
+            if o.verbose:
+                print(f"ddp {it:3d} cost {e.cost:.10e} defect {max_defect:.2e} Qu {pol.stationarity:.2e} mu {mu:.1e}")
+            if max_defect <= tol and pol.stationarity <= tol:
+                status = "converged"
+                break
+            if it >= max_iter:
+                break
+            it += 1
+            step = self._line_search(xs, us, e, pol, nu_merit)
+            if step is None:
+                mu = self._raise_mu(mu)
+                if mu > o.mu_max:
+                    status = "line_search_failed"
+                    break
+                continue
+            xs, us, alpha, nu_merit = step
+            alphas.append(alpha)
+            mu = self._lower_mu(mu)
+        info = {"status": status, "mu": mu, "merit_nu": nu_merit, "alphas": alphas}
+        info["stationarity"] = None if pol is None else pol.stationarity
+        return Solution(
+            xs=xs,
+            us=us,
+            cost=e.cost,
+            iterations=it,
+            max_defect=max_defect,
+            converged=status == "converged",
+            solver=self.name,
+            time_s=time.perf_counter() - t0,
+            gains=None if pol is None else pol.K,
+            info=info,
+        )
+
+    def warm_start_shift(self, solution: Solution) -> tuple[np.ndarray, np.ndarray]:
+        """(xs, us) for the next receding-horizon solve: `shift` of the solution."""
+        return shift(solution.xs, solution.us)
