@@ -1,0 +1,197 @@
+"""Generated C for CasADi Functions: write, compile, cache by content hash, load back.
+
+`compile_functions` writes the C of a set of Functions with CasADi's CodeGenerator,
+compiles it with the system C compiler into a shared library and loads each
+function back with `casadi.external`. The library lives in a cache folder named by
+the SHA-256 of the generated source, the compiler command and the CasADi version,
+so a second process that asks for the same functions compiles nothing. Writes are
+atomic (temporary name, then rename), so concurrent processes may share the cache.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+DEFAULT_FLAGS = ("-O2", "-fPIC", "-shared", "-march=native")
+
+
+def cache_root() -> Path:
+    """$HMPC_CACHE, else $XDG_CACHE_HOME/hmpc, else ~/.cache/hmpc."""
+    if os.environ.get("HMPC_CACHE"):
+        return Path(os.environ["HMPC_CACHE"])
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "hmpc"
+
+
+def compiler() -> str:
+    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if name and shutil.which(name):
+            return name
+    raise RuntimeError("no C compiler found (set CC)")
+
+
+def _machine() -> str:
+    """What the compiled code depends on beyond its source (flags include -march=native)."""
+    import platform
+
+    model = ""
+    try:
+        model = next((ln for ln in Path("/proc/cpuinfo").read_text().splitlines() if ln.startswith("model name")), "")
+    except OSError:
+        pass
+    return f"{platform.machine()} {model}"
+
+
+@dataclass
+class CompiledLibrary:
+    """Compiled functions by name, where they live, and how long the compile took [s] (0: cache)."""
+
+    functions: dict[str, ca.Function]
+    library: Path
+    source: Path
+    compile_s: float
+
+
+def generate_source(functions: list[ca.Function], name: str) -> str:
+    """The C source of `functions` in one translation unit."""
+    gen = ca.CodeGenerator(f"{name}.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
+    for fn in functions:
+        gen.add(fn)
+    with tempfile.TemporaryDirectory() as tmp:
+        gen.generate(tmp + os.sep)
+        return Path(tmp, f"{name}.c").read_text()
+
+
+def compile_functions(functions: list[ca.Function], name: str, flags: tuple[str, ...] = DEFAULT_FLAGS,
+                      cache: Path | None = None) -> CompiledLibrary:
+    """Compile (or fetch from the cache) and load `functions`; see the module docstring."""
+    source = generate_source(functions, name)
+    cc = compiler()
+    key = hashlib.sha256("\n".join([source, cc, *flags, ca.__version__, _machine()]).encode()).hexdigest()[:20]
+    folder = (cache or cache_root()) / "codegen" / f"{name}-{key}"
+    library = folder / f"lib{name}.so"
+    elapsed = 0.0
+    if not library.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        src = folder / f"{name}.c"
+        src.write_text(source)
+        tmp_lib = folder / f".lib{name}.{os.getpid()}.so"
+        start = time.perf_counter()
+        proc = subprocess.run([cc, *flags, str(src), "-o", str(tmp_lib), "-lm"], capture_output=True, text=True)
+        elapsed = time.perf_counter() - start
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling {src} failed: {proc.stderr.strip()[:2000]}")
+        os.replace(tmp_lib, library)
+    loaded = {fn.name(): ca.external(fn.name(), str(library)) for fn in functions}
+    return CompiledLibrary(loaded, library, folder / f"{name}.c", elapsed)
+
+
+class CFunction:
+    """A generated CasADi function called directly through ctypes.
+
+    Inputs are numpy arrays holding the dense input in column-major order (so an
+    (n, k) C-ordered array passes a k x n CasADi matrix without a copy); outputs come
+    back dense, shaped like the CasADi outputs. ctypes releases the GIL during the
+    call, so calls on several threads run in parallel. Work arrays are allocated per
+    call, which makes an instance safe to share between threads.
+    """
+
+    def __init__(self, library: Path, fn: ca.Function):
+        import ctypes
+
+        self._lib = ctypes.CDLL(str(library))
+        name = fn.name()
+        self._fn = getattr(self._lib, name)
+        self._fn.restype = ctypes.c_int
+        sz_arg, sz_res, sz_iw, sz_w = (ctypes.c_longlong() for _ in range(4))
+        work = getattr(self._lib, f"{name}_work")
+        work(ctypes.byref(sz_arg), ctypes.byref(sz_res), ctypes.byref(sz_iw), ctypes.byref(sz_w))
+        self._sizes = (sz_arg.value, sz_res.value, sz_iw.value, sz_w.value)
+        self.name = name
+        self.n_in, self.n_out = fn.n_in(), fn.n_out()
+        self._in = [fn.sparsity_in(i) for i in range(self.n_in)]
+        self._out = [fn.sparsity_out(i) for i in range(self.n_out)]
+        for i, sp in enumerate(self._in):
+            if not sp.is_dense():
+                raise ValueError(f"{name}: input {i} is sparse; only dense inputs are supported")
+        self._out_dense = [sp.is_dense() for sp in self._out]
+        self._out_index = [None if d else (np.array(sp.row()), np.array(sp.get_col()))
+                           for d, sp in zip(self._out_dense, self._out)]
+        self._ctypes = ctypes
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        ct = self._ctypes
+        if len(args) != self.n_in:
+            raise TypeError(f"{self.name} takes {self.n_in} inputs, got {len(args)}")
+        n_arg, n_res, n_iw, n_w = self._sizes
+        keep = []
+        arg = (ct.c_void_p * max(n_arg, 1))()
+        for i, (a, sp) in enumerate(zip(args, self._in)):
+            buf = np.ascontiguousarray(a, dtype=np.float64)
+            if buf.size != sp.nnz():
+                raise ValueError(f"{self.name}: input {i} needs {sp.nnz()} numbers, got {buf.size}")
+            keep.append(buf)
+            arg[i] = buf.ctypes.data
+        res = (ct.c_void_p * max(n_res, 1))()
+        outs = [np.empty(sp.nnz()) for sp in self._out]
+        for i, o in enumerate(outs):
+            res[i] = o.ctypes.data
+        iw = np.empty(max(n_iw, 1), dtype=np.int64)
+        w = np.empty(max(n_w, 1))
+        status = self._fn(arg, res, ct.c_void_p(iw.ctypes.data), ct.c_void_p(w.ctypes.data), ct.c_int(0))
+        if status != 0:
+            raise RuntimeError(f"{self.name} returned status {status}")
+        return [self._dense(o, sp, idx) for o, sp, idx in zip(outs, self._out, self._out_index)]
+
+    @staticmethod
+    def _dense(values: np.ndarray, sp: ca.Sparsity, index) -> np.ndarray:
+        shape = (sp.size1(), sp.size2())
+        if index is None:
+            return values.reshape(shape[1], shape[0]).T if shape[1] > 1 else values.reshape(shape)
+        out = np.zeros(shape)
+        out[index[0], index[1]] = values
+        return out
+
+
+class BatchFunction:
+    """Evaluate a one-sample CasADi Function on many samples through compiled C.
+
+    Inputs are arrays (n, k) (one row per sample, each a column vector of the function);
+    outputs come back as (n, r) for vector outputs and (n, r, c) for matrix outputs.
+    The function is compiled as `fn.map(batch)` (cached like every generated library);
+    samples go through in batches, the last one padded.
+    """
+
+    def __init__(self, fn: ca.Function, batch: int = 1000, name: str | None = None):
+        mapped = fn.map(batch)
+        lib = compile_functions([mapped], name or f"batch_{fn.name()}")
+        self.compile_s = lib.compile_s
+        self.call = CFunction(lib.library, mapped)
+        self.batch = batch
+        self.shapes = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        n = len(args[0])
+        b = self.batch
+        outs = [np.empty((n, r, c)) for r, c in self.shapes]
+        for start in range(0, n, b):
+            stop = min(start + b, n)
+            chunk = [a[start:stop] if stop - start == b else _pad(a[start:stop], b) for a in args]
+            for out, dense, (r, c) in zip(outs, self.call(*chunk), self.shapes):
+                # dense is (r, c*b): sample j is columns j*c .. j*c+c-1
+                out[start:stop] = dense.T.reshape(b, c, r).swapaxes(1, 2)[: stop - start]
+        return [o[..., 0] if c == 1 else o for o, (r, c) in zip(outs, self.shapes)]
+
+
+def _pad(a: np.ndarray, rows: int) -> np.ndarray:
+    return np.concatenate([a, np.repeat(a[-1:], rows - len(a), axis=0)])
