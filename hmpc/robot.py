@@ -143,9 +143,10 @@ class Robot:
 
     @cached_property
     def limb_mass(self) -> dict[str, float]:
-        """Mass [kg] of each arm and leg: the subtree of the limb's first joint."""
+        """Mass [kg] of each arm and leg: the subtree of the limb's first joint (0 for a robot without it)."""
+        groups = {"arm": self.meta.arms, "leg": self.meta.legs}
         return {
-            f"{side}_{limb}": self.subtree_mass(getattr(self.meta, limb + "s")[side][0])
+            f"{side}_{limb}": self.subtree_mass(groups[limb][side][0]) if groups[limb][side] else 0.0
             for limb in ("arm", "leg")
             for side in SIDES
         }

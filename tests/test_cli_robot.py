@@ -47,3 +47,22 @@ def test_every_command_has_help_with_example():
     for args in (("robot", "info"), ("robot", "check"), ("robot", "import-body")):
         res = hmpc(*args, "--help")
         assert res.code == 0 and "example:" in res.stdout and "hmpc " + " ".join(args) in res.stdout
+
+
+def test_import_body_then_use_the_mjcf_as_robot(tmp_path):
+    from conftest import reference_file
+
+    body = reference_file("choreonoid", "sample_robot1.body")
+    res = hmpc("robot", "import-body", body, "-o", tmp_path / "sample.xml", "--json")
+    assert res.code == 0, res.stderr
+    info = res.json
+    assert info["n_dof"] == 32 and info["mass"] == pytest.approx(57.32, abs=1e-9)
+    assert any("mesh" in n for n in info["notes"])
+    again = hmpc("robot", "info", tmp_path / "sample.xml", "--json").json
+    assert again["n_dof"] == 32 and again["mass_ratio"]["arm"] == pytest.approx(7.9 / 57.32)
+
+
+def test_import_body_bad_input(tmp_path):
+    bad = tmp_path / "bad.body"
+    bad.write_text("format: ChoreonoidBody\nformat_version: 2.0\nlinks: [ {name: A, mass: -1")
+    assert_bad_input(hmpc("robot", "import-body", bad, "-o", tmp_path / "x.xml"), str(bad))
