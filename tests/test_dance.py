@@ -1,0 +1,61 @@
+"""hmpc's built-in dance: what the issue asks of it, and that every key pose is valid."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from cli import hmpc
+from conftest import REPO
+
+from hmpc import choreography
+from hmpc.reference import ReferenceMotion
+from hmpc.rotations import quat_to_matrix
+
+
+@pytest.fixture(scope="module")
+def dance(robot):
+    return choreography.load(None, robot)
+
+
+def test_committed_yaml_matches_the_generator(tmp_path, monkeypatch):
+    from choreography import make_dance
+
+    monkeypatch.setattr(make_dance, "HERE", tmp_path)
+    for path in make_dance.write():
+        assert path.read_text() == (REPO / "choreography" / path.name).read_text(), path.name
+
+
+def test_two_parts_as_in_the_paper(robot):
+    part1, part2 = choreography.load("part1", robot), choreography.load("part2", robot)
+    assert part1.n_keyframes == 26 and part1.duration == pytest.approx(11.0, abs=0.5)
+    assert part2.n_keyframes == 81 and part2.duration == pytest.approx(24.0, abs=0.5)
+
+
+def test_choreo_info_of_the_builtin_dance():
+    info = hmpc("choreo", "info", "--json").json
+    assert info["n_keyframes"] >= 100 and info["duration"] >= 30.0
+    assert info["n_steps"] >= 10
+    assert info["max_joint_speed"] >= 3.0
+    assert info["feet"] == ["l_sole", "r_sole"]
+    assert set(info["contact_phases"]) == {"left", "right"}
+
+
+def test_moves(dance):
+    yaw = np.array([np.arctan2(r[1, 0], r[0, 0]) for r in quat_to_matrix(dance.base_quat)])
+    assert yaw.max() - yaw.min() >= 0.5  # a turn
+    lateral = np.abs(np.diff(dance.foot_pos[..., 1], axis=0)).max()
+    assert lateral >= 0.09  # side steps of 10 cm
+    j = dance.joint_names.index("torso_yaw")
+    assert np.ptp(dance.joints[:, j]) >= 0.6  # torso twists
+
+
+def test_every_key_pose_is_valid_with_nearly_stretched_knees(robot, dance):
+    ref = ReferenceMotion(dance, robot)  # raises for a key frame the legs cannot reach or a limit they break
+    lo, hi = robot.joint_limits
+    upper = [robot.index[n] for n in dance.joint_names]
+    assert np.all((dance.joints >= lo[upper]) & (dance.joints <= hi[upper]))
+    for side, legs in ref.key_legs.items():
+        knee = legs[:, robot.meta.legs[side].index(f"{side[0]}_knee")]
+        assert np.all(knee >= 0.1) and np.median(knee) <= 0.45
+    # feet in contact lie flat on the ground (the loader checks it; make sure it is not vacuous)
+    assert dance.contact.sum() >= dance.n_keyframes
