@@ -160,8 +160,9 @@ def read_yaml(path: Path, what: str):
         raise InputError(path, f"YAML syntax error: {problem}{where}") from None
 
 
-class _Reader:
-    """Turns the YAML mapping into a validated Choreography, naming the key frame of each problem."""
+class FileReader:
+    """Validation of a user file for a robot: every problem is an InputError naming the file
+    and where in it (`where`, e.g. "key frame 3 (t = 1.2 s): ")."""
 
     def __init__(self, path: Path, robot):
         self.path, self.robot = path, robot
@@ -169,6 +170,32 @@ class _Reader:
 
     def fail(self, problem: str) -> InputError:
         return InputError(self.path, f"{self.where}{problem}")
+
+    def number(self, value, what: str) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(f"{what} must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise self.fail(f"{what} is {value} (NaN or inf)")
+        return float(value)
+
+    def vector(self, value, n: int, what: str) -> np.ndarray:
+        if not isinstance(value, (list, tuple)):
+            raise self.fail(f"{what} must be a list of {n} numbers")
+        if len(value) != n:
+            raise self.fail(f"{what} has {len(value)} numbers, expected {n}")
+        return np.array([self.number(v, what) for v in value])
+
+    def rotation_matrix(self, value, what: str) -> np.ndarray:
+        """A 3x3 rotation from 9 numbers, row-major, within ROTATION_TOL."""
+        rot = self.vector(value, 9, what).reshape(3, 3)
+        err = float(rotation_error(rot))
+        if err > ROTATION_TOL:
+            raise self.fail(f"{what} is not a rotation matrix (error {err:.3g}, tolerance 1e-6)")
+        return rot
+
+
+class _Reader(FileReader):
+    """Turns the YAML mapping into a validated Choreography, naming the key frame of each problem."""
 
     def choreography(self, raw) -> Choreography:
         if not isinstance(raw, dict):
@@ -220,20 +247,6 @@ class _Reader:
         return Choreography(name=str(raw.get("name") or self.path.stem), joint_names=names, source=self.path,
                             **arrays)
 
-    def number(self, value, what: str) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(f"{what} must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise self.fail(f"{what} is {value} (NaN or inf)")
-        return float(value)
-
-    def vector(self, value, n: int, what: str) -> np.ndarray:
-        if not isinstance(value, (list, tuple)):
-            raise self.fail(f"{what} must be a list of {n} numbers")
-        if len(value) != n:
-            raise self.fail(f"{what} has {len(value)} numbers, expected {n}")
-        return np.array([self.number(v, what) for v in value])
-
     def pose(self, raw, what: str) -> tuple[np.ndarray, np.ndarray]:
         if not isinstance(raw, dict) or "pos" not in raw:
             raise self.fail(f"'{what}' must be a mapping with pos and a rotation (rpy, quat or matrix)")
@@ -249,11 +262,7 @@ class _Reader:
             if abs(np.linalg.norm(quat) - 1.0) > ROTATION_TOL:
                 raise self.fail(f"{what} quat is not a rotation: norm {np.linalg.norm(quat):.9g} (tolerance 1e-6)")
             return pos, quat / np.linalg.norm(quat)
-        rot = self.vector(raw["matrix"], 9, f"{what} matrix").reshape(3, 3)
-        err = float(rotation_error(rot))
-        if err > ROTATION_TOL:
-            raise self.fail(f"{what} matrix is not a rotation (error {err:.3g}, tolerance 1e-6)")
-        return pos, matrix_to_quat(rot)
+        return pos, matrix_to_quat(self.rotation_matrix(raw["matrix"], f"{what} matrix"))
 
     def foot(self, raw, side: str) -> tuple[np.ndarray, np.ndarray, bool]:
         key = FOOT_KEYS[side]

@@ -33,10 +33,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from hmpc.choreography import Choreography, read_yaml, upper_body_joints
+from hmpc.choreography import Choreography, FileReader, read_yaml, upper_body_joints
 from hmpc.errors import InputError
 from hmpc.robot_meta import SIDES
-from hmpc.rotations import matrix_to_quat, quat_to_matrix, rotation_error, slerp
+from hmpc.rotations import matrix_to_quat, quat_to_matrix, slerp
 
 GROUND_SNAP = (0.005, 0.05)  # m, rad: a touching foot this close to flat on the ground is put there
 STANCE_JITTER = (0.005, 0.02)  # m, rad: a touching foot moving less than this stays where it was
@@ -85,13 +85,7 @@ def import_pseq(path: str | Path, robot) -> Choreography:
     return _PseqReader(path, robot).read()
 
 
-class _PseqReader:
-    def __init__(self, path: Path, robot):
-        self.path, self.robot = path, robot
-        self.where = ""
-
-    def fail(self, problem: str) -> InputError:
-        return InputError(self.path, f"{self.where}{problem}")
+class _PseqReader(FileReader):
 
     # ---- parsing and validation ---------------------------------------------------
     def read(self) -> Choreography:
@@ -139,18 +133,6 @@ class _PseqReader:
             raise self.fail(f"expected two feet (ikLinks marked isTouching), found {len(feet)}: {feet}")
         return self.build(np.array(times), transitions, joints, links[base], self.sides(feet, links, links[base]))
 
-    def number(self, value, what: str) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(f"{what} must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise self.fail(f"{what} is {value} (NaN or inf)")
-        return float(value)
-
-    def numbers(self, value, what: str, n: int | None = None) -> np.ndarray:
-        if not isinstance(value, list) or (n is not None and len(value) != n):
-            raise self.fail(f"{what} must be a list of {n if n is not None else 'the'} numbers")
-        return np.array([self.number(v, what) for v in value])
-
     def read_joints(self, refer: dict, k: int, t: float, mtt, ids: dict[int, int], joints: dict) -> None:
         jid, q = refer.get("joints") or [], refer.get("q") or []
         if not isinstance(jid, list) or not isinstance(q, list):
@@ -169,12 +151,8 @@ class _PseqReader:
         if not isinstance(link, dict) or not isinstance(link.get("name"), str):
             raise self.fail("an ikLink needs a name")
         name = link["name"]
-        pos = self.numbers(link.get("translation", [0, 0, 0]), f"ikLink {name} translation", 3)
-        rot = self.numbers(link.get("rotation", [1, 0, 0, 0, 1, 0, 0, 0, 1]), f"ikLink {name} rotation", 9)
-        rot = rot.reshape(3, 3)
-        err = float(rotation_error(rot))
-        if err > 1e-6:
-            raise self.fail(f"ikLink {name} rotation is not a rotation matrix (error {err:.3g}, tolerance 1e-6)")
+        pos = self.vector(link.get("translation", [0, 0, 0]), 3, f"ikLink {name} translation")
+        rot = self.rotation_matrix(link.get("rotation", [1, 0, 0, 0, 1, 0, 0, 0, 1]), f"ikLink {name} rotation")
         value = np.concatenate([pos, matrix_to_quat(rot)])
         return name, _Listing(k, t, mtt, value, bool(link.get("isTouching", False))), bool(link.get("isBaseLink"))
 
