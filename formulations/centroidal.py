@@ -26,61 +26,44 @@ pinocchio.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
+from formulations.common import (
+    FEET,
+    GRAVITY,
+    STANDARD_GRAVITY,
+    Expr,
+    Field,
+    Scales,
+    as_casadi,
+    field_vector,
+    layout_slices,
+    rotation_exp,
+    rotation_log,
+    row_major_matrix,
+    switched,
+)
+from formulations.common import skew as skew  # re-exported (public here before formulations.common)
 from hmpc.ocp import OCP, StageModel, TerminalModel
 
-Expr = Any  # ca.SX | ca.MX | ca.DM, or a number / numpy array where a constant is meant
-GRAVITY = (0.0, 0.0, -9.80665)  # m/s², world frame
-FEET = ("left", "right")
-
 # ---------------------------------------------------------------------------------------------
-# Entire functions of x = μ t² (and of θ² for rotations), switched Taylor series / closed form
+# Entire functions of x = μ t², switched Taylor series / closed form (`formulations.common.switched`)
 # ---------------------------------------------------------------------------------------------
 
 X_SWITCH = 4.0  # series for x ≤ 4 (λ̄t ≤ 2), closed form above
 _N_SERIES = 12  # truncation 4^12/26! < 1e-19 relative at the switch; both sides accurate to < 1e-15
 _HYP_C2 = tuple(1.0 / math.factorial(2 * k + 2) for k in range(_N_SERIES))  # (cosh y − 1)/y²
 _HYP_S3 = tuple(1.0 / math.factorial(2 * k + 3) for k in range(_N_SERIES))  # (sinh y − y)/y³
-_TRIG_S1 = tuple((-1) ** k / math.factorial(2 * k + 1) for k in range(_N_SERIES))  # sin y / y
-_TRIG_C2 = tuple((-1) ** k / math.factorial(2 * k + 2) for k in range(_N_SERIES))  # (1 − cos y)/y²
-_LOG_SWITCH = 1e-2  # θ/sin θ by its series in sin²θ below (θ < 0.1 rad), atan2 above
-_ASIN_S1 = tuple(math.comb(2 * k, k) / (4**k * (2 * k + 1)) for k in range(9))  # asin(s)/s in s²; 9 terms: < 1e-18
-
-
-def _cas(a: Expr) -> Expr:
-    """A CasADi value: symbols pass through, numbers and arrays become DM."""
-    return a if isinstance(a, ca.SX | ca.MX | ca.DM) else ca.DM(np.asarray(a, dtype=float))
-
-
-def _horner(x: Expr, coeffs: Sequence[float]) -> Expr:
-    """Σ_k coeffs[k] x^k."""
-    out = coeffs[-1]
-    for c in reversed(coeffs[:-1]):
-        out = out * x + c
-    return out
-
-
-def _switched(x: Expr, coeffs: Sequence[float], closed: Callable[[Expr], Expr], x_switch: float) -> Expr:
-    """Series Σ coeffs[k] x^k for x ≤ x_switch, closed(x) above.
-
-    Each branch sees a clamped argument that is never tied at the switch (fmin/fmax have derivative
-    1/2 at a tie): the closed form never sees x < x_switch/2, so its square roots and divisions stay
-    finite in the discarded branch (values and AD sensitivities alike, no 0·∞), and the series never
-    sees x > 2 x_switch, so it cannot overflow. For x < 0 the series is the analytic continuation.
-    """
-    series = _horner(ca.fmin(x, 2.0 * x_switch), coeffs)
-    return ca.if_else(x <= x_switch, series, closed(ca.fmax(x, 0.5 * x_switch)))
 
 
 def _cosh_c2(x: Expr) -> Expr:
     """(cosh √x − 1)/x = 2 sinh²(√x/2)/x (no cancellation); 1/2 at x = 0."""
-    return _switched(x, _HYP_C2, lambda z: 2.0 * ca.sinh(0.5 * ca.sqrt(z)) ** 2 / z, X_SWITCH)
+    return switched(x, _HYP_C2, lambda z: 2.0 * ca.sinh(0.5 * ca.sqrt(z)) ** 2 / z, X_SWITCH)
 
 
 def _sinh_s3(x: Expr) -> Expr:
@@ -90,7 +73,7 @@ def _sinh_s3(x: Expr) -> Expr:
         y = ca.sqrt(z)
         return (ca.sinh(y) - y) / (y * z)
 
-    return _switched(x, _HYP_S3, closed, X_SWITCH)
+    return switched(x, _HYP_S3, closed, X_SWITCH)
 
 
 class Kernels(NamedTuple):
@@ -153,17 +136,17 @@ class CentroidalInterval:
     @classmethod
     def build(cls, p0: Expr, v0: Expr, L0: Expr, contacts: Sequence[Contact], mass: Expr,
               gravity: Expr = GRAVITY) -> CentroidalInterval:
-        p0, v0, L0 = _cas(p0), _cas(v0), _cas(L0)
+        p0, v0, L0 = as_casadi(p0), as_casadi(v0), as_casadi(L0)
         mu, anchor = ca.DM(0.0), ca.DM.zeros(3)  # Σ λ², Σ λ² (p_l + r_l)
         rho, zeta = ca.DM.zeros(3), ca.DM.zeros(3)
         for c in contacts:
             lam2 = c.stiffness * c.stiffness
-            r, pl = _cas(c.offset), _cas(c.position)
+            r, pl = as_casadi(c.offset), as_casadi(c.position)
             mu = mu + lam2
             anchor = anchor + lam2 * (pl + r)
             rho = rho + lam2 * r
-            zeta = zeta + _cas(c.moment) - mass * lam2 * ca.cross(pl, r)
-        return cls(p0, v0, L0, mass, mu, mu * p0 - anchor + _cas(gravity), rho, zeta)
+            zeta = zeta + as_casadi(c.moment) - mass * lam2 * ca.cross(pl, r)
+        return cls(p0, v0, L0, mass, mu, mu * p0 - anchor + as_casadi(gravity), rho, zeta)
 
     def kernels(self, t: Expr) -> Kernels:
         return hyperbolic_kernels(self.mu, t)
@@ -185,49 +168,13 @@ def centroidal_prediction(p0: Expr, v0: Expr, L0: Expr, t: Expr, contacts: Seque
 
 
 # ---------------------------------------------------------------------------------------------
-# Rotations
+# Rotations (Exp and Log: `formulations.common`)
 # ---------------------------------------------------------------------------------------------
-
-
-def skew(w: Expr) -> Expr:
-    """[w]×, so that skew(w) @ a = w × a."""
-    w = _cas(w)
-    return ca.vertcat(ca.horzcat(0, -w[2], w[1]), ca.horzcat(w[2], 0, -w[0]), ca.horzcat(-w[1], w[0], 0))
-
-
-def rotation_exp(w: Expr) -> Expr:
-    """Rotation matrix of the rotation vector w [rad]: I + A [w]× + B [w]×², A = sin θ/θ, B = (1 − cos θ)/θ².
-
-    A and B are series in θ² = w·w below θ = 2 rad, so Exp is smooth (all derivatives) at w = 0.
-    """
-    w = _cas(w)
-    z = ca.dot(w, w)
-    a = _switched(z, _TRIG_S1, lambda s: ca.sin(ca.sqrt(s)) / ca.sqrt(s), X_SWITCH)
-    b = _switched(z, _TRIG_C2, lambda s: 2.0 * ca.sin(0.5 * ca.sqrt(s)) ** 2 / s, X_SWITCH)
-    k = skew(w)
-    return ca.DM.eye(3) + a * k + b * ca.mtimes(k, k)
-
-
-def rotation_log(R: Expr) -> Expr:
-    """Rotation vector [rad] of a rotation matrix: (θ / sin θ) v with v = vee(R − Rᵀ)/2 = sin θ · axis.
-
-    θ/sin θ is the series of asin(s)/s in s² = v·v near the identity (θ < 0.1 rad), else
-    atan2(|v|, (tr R − 1)/2)/|v|: smooth with finite derivatives at R = I. Valid for θ < π; within
-    ~1e-6 rad of π the antisymmetric part loses the axis (the inherent cut of the principal log).
-    """
-    R = _cas(R)
-    v = 0.5 * ca.vertcat(R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1])
-    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
-    s2 = ca.dot(v, v)
-    series = _horner(ca.fmin(s2, 2.0 * _LOG_SWITCH), _ASIN_S1)
-    s = ca.sqrt(ca.fmax(s2, 1e-20))
-    factor = ca.if_else(ca.logic_and(s2 <= _LOG_SWITCH, c > 0), series, ca.atan2(s, c) / s)
-    return factor * v
 
 
 def rpy_matrix(rpy: Expr) -> Expr:
     """R = Rz(yaw) Ry(pitch) Rx(roll) of (roll, pitch, yaw) [rad] (the foot-orientation coordinates)."""
-    rpy = _cas(rpy)
+    rpy = as_casadi(rpy)
     cr, sr, cp, sp, cy, sy = (ca.cos(rpy[0]), ca.sin(rpy[0]), ca.cos(rpy[1]), ca.sin(rpy[1]),
                               ca.cos(rpy[2]), ca.sin(rpy[2]))
     return ca.vertcat(ca.horzcat(cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
@@ -253,55 +200,37 @@ def base_rotation_substeps(R0: Expr, interval: CentroidalInterval, tau: Expr, in
     """
     n = len(inertias)
     delta = tau / n
-    rots = [_cas(R0)]
+    rots = [as_casadi(R0)]
     for j, (inertia, local) in enumerate(zip(inertias, local_momenta)):
         L = interval.at(j * delta).L
-        omega = _solve3(_cas(inertia), L - ca.mtimes(rots[-1], _cas(local)))
+        omega = _solve3(as_casadi(inertia), L - ca.mtimes(rots[-1], as_casadi(local)))
         rots.append(ca.mtimes(rotation_exp(omega * delta), rots[-1]))
     return rots
 
 
 # ---------------------------------------------------------------------------------------------
-# CD-MPC: layout, scales, weights
+# CD-MPC: layout, scales (`formulations.common.Scales`), weights
 # ---------------------------------------------------------------------------------------------
 
-
-class _Field(NamedTuple):
-    name: str
-    size: int
-    scale: str  # attribute of Scales
-    weight: str  # key of TABLE_1B_WEIGHTS
-
-
 _X_FIELDS = (
-    _Field("p", 3, "length", "com_position"),
-    _Field("v", 3, "velocity", "com_velocity"),
-    _Field("L", 3, "angular_momentum", "angular_momentum"),
-    _Field("t", 1, "time", "time"),
-    _Field("base_rot", 3, "angle", "base_rotation"),  # rotation vector, world: R_base = Exp(base_rot)
-    *(f for side in FEET for f in (_Field(f"{side}_pos", 3, "length", "foot_position"),
-                                   _Field(f"{side}_rpy", 3, "angle", "foot_rotation"))),
+    Field("p", 3, "length", "com_position"),
+    Field("v", 3, "velocity", "com_velocity"),
+    Field("L", 3, "angular_momentum", "angular_momentum"),
+    Field("t", 1, "time", "time"),
+    Field("base_rot", 3, "angle", "base_rotation"),  # rotation vector, world: R_base = Exp(base_rot)
+    *(f for side in FEET for f in (Field(f"{side}_pos", 3, "length", "foot_position"),
+                                   Field(f"{side}_rpy", 3, "angle", "foot_rotation"))),
 )
 _U_FIELDS = (
-    _Field("tau", 1, "time", "duration"),
-    *(f for side in FEET for f in (_Field(f"{side}_lambda", 1, "stiffness", "foot_stiffness"),
-                                   _Field(f"{side}_r", 2, "length", "foot_cmp_offset"),
-                                   _Field(f"{side}_eta", 3, "moment", "foot_moment"),
-                                   _Field(f"{side}_vel", 3, "velocity", "foot_velocity"),
-                                   _Field(f"{side}_omega", 3, "angular_velocity", "foot_angular_velocity"))),
+    Field("tau", 1, "time", "duration"),
+    *(f for side in FEET for f in (Field(f"{side}_lambda", 1, "stiffness", "foot_stiffness"),
+                                   Field(f"{side}_r", 2, "length", "foot_cmp_offset"),
+                                   Field(f"{side}_eta", 3, "moment", "foot_moment"),
+                                   Field(f"{side}_vel", 3, "velocity", "foot_velocity"),
+                                   Field(f"{side}_omega", 3, "angular_velocity", "foot_angular_velocity"))),
 )
-
-
-def _slices(fields: Sequence[_Field]) -> dict[str, slice]:
-    out, i = {}, 0
-    for f in fields:
-        out[f.name] = slice(i, i + f.size)
-        i += f.size
-    return out
-
-
-X = _slices(_X_FIELDS)  # state layout, name -> slice of x (25)
-U = _slices(_U_FIELDS)  # input layout, name -> slice of u (25)
+X = layout_slices(_X_FIELDS)  # state layout, name -> slice of x (25)
+U = layout_slices(_U_FIELDS)  # input layout, name -> slice of u (25)
 NX, NU = X["right_rpy"].stop, U["right_omega"].stop
 PAR_CONTACT = slice(0, 2)  # stage parameters: contact flags (left, right) ∈ {0, 1}, then per sub-step j
 PAR_PER_SUBSTEP = 12  # I_j (9, row-major) [kg m²], L̂_j (3) [kg m²/s]
@@ -313,53 +242,8 @@ TABLE_1B_WEIGHTS: dict[str, float] = {  # paper Table I(b), applied to the norma
 }
 
 
-@dataclass(frozen=True)
-class Scales:
-    """Physical normalization: length l [m] (nominal CoM height), time T = √(l/g) [s], mass m [kg]."""
-
-    mass: float
-    length: float = 0.9
-    gravity: float = 9.80665  # |g| [m/s²]
-
-    @property
-    def time(self) -> float:
-        return math.sqrt(self.length / self.gravity)
-
-    @property
-    def velocity(self) -> float:
-        return self.length / self.time
-
-    @property
-    def angular_velocity(self) -> float:
-        return 1.0 / self.time
-
-    @property
-    def stiffness(self) -> float:  # λ: λ² ~ g/l
-        return 1.0 / self.time
-
-    @property
-    def force(self) -> float:
-        return self.mass * self.gravity
-
-    @property
-    def moment(self) -> float:
-        return self.mass * self.gravity * self.length
-
-    @property
-    def angular_momentum(self) -> float:
-        return self.mass * self.length**2 / self.time
-
-    @property
-    def angle(self) -> float:
-        return 1.0
-
-    def vector(self, fields: Sequence[_Field]) -> np.ndarray:
-        """The scale of every entry of a layout."""
-        return np.concatenate([np.full(f.size, getattr(self, f.scale)) for f in fields])
-
-
-def _weight_vector(fields: Sequence[_Field], weights: Mapping[str, float]) -> np.ndarray:
-    return np.concatenate([np.full(f.size, float(weights[f.weight])) for f in fields])
+def _weight_vector(fields: Sequence[Field], weights: Mapping[str, float]) -> np.ndarray:
+    return field_vector(fields, lambda f: weights[f.weight])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -385,7 +269,7 @@ def cd_mpc_dynamics(x: Expr, u: Expr, par: Expr, mass: float, n_substeps: int, g
     end = interval.at(tau)
     blocks = [par[PAR_CONTACT.stop + j * PAR_PER_SUBSTEP:PAR_CONTACT.stop + (j + 1) * PAR_PER_SUBSTEP]
               for j in range(n_substeps)]
-    inertias = [ca.reshape(b[:9], 3, 3).T for b in blocks]
+    inertias = [row_major_matrix(b[:9]) for b in blocks]
     rots = base_rotation_substeps(rotation_exp(x[X["base_rot"]]), interval, tau, inertias, [b[9:] for b in blocks])
     return ca.vertcat(end.p, end.v, end.L, x[X["t"]] + tau, rotation_log(rots[-1]), *feet)
 
@@ -468,7 +352,7 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     stages = {(cl, cr): StageModel(dynamics, output, np.concatenate([w_x, w_u]),
                                    u_bounds=_input_bounds((cl, cr), min_duration))
               for cl in (True, False) for cr in (True, False)}
-    return CDMPCModels(dynamics, output, terminal, stages, scales, n_substeps, np.asarray(gravity, dtype=float),
+    return CDMPCModels(dynamics, output, terminal, stages, scales, n_substeps, np.array(gravity, dtype=float),
                        x_scale, u_scale)
 
 
@@ -477,7 +361,7 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
 # ---------------------------------------------------------------------------------------------
 
 
-def static_stiffness(com_height: float, n_contacts: int, gravity: float = 9.80665) -> float:
+def static_stiffness(com_height: float, n_contacts: int, gravity: float = STANDARD_GRAVITY) -> float:
     """λ [1/s] of each of n_contacts feet statically carrying the weight, shared equally in λ².
 
     With r = 0 and the CoM at height h above the soles, Σ_l m λ_l² h = m g (vertical balance), so

@@ -55,23 +55,33 @@ new solve with a new R̄ must re-express q (`Layout.tangent`). Nothing here impo
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from formulations.common import (
+    FEET,
+    GRAVITY,
+    ROTATION_SWITCH,
+    Expr,
+    Field,
+    Scales,
+    field_vector,
+    layout_slices,
+    row_major_matrix,
+    skew,
+    skew_part,
+    switched,
+)
+from formulations.common import rotation_exp as so3_exp
 from hmpc import rotations
 from hmpc.kinematics import SymbolicKinematics
 from hmpc.ocp import StageModel, TerminalModel
 from hmpc.robot import Robot, RobotState
-from hmpc.robot_meta import SIDES
 
-Expr = Any  # ca.SX (or DM / numbers where a constant is meant)
-GRAVITY = np.array([0.0, 0.0, -9.80665])  # m/s², world
-FEET = SIDES  # ("left", "right")
 _CSE = {"cse": True}
 
 TABLE_1C_WEIGHTS: dict[str, float] = {  # paper Table I(c), on normalized variables
@@ -83,53 +93,7 @@ TABLE_1C_WEIGHTS: dict[str, float] = {  # paper Table I(c), on normalized variab
 
 
 # ---------------------------------------------------------------------------------------------
-# Scales
-# ---------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Scales:
-    """Physical normalization: length l [m] (nominal CoM height), time T = √(l/g) [s], mass m [kg]."""
-
-    mass: float
-    length: float
-    gravity: float = float(-GRAVITY[2])
-
-    @property
-    def time(self) -> float:
-        return math.sqrt(self.length / self.gravity)
-
-    @property
-    def velocity(self) -> float:
-        return self.length / self.time
-
-    @property
-    def angle(self) -> float:
-        return 1.0
-
-    @property
-    def angular_velocity(self) -> float:
-        return 1.0 / self.time
-
-    @property
-    def angular_acceleration(self) -> float:
-        return 1.0 / self.time**2
-
-    @property
-    def force(self) -> float:
-        return self.mass * self.gravity
-
-    @property
-    def moment(self) -> float:
-        return self.mass * self.gravity * self.length
-
-    @property
-    def angular_momentum(self) -> float:
-        return self.mass * self.length**2 / self.time
-
-
-# ---------------------------------------------------------------------------------------------
-# Small symbolic helpers: constants, 3-vectors, SO(3)
+# Small symbolic helpers: constants, 3-vectors, SO(3) (Exp, skew, Scales: `formulations.common`)
 # ---------------------------------------------------------------------------------------------
 
 
@@ -138,24 +102,9 @@ def _const(a) -> ca.DM:
     return ca.sparsify(ca.DM(np.asarray(a, dtype=float)))
 
 
-def _skew(w: Expr) -> Expr:
-    """[w]×, so that [w]× a = w × a."""
-    return ca.vertcat(ca.horzcat(0, -w[2], w[1]), ca.horzcat(w[2], 0, -w[0]), ca.horzcat(-w[1], w[0], 0))
-
-
 def _symmetric(a: Expr) -> Expr:
     """The symmetric matrix with the upper triangle of a (the lower entries of a are never evaluated)."""
     return ca.triu(a) + ca.triu(a, False).T
-
-
-def _skew_part(m: Expr) -> Expr:
-    """½ vee(M − Mᵀ)."""
-    return 0.5 * ca.vertcat(m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1])
-
-
-def _matrix_param(p: Expr) -> Expr:
-    """3x3 matrix of 9 row-major entries."""
-    return ca.reshape(p, 3, 3).T
 
 
 def _spd_solve3(a: Expr, b: Expr) -> Expr:
@@ -172,22 +121,6 @@ def _spd_solve3(a: Expr, b: Expr) -> Expr:
     return ca.vertcat(b[0] / d1 - l21 * x2 - l31 * x3, x2, x3)
 
 
-def _horner(x: Expr, coeffs: Sequence[float]) -> Expr:
-    out = coeffs[-1]
-    for c in reversed(coeffs[:-1]):
-        out = out * x + c
-    return out
-
-
-def _series_or_closed(z: Expr, coeffs: Sequence[float], closed: Callable[[Expr], Expr], z_switch: float = 1.0) -> Expr:
-    """A function of z = θ²: its series Σ coeffs[k] z^k for z ≤ z_switch, closed(z) above.
-
-    Each branch sees a clamped argument, so the discarded one stays finite (values and derivatives alike).
-    """
-    series = _horner(ca.fmin(z, 2.0 * z_switch), coeffs)
-    return ca.if_else(z <= z_switch, series, closed(ca.fmax(z, 0.5 * z_switch)))
-
-
 def _bernoulli_even(count: int) -> list[Fraction]:
     """B_2, B_4, …, B_2count (Bernoulli numbers, exact)."""
     b = [Fraction(1)]
@@ -196,20 +129,9 @@ def _bernoulli_even(count: int) -> list[Fraction]:
     return b[2::2]
 
 
-# series in z = θ² for z ≤ 1: 1/(2k+1)! < 1e-17 at k = 9; the J_l⁻¹ series has radius 4π², so 12 terms suffice
-_SIN_1 = tuple((-1) ** k / math.factorial(2 * k + 1) for k in range(10))  # sin θ / θ
-_COS_2 = tuple((-1) ** k / math.factorial(2 * k + 2) for k in range(10))  # (1 − cos θ) / θ²
+# series in z = θ² for z ≤ ROTATION_SWITCH = 1 (as Exp's); it has radius 4π², so 12 terms suffice
 _JLINV_2 = tuple(float((-1) ** n * b / math.factorial(2 * n + 2))  # (1 − (θ/2) cot(θ/2)) / θ²
                  for n, b in enumerate(_bernoulli_even(12)))
-
-
-def so3_exp(w: Expr) -> Expr:
-    """Rotation matrix Exp(w) = E + A [w]× + B [w]×² of a rotation vector w [rad] (smooth at 0)."""
-    z = ca.dot(w, w)
-    a = _series_or_closed(z, _SIN_1, lambda s: ca.sin(ca.sqrt(s)) / ca.sqrt(s))
-    b = _series_or_closed(z, _COS_2, lambda s: 2.0 * ca.sin(0.5 * ca.sqrt(s)) ** 2 / s)
-    k = _skew(w)
-    return ca.DM.eye(3) + a * k + b * ca.mtimes(k, k)
 
 
 def so3_left_jacobian_inverse_times(w: Expr, v: Expr) -> Expr:
@@ -224,7 +146,7 @@ def so3_left_jacobian_inverse_times(w: Expr, v: Expr) -> Expr:
         return (1.0 - half * ca.cos(half) / ca.sin(half)) / s
 
     wv = ca.cross(w, v)
-    return v - 0.5 * wv + _series_or_closed(z, _JLINV_2, closed) * ca.cross(w, wv)
+    return v - 0.5 * wv + switched(z, _JLINV_2, closed, ROTATION_SWITCH) * ca.cross(w, wv)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -315,7 +237,7 @@ def base_motion(kin: SymbolicKinematics, theta: Expr, dtheta: Expr, ddtheta: Exp
     momentum, momentum_rate = ca.SX.zeros(3), ca.SX.zeros(3)
     for link in links:
         m, d, dc = link.mass, link.com - com, link.com_vel
-        spin = ca.mtimes(_skew(link.omega), link.inertia)
+        spin = ca.mtimes(skew(link.omega), link.inertia)
         spin_momentum = ca.mtimes(link.inertia, link.omega)
         inertia += link.inertia + m * (ca.dot(d, d) * eye - ca.mtimes(d, d.T))
         inertia_rate += spin + spin.T + m * (2.0 * ca.dot(d, dc) * eye - ca.mtimes(dc, d.T) - ca.mtimes(d, dc.T))
@@ -332,18 +254,8 @@ def base_motion(kin: SymbolicKinematics, theta: Expr, dtheta: Expr, ddtheta: Exp
 # ---------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class _Field:
-    name: str
-    size: int
-    scale: str  # attribute of Scales
-
-
-def _slices(fields: Sequence[_Field]) -> dict[str, slice]:
-    out, i = {}, 0
-    for f in fields:
-        out[f.name] = slice(i, i + f.size)
-        i += f.size
+def _slices(fields: Sequence[Field]) -> dict[str, slice]:
+    out = layout_slices(fields)
     for f in fields:  # both feet of one quantity, adjacent: also by the quantity's name
         if f.name.endswith("_left") and f.name[:-5] + "_right" in out:
             out[f.name[:-5]] = slice(out[f.name].start, out[f.name[:-5] + "_right"].stop)
@@ -355,35 +267,31 @@ _FOOT_STATE = (("foot_position", "length"), ("foot_rotation", "angle"), ("foot_v
 _FOOT_INPUT = (("foot_force", "force"), ("foot_moment", "moment"))
 
 
-def _x_fields(n: int) -> list[_Field]:
-    return [_Field("p", 3, "length"), _Field("v", 3, "velocity"), _Field("q", 3, "angle"),
-            _Field("omega", 3, "angular_velocity"), _Field("theta", n, "angle"),
-            _Field("dtheta", n, "angular_velocity")]
+def _x_fields(n: int) -> list[Field]:
+    return [Field("p", 3, "length"), Field("v", 3, "velocity"), Field("q", 3, "angle"),
+            Field("omega", 3, "angular_velocity"), Field("theta", n, "angle"),
+            Field("dtheta", n, "angular_velocity")]
 
 
-def _u_fields(n: int) -> list[_Field]:
-    return [_Field("ddtheta", n, "angular_acceleration"),
-            *(_Field(f"{name}_{side}", 3, scale) for side in FEET
+def _u_fields(n: int) -> list[Field]:
+    return [Field("ddtheta", n, "angular_acceleration"),
+            *(Field(f"{name}_{side}", 3, scale) for side in FEET
               for name, scale in (("f", "force"), ("eta", "moment")))]
 
 
-def _y_fields(n: int, terminal: bool) -> list[_Field]:
-    out = [_Field("com_position", 3, "length"), _Field("com_velocity", 3, "velocity"),
-           _Field("base_rotation", 3, "angle"), _Field("base_angular_velocity", 3, "angular_velocity"),
-           _Field("angular_momentum", 3, "angular_momentum")]
-    out += [_Field(f"{name}_{side}", 3, scale) for name, scale in _FOOT_STATE for side in FEET]
-    out += [_Field("joint_angle", n, "angle"), _Field("joint_velocity", n, "angular_velocity")]
+def _y_fields(n: int, terminal: bool) -> list[Field]:
+    out = [Field("com_position", 3, "length"), Field("com_velocity", 3, "velocity"),
+           Field("base_rotation", 3, "angle"), Field("base_angular_velocity", 3, "angular_velocity"),
+           Field("angular_momentum", 3, "angular_momentum")]
+    out += [Field(f"{name}_{side}", 3, scale) for name, scale in _FOOT_STATE for side in FEET]
+    out += [Field("joint_angle", n, "angle"), Field("joint_velocity", n, "angular_velocity")]
     if not terminal:
-        out += [_Field(f"{name}_{side}", 3, scale) for name, scale in _FOOT_INPUT for side in FEET]
-        out.append(_Field("joint_acceleration", n, "angular_acceleration"))
+        out += [Field(f"{name}_{side}", 3, scale) for name, scale in _FOOT_INPUT for side in FEET]
+        out.append(Field("joint_acceleration", n, "angular_acceleration"))
     return out
 
 
-_P_FIELDS = [_Field("R_bar", 9, "angle"), *(_Field(f"R_ref_{side}", 9, "angle") for side in FEET)]
-
-
-def _scale_vector(scales: Scales, fields: Sequence[_Field]) -> np.ndarray:
-    return np.concatenate([np.full(f.size, getattr(scales, f.scale)) for f in fields])
+_P_FIELDS = [Field("R_bar", 9, "angle"), *(Field(f"R_ref_{side}", 9, "angle") for side in FEET)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -487,7 +395,7 @@ def make_layout(robot: Robot, kin: SymbolicKinematics, dt: float = 0.02, length:
     return Layout(
         n_dof=n, dt=float(dt), scales=scales, gravity=GRAVITY.copy(), x=_slices(_x_fields(n)), u=_slices(_u_fields(n)),
         p=_slices(_P_FIELDS), y=_slices(y_fields), y_terminal=_slices(_y_fields(n, terminal=True)),
-        y_scale=_scale_vector(scales, y_fields), leg_joints=legs, base_com=base_com,
+        y_scale=scales.vector(y_fields), leg_joints=legs, base_com=base_com,
     )
 
 
@@ -558,7 +466,7 @@ def whole_body_expressions(kin: SymbolicKinematics, layout: Layout) -> WholeBody
     x, u, p = ca.SX.sym("x", layout.nx), ca.SX.sym("u", layout.nu), ca.SX.sym("p", layout.npar)
     com, vel, q, omega = x[lx["p"]], x[lx["v"]], x[lx["q"]], x[lx["omega"]]
     theta, dtheta, ddtheta = x[lx["theta"]], x[lx["dtheta"]], u[lu["ddtheta"]]
-    rot = ca.mtimes(so3_exp(q), _matrix_param(p[lp["R_bar"]]))
+    rot = ca.mtimes(so3_exp(q), row_major_matrix(p[lp["R_bar"]]))
     motion = base_motion(kin, theta, dtheta, ddtheta)
     arms = {side: ca.mtimes(rot, f.pos - motion.com) for side, f in motion.feet.items()}
     feet = _world_feet(motion, rot, arms, vel, omega, com)
@@ -568,7 +476,7 @@ def whole_body_expressions(kin: SymbolicKinematics, layout: Layout) -> WholeBody
     omega_dot = _angular_acceleration(motion, rot, omega, torque)
     inertia = ca.mtimes([rot, motion.inertia, rot.T])
     momentum = ca.mtimes(rot, ca.mtimes(motion.inertia, ca.mtimes(rot.T, omega)) + motion.momentum)
-    omega_x = _skew(omega)
+    omega_x = skew(omega)
     inertia_rate = (ca.mtimes(omega_x, inertia) - ca.mtimes(inertia, omega_x)
                     + ca.mtimes([rot, motion.inertia_rate, rot.T]))
     accel = sum((forces[s] for s in FEET), ca.SX.zeros(3)) / kin.mass + _const(layout.gravity)
@@ -577,8 +485,8 @@ def whole_body_expressions(kin: SymbolicKinematics, layout: Layout) -> WholeBody
     raw = {"com_position": com, "com_velocity": vel, "base_rotation": q, "base_angular_velocity": omega,
            "angular_momentum": momentum, "joint_angle": theta, "joint_velocity": dtheta, "joint_acceleration": ddtheta}
     for side, f in feet.items():
-        r_ref = _matrix_param(p[lp[f"R_ref_{side}"]])
-        raw |= {f"foot_position_{side}": f.pos, f"foot_rotation_{side}": _skew_part(ca.mtimes(r_ref.T, f.rot)),
+        r_ref = row_major_matrix(p[lp[f"R_ref_{side}"]])
+        raw |= {f"foot_position_{side}": f.pos, f"foot_rotation_{side}": skew_part(ca.mtimes(r_ref.T, f.rot)),
                 f"foot_velocity_{side}": f.vel, f"foot_angular_velocity_{side}": f.omega,
                 f"foot_force_{side}": forces[side], f"foot_moment_{side}": moments[side]}
     y = ca.vertcat(*(raw[f.name] for f in _y_fields(n, terminal=False))) / _const(layout.y_scale)
@@ -592,14 +500,14 @@ def _weight_vector(layout: Layout, weights: Mapping[str, float] | None) -> np.nd
     if unknown:
         raise ValueError(f"unknown WB-MPC weight(s) {sorted(unknown)}; known: {sorted(TABLE_1C_WEIGHTS)}")
     w = {**TABLE_1C_WEIGHTS, **(weights or {})}
-    parts = []
-    for f in _y_fields(layout.n_dof, terminal=False):
+
+    def weight(f: Field) -> float | np.ndarray:
         key = f.name.removesuffix("_left").removesuffix("_right")
         if key in ("joint_angle", "joint_velocity"):
-            parts.append(np.where(layout.leg_joints, w[f"leg_{key}"], w[f"other_{key}"]))
-        else:
-            parts.append(np.full(f.size, float(w[key])))
-    return np.concatenate(parts).astype(float)
+            return np.where(layout.leg_joints, w[f"leg_{key}"], w[f"other_{key}"])
+        return w[key]
+
+    return field_vector(_y_fields(layout.n_dof, terminal=False), weight)
 
 
 class WholeBodyModel:
