@@ -251,6 +251,17 @@ def _weight_vector(fields: Sequence[Field], weights: Mapping[str, float]) -> np.
 # ---------------------------------------------------------------------------------------------
 
 
+def cd_mpc_interval(x: Expr, u: Expr, flags: Expr, mass: float, gravity: Expr = GRAVITY) -> CentroidalInterval:
+    """The closed-form motion of one CD-MPC interval from state x under input u, the wrench
+    (λ_l, η_l) of each foot masked by its contact flag c_l (a swing foot carries nothing)."""
+    contacts = []
+    for i, side in enumerate(FEET):
+        c = flags[i]
+        r = ca.vertcat(u[U[f"{side}_r"]], 0.0)
+        contacts.append(Contact(c * u[U[f"{side}_lambda"]], r, c * u[U[f"{side}_eta"]], x[X[f"{side}_pos"]]))
+    return CentroidalInterval.build(x[X["p"]], x[X["v"]], x[X["L"]], contacts, mass, gravity)
+
+
 def cd_mpc_dynamics(x: Expr, u: Expr, par: Expr, mass: float, n_substeps: int, gravity: Expr = GRAVITY) -> Expr:
     """x+ of one key-frame interval of duration τ = u[tau] (see `cd_mpc_models` for the layouts).
 
@@ -258,14 +269,13 @@ def cd_mpc_dynamics(x: Expr, u: Expr, par: Expr, mass: float, n_substeps: int, g
     velocity (v_l, ω_l) of a stance foot, so contact consistency holds exactly in every back-end.
     """
     tau = u[U["tau"]]
-    contacts, feet = [], []
+    flags = par[PAR_CONTACT]
+    feet = []
     for i, side in enumerate(FEET):
-        c = par[PAR_CONTACT][i]
-        r = ca.vertcat(u[U[f"{side}_r"]], 0.0)
-        pos = x[X[f"{side}_pos"]]
-        contacts.append(Contact(c * u[U[f"{side}_lambda"]], r, c * u[U[f"{side}_eta"]], pos))
-        feet += [pos + (1 - c) * tau * u[U[f"{side}_vel"]], x[X[f"{side}_rpy"]] + (1 - c) * tau * u[U[f"{side}_omega"]]]
-    interval = CentroidalInterval.build(x[X["p"]], x[X["v"]], x[X["L"]], contacts, mass, gravity)
+        c = flags[i]
+        feet += [x[X[f"{side}_pos"]] + (1 - c) * tau * u[U[f"{side}_vel"]],
+                 x[X[f"{side}_rpy"]] + (1 - c) * tau * u[U[f"{side}_omega"]]]
+    interval = cd_mpc_interval(x, u, flags, mass, gravity)
     end = interval.at(tau)
     blocks = [par[PAR_CONTACT.stop + j * PAR_PER_SUBSTEP:PAR_CONTACT.stop + (j + 1) * PAR_PER_SUBSTEP]
               for j in range(n_substeps)]
