@@ -231,7 +231,8 @@ class DDP:
             AB[idx] = np.concatenate([_unstack(out[1], len(idx)), _unstack(out[2], len(idx))], axis=2)
             r, rz = np.asarray(out[3]).T, np.concatenate([_unstack(out[4], len(idx)), _unstack(out[5], len(idx))], 2)
             cost += 0.5 * float(np.sum(r * r))
-            lz[idx], lzz[idx] = np.einsum("kij,ki->kj", rz, r), np.einsum("kij,kil->kjl", rz, rz)
+            rz_t = rz.transpose(0, 2, 1)
+            lz[idx], lzz[idx] = (rz_t @ r[..., None])[..., 0], rz_t @ rz  # matmul: BLAS, unlike einsum
         r, rx = (np.asarray(v) for v in self._terminal.linearization(*self._terminal_args(xs[N])))
         r = r.ravel()
         return _Expansion(d, AB, cost + 0.5 * float(r @ r), lz, lzz, rx.T @ r, rx.T @ rx)
