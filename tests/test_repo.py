@@ -42,4 +42,5 @@ def test_wheel_ships_robot_data(tmp_path):
     assert res.returncode == 0, res.stderr
     (wheel,) = tmp_path.glob("hmpc-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
-    assert {"robots/humanoid32.xml", "robots/humanoid32.robot.yaml", "hmpc/cli.py"} <= names
+    assert {"robots/humanoid32.xml", "robots/humanoid32.robot.yaml", "hmpc/cli.py", "hmpc/solvers/ddp.py",
+            "hmpc/mpc/wb.py", "codegen/ddp.c", "choreography/dance.yaml", "formulations/whole_body.py"} <= names

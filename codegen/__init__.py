@@ -1,0 +1,1 @@
+"""C sources of hmpc's solvers and the generated-C deployment tree."""

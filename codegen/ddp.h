@@ -1,0 +1,89 @@
+/*
+ * hmpc: one solve of the Gauss-Newton multiple-shooting DDP in plain C99.
+ *
+ * The same algorithm, in the same order, as hmpc/solvers/ddp.py (the readable reference; read its
+ * module docstring for the maths). The model functions are CasADi-generated C (hmpc.codegen), called
+ * through the standard CasADi C API fn(arg, res, iw, w, mem); this file only needs their pointers.
+ *
+ * Storage: every matrix is dense column-major (CasADi's layout). Trajectories are row per stage:
+ * xs (N+1) x nx, us N x nu, gains N x nu x nx (row-major per stage, numpy's (N, nu, nx) C order).
+ * All memory is provided by the caller (hmpc_ddp_work_size bytes of workspace per concurrent solve);
+ * nothing is global, so solves on different workspaces may run on different threads.
+ */
+#ifndef HMPC_DDP_H
+#define HMPC_DDP_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* casadi_int of hmpc's generated code (hmpc.codegen.generate_source) */
+typedef long long hmpc_int;
+
+/* The CasADi C API of one generated function. */
+typedef int (*hmpc_casadi_fn)(const double **arg, double **res, hmpc_int *iw, double *w, int mem);
+
+/* The generated functions of one stage model (hmpc.solvers.ddp._build_stage, outputs dense). */
+typedef struct {
+    hmpc_casadi_fn lin;  /* (x, u, p, ref, w) -> F, F_x, F_u, r, r_x, r_u */
+    hmpc_casadi_fn roll; /* (x^, x, u, k, vec K, d+, p, ref, w, alpha) -> x^+, u^, 1/2 |r(x^, u^)|^2 */
+} hmpc_ddp_model;
+
+/* The structure of an OCP: sizes, models, which model each stage uses. Read only during a solve. */
+typedef struct {
+    int N, nx, nu;
+    int ny_max;                 /* largest output size of the stage models and the terminal */
+    const hmpc_ddp_model *models;
+    const int *stage_model;     /* N: index into models of each stage */
+    hmpc_casadi_fn term_lin;    /* (x, p, ref, w) -> r, r_x */
+    hmpc_casadi_fn term_cost;   /* (x, p, ref, w) -> 1/2 |r|^2 */
+    const hmpc_int *p_offset;   /* N+2: parameters of stage k (k = N: terminal) at params[p_offset[k]] */
+    const hmpc_int *y_offset;   /* N+2: references and weights of stage k at refs/weights[y_offset[k]] */
+    hmpc_int sz_arg, sz_res, sz_iw, sz_w; /* maxima of the generated functions' work sizes */
+} hmpc_ddp_problem;
+
+/* hmpc.solvers.ddp.DDPOptions (max_iter and tol as given to one solve). */
+typedef struct {
+    int max_iter;
+    double tol, mu0, mu_min, mu_max, mu_factor, alpha_min, accept_ratio, merit_rho;
+} hmpc_ddp_options;
+
+enum {
+    HMPC_DDP_EVAL_FAILED = -1,           /* a generated function returned nonzero */
+    HMPC_DDP_CONVERGED = 0,
+    HMPC_DDP_MAX_ITER = 1,
+    HMPC_DDP_REGULARIZATION_EXCEEDED = 2,
+    HMPC_DDP_LINE_SEARCH_FAILED = 3
+};
+
+/* Columns of one row of the log: one row each time the stopping test is evaluated. */
+enum { HMPC_DDP_LOG_COLS = 5 }; /* iteration, cost, max |defect|, max |Q_u|, mu */
+
+typedef struct {
+    int status, iterations;
+    int has_policy;      /* 0: the last backward pass failed (gains and stationarity undefined) */
+    int n_alphas, n_log;
+    double cost, max_defect, stationarity, mu, merit_nu;
+    double *alphas;      /* caller's buffer of max_iter entries: accepted step sizes */
+    double *log;         /* caller's buffer of (max_iter + 1) x HMPC_DDP_LOG_COLS, or NULL */
+} hmpc_ddp_result;
+
+/* Bytes of workspace one solve of this problem needs. */
+size_t hmpc_ddp_work_size(const hmpc_ddp_problem *pb);
+
+/*
+ * Solve from the guess in (xs, us), which are overwritten with the result; gains (N x nu x nx) receive
+ * the feedback of the last backward pass. x0: nx; params, refs, weights: the stages' data concatenated
+ * (offsets in pb). work: hmpc_ddp_work_size(pb) bytes, 8-byte aligned. Returns res->status.
+ */
+int hmpc_ddp_solve(const hmpc_ddp_problem *pb, const hmpc_ddp_options *opt, const double *x0,
+                   const double *params, const double *refs, const double *weights, double *xs, double *us,
+                   double *gains, hmpc_ddp_result *res, void *work);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* HMPC_DDP_H */

@@ -1,0 +1,323 @@
+"""The DDP of `hmpc.solvers.ddp` as one C call (codegen/ddp.c) that releases the GIL.
+
+`CDDP` has the interface, options and results of `DDP` and produces the same iterates (to round-off:
+the dense linear algebra is written out in C instead of numpy's). Staggered MPC threads overlap for
+real because a whole solve runs in C.
+
+Build and cache (two shared libraries, both content-hashed, so a second process compiles nothing):
+
+- the model functions: for each distinct stage model, the very CasADi Functions the Python DDP uses
+  (`compiled(model).linearization` and `.rollout`, renamed per model, outputs densified) and the
+  terminal's `linearization` and `cost`, generated to C in one library by `hmpc.codegen.compile_functions`;
+- the solver: codegen/ddp.c, compiled on its own once per machine (key: its source, header, compiler,
+  flags), which receives the generated functions as C function pointers in a problem struct and calls
+  them through the CasADi C API.
+
+Both are compiled with -ffp-contract=off so no fused multiply-add changes the rounding of the reference.
+Each thread has its own workspace, so one `CDDP` may be used by several threads at once. Models that
+CasADi cannot generate C for (e.g. integrators) are not supported; box bounds are not enforced (as `DDP`).
+"""
+
+from __future__ import annotations
+
+import ctypes as ct
+import hashlib
+import os
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from hmpc.codegen import DEFAULT_FLAGS, _machine, cache_root, compile_functions, compiler
+from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
+from hmpc.solvers.ddp import DDPOptions, compiled, shift
+
+FLAGS = (*DEFAULT_FLAGS, "-ffp-contract=off")  # generated model functions
+SOLVER_FLAGS = ("-O3", "-fPIC", "-shared", "-march=native", "-ffp-contract=off", "-std=c99", "-Wall", "-Wextra")
+SOURCE_DIR = Path(__file__).resolve().parents[2] / "codegen"  # codegen/ddp.c, ddp.h (a sibling package of hmpc)
+STATUS = {0: "converged", 1: "max_iter", 2: "regularization_exceeded", 3: "line_search_failed"}
+LOG_COLS = 5  # iteration, cost, max |defect|, max |Q_u|, mu
+
+_fn = ct.c_void_p  # a C function pointer (hmpc_casadi_fn)
+_ptr = ct.c_void_p
+
+
+class _Model(ct.Structure):
+    _fields_ = [("lin", _fn), ("roll", _fn)]
+
+
+class _Problem(ct.Structure):
+    _fields_ = [("N", ct.c_int), ("nx", ct.c_int), ("nu", ct.c_int), ("ny_max", ct.c_int),
+                ("models", ct.POINTER(_Model)), ("stage_model", ct.POINTER(ct.c_int)),
+                ("term_lin", _fn), ("term_cost", _fn),
+                ("p_offset", ct.POINTER(ct.c_longlong)), ("y_offset", ct.POINTER(ct.c_longlong)),
+                ("sz_arg", ct.c_longlong), ("sz_res", ct.c_longlong), ("sz_iw", ct.c_longlong),
+                ("sz_w", ct.c_longlong)]
+
+
+class _Options(ct.Structure):
+    _fields_ = [("max_iter", ct.c_int), *((n, ct.c_double) for n in (
+        "tol", "mu0", "mu_min", "mu_max", "mu_factor", "alpha_min", "accept_ratio", "merit_rho"))]
+
+
+class _Result(ct.Structure):
+    _fields_ = [*((n, ct.c_int) for n in ("status", "iterations", "has_policy", "n_alphas", "n_log")),
+                *((n, ct.c_double) for n in ("cost", "max_defect", "stationarity", "mu", "merit_nu")),
+                ("alphas", _ptr), ("log", _ptr)]
+
+
+# ---------------------------------------------------------------- the two libraries
+
+_SOLVER_LIBS: dict[Path, ct.CDLL] = {}
+_LOCK = threading.Lock()
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def solver_library(cache: Path | None = None) -> tuple[ct.CDLL, float]:
+    """codegen/ddp.c compiled (or fetched from the cache) and loaded; (library, compile time [s], 0: cached)."""
+    source, header = ((SOURCE_DIR / n).read_text() for n in ("ddp.c", "ddp.h"))
+    cc = compiler()
+    key = hashlib.sha256("\n".join([source, header, cc, *SOLVER_FLAGS, _machine()]).encode()).hexdigest()[:20]
+    folder = (cache or cache_root()) / "codegen" / f"hmpc_ddp-{key}"
+    library = folder / "libhmpc_ddp.so"
+    elapsed = 0.0
+    with _LOCK:
+        if library in _SOLVER_LIBS:
+            return _SOLVER_LIBS[library], 0.0
+        if not library.is_file():
+            folder.mkdir(parents=True, exist_ok=True)
+            _atomic_write(folder / "ddp.h", header)
+            _atomic_write(folder / "ddp.c", source)
+            tmp = folder / f".libhmpc_ddp.{os.getpid()}.so"
+            start = time.perf_counter()
+            proc = subprocess.run([cc, *SOLVER_FLAGS, str(folder / "ddp.c"), "-o", str(tmp), "-lm"],
+                                  capture_output=True, text=True)
+            elapsed = time.perf_counter() - start
+            if proc.returncode != 0:
+                raise RuntimeError(f"compiling {folder / 'ddp.c'} failed: {proc.stderr.strip()[:2000]}")
+            os.replace(tmp, library)
+        lib = ct.CDLL(str(library))
+        lib.hmpc_ddp_work_size.argtypes = [ct.POINTER(_Problem)]
+        lib.hmpc_ddp_work_size.restype = ct.c_size_t
+        lib.hmpc_ddp_solve.argtypes = [ct.POINTER(_Problem), ct.POINTER(_Options), *[_ptr] * 7,
+                                       ct.POINTER(_Result), _ptr]
+        lib.hmpc_ddp_solve.restype = ct.c_int
+        _SOLVER_LIBS[library] = lib
+    return lib, elapsed
+
+
+def _renamed(f: ca.Function, name: str) -> ca.Function:
+    """f under another name (one library holds the functions of several models), with dense outputs."""
+    sym = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
+    return ca.Function(name, sym, [ca.densify(o) for o in f.call(sym)], f.name_in(), f.name_out())
+
+
+def _work_sizes(lib: ct.CDLL, name: str) -> tuple[int, ...]:
+    sizes = [ct.c_longlong() for _ in range(4)]
+    getattr(lib, f"{name}_work")(*(ct.byref(s) for s in sizes))
+    return tuple(s.value for s in sizes)
+
+
+def _address(lib: ct.CDLL, name: str) -> int:
+    return ct.cast(getattr(lib, name), ct.c_void_p).value
+
+
+def _flat(values: list, sizes: list[int], what: str) -> np.ndarray:
+    """The per-stage vectors `values` concatenated, after checking their sizes."""
+    try:
+        flat = np.concatenate(values)  # the usual case: 1-D arrays (fast)
+    except ValueError:
+        flat = None
+    if flat is not None and flat.ndim == 1:
+        ok = list(map(len, values)) == sizes
+    else:
+        parts = [np.ravel(v) for v in values]
+        ok, flat = [p.size for p in parts] == sizes, np.concatenate(parts)
+    if not ok:
+        raise ValueError(f"CDDP: the OCP's {what} do not have the sizes of its models")
+    return np.ascontiguousarray(flat, dtype=float)
+
+
+# ---------------------------------------------------------------- the solver
+
+
+class CDDP:
+    """`DDP` of an `OCP` solved in C (see the module docstring); the OCP's data are read at every `solve`."""
+
+    name = "cddp"
+
+    def __init__(self, ocp: OCP, options: DDPOptions | None = None, cache: Path | None = None) -> None:
+        self.ocp = ocp
+        self.options = options or DDPOptions()
+        nus = {s.nu for s in ocp.stages}
+        if len(nus) != 1:
+            raise ValueError("CDDP: every stage must have the same input size")
+        self.nx, self.nu = ocp.nx, nus.pop()
+        models: list[StageModel] = list(dict.fromkeys(ocp.stages))  # distinct models, by first use
+        index = {m: i for i, m in enumerate(models)}
+        fns = []
+        for i, m in enumerate(models):
+            c = compiled(m)
+            fns += [_renamed(c.linearization, f"cddp_lin_{i}"), _renamed(c.rollout, f"cddp_roll_{i}")]
+        t = compiled(ocp.terminal)
+        fns += [_renamed(t.linearization, "cddp_lin_N"), _renamed(t.cost, "cddp_cost_N")]
+        built = compile_functions(fns, "cddp_models", FLAGS, cache)
+        self._models_lib = ct.CDLL(str(built.library))
+        self._lib, solver_s = solver_library(cache)
+        self.compile_s = built.compile_s + solver_s  # 0.0 when both libraries came from the cache
+        self.library = built.library
+
+        sizes = np.array([_work_sizes(self._models_lib, f.name()) for f in fns]).max(axis=0)
+        everything: list[StageModel | TerminalModel] = [*ocp.stages, ocp.terminal]
+        self._npar = [m.npar for m in everything]
+        self._ny = [m.ny for m in everything]
+        # arrays the problem struct points to: kept alive by this object
+        self._c_models = (_Model * len(models))(*(
+            _Model(_address(self._models_lib, f"cddp_lin_{i}"), _address(self._models_lib, f"cddp_roll_{i}"))
+            for i in range(len(models))))
+        self._stage_model = np.array([index[s] for s in ocp.stages], dtype=np.intc)
+        self._p_offset = np.concatenate([[0], np.cumsum(self._npar)]).astype(np.longlong)
+        self._y_offset = np.concatenate([[0], np.cumsum(self._ny)]).astype(np.longlong)
+        self._problem = _Problem(
+            ocp.N, self.nx, self.nu, max(self._ny), self._c_models,
+            self._stage_model.ctypes.data_as(ct.POINTER(ct.c_int)),
+            _address(self._models_lib, "cddp_lin_N"), _address(self._models_lib, "cddp_cost_N"),
+            self._p_offset.ctypes.data_as(ct.POINTER(ct.c_longlong)),
+            self._y_offset.ctypes.data_as(ct.POINTER(ct.c_longlong)),
+            *(int(s) for s in sizes),
+        )
+        self.work_bytes = int(self._lib.hmpc_ddp_work_size(ct.byref(self._problem)))
+        self._local = threading.local()  # one workspace per thread, reused (no page faults per solve)
+
+    def _initial_guess(self, xs_init, us_init) -> tuple[np.ndarray, np.ndarray]:
+        N = self.ocp.N
+        x0 = np.asarray(self.ocp.x0, dtype=float)
+        xs = np.tile(x0, (N + 1, 1)) if xs_init is None else np.array(xs_init, dtype=float).reshape(N + 1, self.nx)
+        us = np.zeros((N, self.nu)) if us_init is None else np.array(us_init, dtype=float).reshape(N, self.nu)
+        return np.ascontiguousarray(xs), np.ascontiguousarray(us)
+
+    def solve(self, xs_init=None, us_init=None, max_iter: int | None = None, tol: float | None = None) -> Solution:
+        """Solve from (xs_init, us_init) (default: every state x0, every input 0); as `DDP.solve`."""
+        o, ocp = self.options, self.ocp
+        max_iter = o.max_iter if max_iter is None else max_iter
+        tol = o.tol if tol is None else tol
+        t0 = time.perf_counter()
+        xs, us = self._initial_guess(xs_init, us_init)
+        x0 = np.ascontiguousarray(ocp.x0, dtype=float).ravel()
+        if x0.size != self.nx:
+            raise ValueError(f"CDDP: x0 must have {self.nx} entries")
+        params = _flat(ocp.params, self._npar, "params")
+        refs = _flat(ocp.refs, self._ny, "refs")
+        weights = _flat(ocp.weights, self._ny, "weights")
+        gains = np.empty((ocp.N, self.nu, self.nx))
+        alphas = np.empty(max(max_iter, 1))
+        log = np.empty((max(max_iter, 0) + 1, LOG_COLS))
+        work = getattr(self._local, "work", None)
+        if work is None:
+            work = self._local.work = np.empty(-(-self.work_bytes // 8))
+        opts = _Options(max_iter, tol, o.mu0, o.mu_min, o.mu_max, o.mu_factor, o.alpha_min, o.accept_ratio,
+                        o.merit_rho)
+        res = _Result(alphas=alphas.ctypes.data, log=log.ctypes.data)
+        buffers = (a.ctypes.data for a in (x0, params, refs, weights, xs, us, gains))
+        status = self._lib.hmpc_ddp_solve(  # ctypes releases the GIL for the whole solve
+            ct.byref(self._problem), ct.byref(opts), *buffers, ct.byref(res), work.ctypes.data)
+        if status not in STATUS:
+            raise RuntimeError(f"CDDP: a generated model function failed (status {status})")
+        if o.verbose:
+            for it, cost, defect, qu, mu in log[: res.n_log]:
+                print(f"cddp {int(it):3d} cost {cost:.10e} defect {defect:.2e} Qu {qu:.2e} mu {mu:.1e}")
+        info = {"status": STATUS[status], "mu": res.mu, "merit_nu": res.merit_nu,
+                "alphas": alphas[: res.n_alphas].tolist(),
+                "stationarity": res.stationarity if res.has_policy else None}
+        return Solution(
+            xs=xs,
+            us=us,
+            cost=res.cost,
+            iterations=res.iterations,
+            max_defect=res.max_defect,
+            converged=status == 0,
+            solver=self.name,
+            time_s=time.perf_counter() - t0,
+            gains=gains if res.has_policy else None,
+            info=info,
+        )
+
+    def warm_start_shift(self, solution: Solution) -> tuple[np.ndarray, np.ndarray]:
+        """(xs, us) for the next receding-horizon solve: `shift` of the solution."""
+        return shift(solution.xs, solution.us)
+
+
+# ---------------------------------------------------------------- timing
+
+
+def chain_problem(links: int = 20, N: int = 10, seed: int = 0) -> OCP:
+    """A benchmark: `links` coupled damped pendulums (nx = 2 links, nu = links), RK4, tracking a noisy
+    reference; p = (gravity, coupling, damping) per stage."""
+    n = links
+    x, u, p = ca.SX.sym("x", 2 * n), ca.SX.sym("u", n), ca.SX.sym("p", 3)
+    dt = 0.05
+
+    def ode(x):
+        q, v = x[:n], x[n:]
+        qp, qm = ca.vertcat(q[1:], q[-1]), ca.vertcat(q[0], q[:-1])
+        return ca.vertcat(v, -p[0] * ca.sin(q) + p[1] * (qp - 2 * q + qm) - p[2] * v + u)
+
+    k1 = ode(x)
+    k2 = ode(x + dt / 2 * k1)
+    k3 = ode(x + dt / 2 * k2)
+    k4 = ode(x + dt * k3)
+    F = ca.Function("F", [x, u, p], [x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    stage = StageModel(F, ca.Function("y", [x, u, p], [ca.vertcat(x, u)]), np.r_[np.full(2 * n, 2.0), np.ones(n)])
+    xN, pN = ca.SX.sym("x", 2 * n), ca.SX.sym("p", 0)
+    term = TerminalModel(ca.Function("yN", [xN, pN], [xN]), np.full(2 * n, 5.0))
+    rng = np.random.default_rng(seed)
+    params = [np.array([9.81, 2.0, 0.2]) + 0.1 * rng.random(3) for _ in range(N)] + [np.zeros(0)]
+    refs = [rng.standard_normal(3 * n) for _ in range(N)] + [rng.standard_normal(2 * n)]
+    return OCP([stage] * N, term, 0.5 * rng.standard_normal(2 * n), params=params, refs=refs)
+
+
+def threads_speedup(ocp: OCP, n: int = 10, options: DDPOptions | None = None, repeat: int = 5) -> float:
+    """Time 2n solves one after the other and n solves on each of two threads at once (best of `repeat`
+    rounds of each); print and return the ratio (2: perfect overlap on two cores). The printed CPU/wall
+    ratio of the threaded round tells a busy machine (about 1) from a serialized solver."""
+    solver = CDDP(ocp, options)
+
+    def run(count: int) -> None:
+        for _ in range(count):
+            solver.solve()
+
+    def on_two_threads() -> None:
+        threads = [threading.Thread(target=run, args=(n,)) for _ in range(2)]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+
+    on_two_threads()  # warm up: loads, caches
+    sequential = parallel = float("inf")
+    cpu = 0.0
+    for _ in range(repeat):
+        start = time.perf_counter()
+        run(2 * n)
+        sequential = min(sequential, time.perf_counter() - start)
+        start, cpu_start = time.perf_counter(), time.process_time()
+        on_two_threads()
+        wall = time.perf_counter() - start
+        if wall < parallel:
+            parallel, cpu = wall, (time.process_time() - cpu_start) / wall
+    ratio = sequential / parallel
+    print(f"{2 * n} solves (nx {ocp.nx}, nu {solver.nu}, N {ocp.N}): sequential {sequential:.3f} s, two threads "
+          f"{parallel:.3f} s (CPU/wall {cpu:.2f}), speedup {ratio:.2f}x ({sequential / (2 * n) * 1e3:.2f} ms a solve)")
+    return ratio
+
+
+if __name__ == "__main__":
+    threads_speedup(chain_problem())
