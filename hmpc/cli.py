@@ -18,6 +18,8 @@ from pathlib import Path
 from hmpc.errors import InputError
 
 EXAMPLES = {
+    "dance": "hmpc dance --duration 5 --out runs/first\n"
+             "  hmpc dance ../shared/reference/choreonoid/motion/boxstep.pseq --out runs/boxstep --json",
     "choreo info": "hmpc choreo info --json\n  hmpc choreo info ../shared/reference/choreonoid/motion/boxstep.pseq",
     "choreo check": "hmpc choreo check my_dance.yaml",
     "choreo import": "hmpc choreo import boxstep.pseq -o boxstep.yaml\n  hmpc choreo info boxstep.yaml",
@@ -150,6 +152,39 @@ def _choreo_import(args: argparse.Namespace) -> tuple[dict, str]:
     return info, "\n".join(lines + [f"  note: {n}" for n in choreo.notes])
 
 
+def _dance(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc import choreography
+    from hmpc.dance import dance
+    from hmpc.mpc.hybrid import HybridOptions
+    from hmpc.robot import Robot
+
+    if args.duration is not None and not args.duration > 0:
+        raise InputError(None, "--duration must be a positive number of seconds")
+    if args.mode != "sim":
+        raise InputError(None, f"--mode {args.mode}: only the simulation mode is available in this version")
+    robot = Robot.load(args.robot)
+    choreo = choreography.load(args.choreo, robot)
+    options = HybridOptions.debug() if args.debug else HybridOptions()
+    out = Path(args.out)
+    result = dance(robot, choreo, out, duration=args.duration, options=options, progress=not args.quiet)
+    s = result.summary
+    status = s["fall"] if s["fell"] else ("interrupted" if s["interrupted"] else "danced to the end")
+    lines = [
+        f"{choreo.name} on {robot.name}: {status}",
+        f"  sim time {s['sim_time']:.3f} s, wall {s['wall_time']:.1f} s, real-time factor {s['rtf']:.3f}",
+        f"  CoM tracking RMS {s['com_rms_err']:.4f} m, ZMP in support {100 * (s['zmp_in_support'] or 0):.1f} %",
+        f"  |L| peak: reference {s['L_peak']['reference']:.2f}, CD-MPC {s['L_peak']['cd']:.2f}, "
+        f"WB-MPC {s['L_peak']['wb']:.2f}, measured {s['L_peak']['measured']:.2f} kg m^2/s",
+    ]
+    for kind in ("cd", "wb"):
+        t = s["timing"][kind]
+        if t["mean_ms"] is not None:
+            lines.append(f"  {kind.upper()}-MPC solve: mean {t['mean_ms']:.1f} ms, max {t['max_ms']:.1f} ms "
+                         f"({s[f'n_{kind}_solves']} solves)")
+    lines.append(f"  wrote {result.summary_path} and {result.log_path}")
+    return s, "\n".join(lines)
+
+
 def _add_choreo_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("choreo", nargs="?", default=None, metavar="CHOREO",
                    help="built-in name, hmpc YAML or Choreonoid .pseq (default: the built-in dance)")
@@ -193,6 +228,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("body", metavar="FILE.body", help="Choreonoid body file")
     p.add_argument("-o", "--out", required=True, metavar="OUT.xml", help="MJCF to write (metadata goes beside it)")
     p.add_argument("--feet", metavar="LEFT,RIGHT", help="foot link names (default: footLinks or the lowest links)")
+
+    p = command(sub, "dance", "dance", _dance,
+                "Dance a choreography in MuJoCo under the hybrid MPC (CD-MPC + staggered WB-MPC + inverse "
+                "dynamics); writes OUT/summary.json and OUT/log.npz.")
+    _add_choreo_args(p)
+    p.add_argument("--out", default="runs/dance", metavar="DIR", help="run folder (default runs/dance)")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="seconds to dance (default: all)")
+    p.add_argument("--mode", choices=("sim", "realtime"), default="sim",
+                   help="sim: latency emulated in simulation time, reproducible (default); realtime: wall clock")
+    p.add_argument("--debug", action="store_true", help="one WB-MPC thread, zero latency")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
     choreo = sub.add_parser("choreo", help="inspect, check and import key-pose choreographies",
                             description="Inspect, check and import key-pose choreographies.")

@@ -23,6 +23,8 @@ import casadi as ca
 import numpy as np
 
 DEFAULT_FLAGS = ("-O2", "-fPIC", "-shared", "-march=native")
+LARGE_SOURCE = 1_000_000  # bytes: above this gcc's -O2 takes minutes on long straight-line functions
+LARGE_SOURCE_LEVEL = "-O1"  # ... so large sources compile at -O1 (a few times faster, as fast to run)
 
 
 def cache_root() -> Path:
@@ -76,6 +78,8 @@ def compile_functions(functions: list[ca.Function], name: str, flags: tuple[str,
                       cache: Path | None = None) -> CompiledLibrary:
     """Compile (or fetch from the cache) and load `functions`; see the module docstring."""
     source = generate_source(functions, name)
+    if len(source) > LARGE_SOURCE:
+        flags = tuple(LARGE_SOURCE_LEVEL if f.startswith("-O") else f for f in flags)
     cc = compiler()
     key = hashlib.sha256("\n".join([source, cc, *flags, ca.__version__, _machine()]).encode()).hexdigest()[:20]
     folder = (cache or cache_root()) / "codegen" / f"{name}-{key}"

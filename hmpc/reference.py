@@ -78,6 +78,30 @@ class CentroidalReference:
     L_hat: np.ndarray  # (n, 3)
 
 
+@dataclass
+class ReferenceTable:
+    """Reference samples on a regular time grid t0 + i dt, looked up by the nearest grid time."""
+
+    t0: float
+    dt: float
+    wb: WholeBodyReference
+    cen: CentroidalReference
+
+    def index(self, t) -> np.ndarray:
+        i = np.rint((np.atleast_1d(np.asarray(t, dtype=float)) - self.t0) / self.dt).astype(int)
+        return np.clip(i, 0, len(self.wb.t) - 1)
+
+    def at(self, t) -> tuple[WholeBodyReference, CentroidalReference]:
+        """The rows of the grid times nearest to t [s] (clamped to the table)."""
+        i = self.index(t)
+        return _rows(self.wb, i), _rows(self.cen, i)
+
+
+def _rows(samples, i: np.ndarray):
+    """The same dataclass of sample arrays, restricted to rows i."""
+    return type(samples)(**{k: v[i] for k, v in vars(samples).items()})
+
+
 class ReferenceMotion:
     """Interpolated whole-body and centroidal references of a choreography for a robot."""
 
@@ -87,6 +111,7 @@ class ReferenceMotion:
         self.upper = np.array([robot.index[n] for n in choreo.joint_names])
         self.legs = {side: np.array([robot.index[n] for n in robot.meta.legs[side]]) for side in SIDES}
         self.key_legs = self._key_frame_legs()
+        self._tables: dict[tuple[float, float], ReferenceTable] = {}
 
     # ---- time -------------------------------------------------------------------------
     def segments(self, t: np.ndarray) -> Segments:
@@ -181,6 +206,18 @@ class ReferenceMotion:
             ends.append(self._legs(side, s, bp, bq, fp[:, i], fq[:, i])[0])
         rates[moving] = (ends[1] - ends[0]) / (t1 - t0)[:, None]
         return rates
+
+    # ---- a precomputed table -------------------------------------------------------------
+    def table(self, dt: float = 0.001, extra: float = 1.0) -> ReferenceTable:
+        """The whole-body and centroidal reference on a grid of step dt [s] over the choreography and
+        `extra` seconds of hold after it, computed once (vectorized) and looked up by time after."""
+        key = (dt, extra)
+        if key not in self._tables:
+            c = self.choreo
+            t = c.times[0] + dt * np.arange(int(round((c.duration + extra) / dt)) + 1)
+            wb = self.whole_body(t)
+            self._tables[key] = ReferenceTable(c.times[0], dt, wb, self.centroidal(wb))
+        return self._tables[key]
 
     # ---- centroidal ---------------------------------------------------------------------
     @cached_property

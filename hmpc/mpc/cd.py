@@ -1,0 +1,189 @@
+"""CD-MPC (paper §IV-B): the long-horizon centroidal MPC, one stage per key-frame interval.
+
+Each solve looks `horizon` key frames ahead from the key frame the dance has reached,
+with the closed-form centroidal model of formulations.centroidal. It is triggered at
+every key frame switch and is a feed-forward filter: it starts from its own previous
+plan (the state that plan predicted for the new window's first key frame), never from
+the robot's measured state. Past the last key frame the schedule is padded with key
+frames that hold the final pose (one per second), so every window has the same length.
+
+A `CDPlan` is what the WB-MPC reads: the planned key times, CoM, angular momentum, base
+rotation and footsteps, and, at any time inside the window, the closed-form centroidal
+state and the contact wrenches of eq. (3).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from formulations import centroidal as cdm
+from hmpc.ocp import OCP
+from hmpc.reference import ReferenceMotion
+from hmpc.robot_meta import SIDES
+from hmpc.rotations import matrix_to_rpy, quat_log, quat_to_matrix
+from hmpc.solvers import make_solver
+
+PAD_INTERVAL = 1.0  # s, spacing of the hold key frames after the last one
+
+
+@dataclass(frozen=True)
+class CDMPCOptions:
+    horizon: int = 15  # key-frame intervals ahead (paper Table I(a))
+    iterations: int = 20  # solver iterations per solve
+    n_substeps: int = 10  # base-rotation sub-steps per interval
+    solver: str = "cddp"
+    tol: float = 1e-8
+
+
+@dataclass
+class CDPlan:
+    """One CD-MPC solution over a window of key frames k0 .. k0 + N (of the padded schedule)."""
+
+    k0: int
+    xs: np.ndarray  # (N+1, 25)
+    us: np.ndarray  # (N, 25)
+    contact: np.ndarray  # (N, 2) stance of each foot over each interval
+    iterations: int
+    solve_ms: float
+    converged: bool
+    cost: float
+    evaluate: ca.Function = field(repr=False)  # (x, u, contact flags, t) -> p, v, L
+
+    @property
+    def times(self) -> np.ndarray:
+        """Planned key-frame times [s] (the CD-MPC may shift them: timing adaptation)."""
+        return self.xs[:, cdm.X["t"].start]
+
+    def interval(self, t: np.ndarray) -> np.ndarray:
+        """Index of the planned interval holding each time (clamped to the window)."""
+        return np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.us) - 1)
+
+    def centroidal(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """CoM p [m], velocity v [m/s] and angular momentum L [kg m^2/s] at times t [s] (n,)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        k = self.interval(t)
+        local = np.clip(t - self.times[k], 0.0, None)
+        out = self.evaluate(self.xs[k].T, self.us[k].T, self.contact[k].T.astype(float), local[None, :])
+        return tuple(np.array(o).T for o in out)
+
+    def footsteps(self) -> tuple[np.ndarray, np.ndarray]:
+        """Planned sole positions (N+1, 2, 3) [m] and roll-pitch-yaw (N+1, 2, 3) [rad] at the key frames."""
+        pos = np.stack([self.xs[:, cdm.X[f"{s}_pos"]] for s in SIDES], 1)
+        rpy = np.stack([self.xs[:, cdm.X[f"{s}_rpy"]] for s in SIDES], 1)
+        return pos, rpy
+
+    def wrenches(self, t) -> tuple[np.ndarray, np.ndarray]:
+        """Contact force (n, 2, 3) [N] and moment (n, 2, 3) [N m] of eq. (3) at times t [s]."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        k = self.interval(t)
+        p, _, _ = self.centroidal(t)
+        pos, _ = self.footsteps()
+        force, moment = np.zeros((len(t), 2, 3)), np.zeros((len(t), 2, 3))
+        for i, side in enumerate(SIDES):
+            lam = self.us[k, cdm.U[f"{side}_lambda"]][:, 0] * self.contact[k, i]
+            r = np.concatenate([self.us[k, cdm.U[f"{side}_r"]], np.zeros((len(t), 1))], 1)
+            force[:, i] = (lam**2)[:, None] * (p - (pos[k, i] + r))
+            moment[:, i] = self.us[k, cdm.U[f"{side}_eta"]] * self.contact[k, i][:, None]
+        return force, moment  # force per unit mass (times the robot mass: CentroidalMPC.wrenches)
+
+
+class CentroidalMPC:
+    """The CD-MPC of a reference motion."""
+
+    def __init__(self, reference: ReferenceMotion, options: CDMPCOptions | None = None):
+        self.reference = reference
+        self.options = opt = options or CDMPCOptions()
+        self.mass = reference.robot.mass
+        self.models = cdm.cd_mpc_models(self.mass, n_substeps=opt.n_substeps)
+        c = reference.choreo
+        pad = c.times[-1] + PAD_INTERVAL * np.arange(1, opt.horizon + 1)
+        self.key_times = np.concatenate([c.times, pad])
+        # the hold after the last key frame: feet in contact there stay in stance
+        self.stance = np.concatenate([c.stance(), np.repeat(c.contact[-1:], opt.horizon, 0)])
+        self._plan: CDPlan | None = None
+        self._solvers: dict[tuple, object] = {}
+
+    @property
+    def n_keyframes(self) -> int:
+        return self.reference.choreo.n_keyframes
+
+    @cached_property
+    def _key_references(self):
+        """Whole-body and centroidal reference at every key frame and every sub-step of the padded schedule."""
+        n_sub = self.options.n_substeps
+        starts = self.key_times[:-1]
+        steps = np.diff(self.key_times)
+        sub_t = (starts[:, None] + steps[:, None] * np.arange(n_sub)[None, :] / n_sub).ravel()
+        wb = self.reference.whole_body(np.concatenate([self.key_times, sub_t]))
+        cen = self.reference.centroidal(wb)
+        n_keys = len(self.key_times)
+        return wb, cen, n_keys
+
+    def window_reference(self, k0: int) -> cdm.CDMPCReference:
+        """References and parameters of the window starting at key frame k0."""
+        n, n_sub = self.options.horizon, self.options.n_substeps
+        wb, cen, n_keys = self._key_references
+        keys = np.arange(k0, k0 + n + 1)
+        sub = (n_keys + (np.arange(k0, k0 + n)[:, None] * n_sub + np.arange(n_sub)[None, :])).ravel()
+        foot_rpy = matrix_to_rpy(quat_to_matrix(wb.foot_quat[keys]))
+        foot_rpy[..., 2] = np.unwrap(foot_rpy[..., 2], axis=0)
+        return cdm.cd_mpc_reference(
+            self.models, self.key_times[keys], cen.com[keys], quat_log(wb.base_quat[keys]), wb.foot_pos[keys], foot_rpy,
+            self.stance[k0:k0 + n], cen.inertia[sub].reshape(n, n_sub, 3, 3), cen.L_hat[sub].reshape(n, n_sub, 3),
+            com_vel=cen.com_vel[keys],
+        )
+
+    @cached_property
+    def evaluate(self) -> ca.Function:
+        """(x, u, contact flags, t) -> (p, v, L) of the closed form inside one interval (mapped over columns)."""
+        x, u = ca.SX.sym("x", cdm.NX), ca.SX.sym("u", cdm.NU)
+        flags, t = ca.SX.sym("c", 2), ca.SX.sym("t")
+        state = cdm.cd_mpc_interval(x, u, flags, self.mass, self.models.gravity).at(t)
+        return ca.Function("cd_at", [x, u, flags, t], list(state))
+
+    def solve(self, k0: int) -> CDPlan:
+        """Plan the window starting at key frame k0, from the previous plan where there is one."""
+        opt = self.options
+        ref = self.window_reference(k0)
+        prev = self._plan
+        if prev is None:
+            x0 = ref.x_ref[0].copy()
+            xs_init, us_init = ref.x_ref.copy(), ref.u_ref.copy()
+        else:
+            shift = k0 - prev.k0
+            if shift <= 0 or shift > len(prev.us):
+                raise ValueError(f"CD-MPC windows must advance: from key frame {prev.k0} to {k0}")
+            x0 = prev.xs[shift].copy()  # feed-forward: the previous plan's prediction
+            xs_init = np.concatenate([prev.xs[shift:], np.repeat(prev.xs[-1:], shift, 0)])
+            us_init = np.concatenate([prev.us[shift:], ref.u_ref[-shift:]])
+            xs_init[-shift:] = ref.x_ref[-shift:]
+        ocp = cdm.cd_mpc_ocp(self.models, ref, x0)
+        solver = self._solver_for(ocp)
+        start = time.perf_counter()
+        sol = solver.solve(xs_init, us_init, max_iter=opt.iterations, tol=opt.tol)
+        elapsed = 1e3 * (time.perf_counter() - start)
+        plan = CDPlan(k0, sol.xs, sol.us, np.array(ref.contacts, dtype=bool), sol.iterations, elapsed, sol.converged,
+                      sol.cost, self.evaluate)
+        if np.all(np.isfinite(sol.xs)) and np.all(np.isfinite(sol.us)):
+            self._plan = plan
+        return self._plan or plan
+
+    def _solver_for(self, ocp: OCP):
+        """A solver per sequence of contact modes (the stage models of a window), built once and
+        given each new window's data."""
+        key = tuple(id(s) for s in ocp.stages)
+        solver = self._solvers.get(key)
+        if solver is None:
+            solver = self._solvers[key] = make_solver(ocp, self.options.solver)
+        solver.ocp = ocp
+        return solver
+
+    def wrenches(self, plan: CDPlan, t) -> tuple[np.ndarray, np.ndarray]:
+        """Contact force [N] and moment [N m] per foot at times t, eq. (3) with the robot mass."""
+        force, moment = plan.wrenches(t)
+        return self.mass * force, moment

@@ -1,0 +1,197 @@
+"""WB-MPC (paper §IV-C): the short-horizon whole-body MPC, 10 steps of 20 ms.
+
+Each solve starts from the measured robot state and tracks:
+
+* the CoM position and velocity and the angular momentum of the latest CD-MPC plan,
+  through its closed form at every stage time;
+* the base rotation the CD-MPC planned at its key frames (slerp between them) and the
+  base angular velocity that eq. (2) gives for the planned angular momentum,
+  omega = I^-1 (L_cd - R L_hat), with I and L_hat of the reference motion;
+* the feet along cycloids between the CD-MPC footsteps (zero velocity at both ends);
+* the contact wrenches of eq. (3) with the CD-MPC stiffness, offset and moment;
+* the joint angles and velocities of the interpolated key poses (weight 0 on the legs,
+  which follow the feet), and zero joint accelerations.
+
+The result is a `WBSolution`: the planned trajectory with its feedback gains, applied
+as u = u* + K (x - x*) until a newer solution replaces it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from formulations.centroidal import X as CD_X
+from formulations.whole_body import Layout, wb_mpc_models
+from hmpc.mpc.cd import CDPlan, CentroidalMPC
+from hmpc.ocp import OCP
+from hmpc.reference import ReferenceMotion
+from hmpc.robot import RobotState
+from hmpc.robot_meta import SIDES
+from hmpc.rotations import matrix_to_quat, quat_exp, quat_multiply, quat_to_matrix, rpy_to_matrix, slerp
+from hmpc.solvers import make_solver
+
+
+@dataclass(frozen=True)
+class WBMPCOptions:
+    horizon: int = 10  # steps (paper Table I(a))
+    dt: float = 0.02  # s per step
+    iterations: int = 2  # per solve
+    solver: str = "cddp"
+
+
+@dataclass
+class WBSolution:
+    """A WB-MPC solution: stage k covers [t0 + k dt, t0 + (k+1) dt)."""
+
+    t0: float
+    dt: float
+    xs: np.ndarray  # (N+1, 76)
+    us: np.ndarray  # (N, 44)
+    gains: np.ndarray  # (N, 44, 76)
+    r_bar: np.ndarray  # (3, 3) the base rotation the state's q is relative to
+    iterations: int
+    solve_ms: float
+    ok: bool
+
+    def stage(self, t: float) -> tuple[int, float]:
+        """The stage holding time t and the fraction of it elapsed (clamped to the horizon)."""
+        s = (t - self.t0) / self.dt
+        k = int(np.clip(np.floor(s), 0, len(self.us) - 1))
+        return k, float(np.clip(s - k, 0.0, 1.0))
+
+    def state_at(self, t: float) -> np.ndarray:
+        k, a = self.stage(t)
+        return (1.0 - a) * self.xs[k] + a * self.xs[k + 1]
+
+    def control(self, t: float, x: np.ndarray) -> np.ndarray:
+        """u = u*_k + K_k (x - x*(t)) at time t for the measured state x (packed with this r_bar)."""
+        k, _ = self.stage(t)
+        return self.us[k] + self.gains[k] @ (x - self.state_at(t))
+
+
+@dataclass
+class WBProblem:
+    """One WB-MPC problem: the OCP, the base rotation R̄ its q is relative to, the reference wrenches."""
+
+    ocp: OCP
+    r_bar: np.ndarray
+    force: np.ndarray  # (N, 2, 3) N
+    moment: np.ndarray  # (N, 2, 3) N m
+
+
+def cycloid(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cycloid time law c(s) = s - sin(2 pi s)/(2 pi) on [0, 1] and its derivative dc/ds."""
+    s = np.clip(s, 0.0, 1.0)
+    return s - np.sin(2 * np.pi * s) / (2 * np.pi), 1.0 - np.cos(2 * np.pi * s)
+
+
+class WholeBodyMPC:
+    """The WB-MPC of a robot tracking a reference motion and CD-MPC plans."""
+
+    def __init__(self, reference: ReferenceMotion, cd: CentroidalMPC, options: WBMPCOptions | None = None):
+        self.reference, self.cd = reference, cd
+        self.robot = reference.robot
+        self.options = opt = options or WBMPCOptions()
+        self.stage_model, self.terminal_model, self.layout = wb_mpc_models(self.robot, opt.dt)
+        self.mass = self.robot.mass
+        self._solver = None  # one per WB-MPC: every problem has the same stage models
+
+    # ---- references -------------------------------------------------------------------
+    def stage_times(self, t0: float) -> np.ndarray:
+        return t0 + self.options.dt * np.arange(self.options.horizon + 1)
+
+    def feet(self, plan: CDPlan, t: np.ndarray):
+        """Sole positions, velocities, rotations and angular velocities along cycloids between footsteps."""
+        k = plan.interval(t)
+        times = plan.times
+        tau = times[k + 1] - times[k]
+        s = (t - times[k]) / tau
+        c, dc = cycloid(s)
+        pos, rpy = plan.footsteps()
+        out = {}
+        for i, side in enumerate(SIDES):
+            dp, dr = pos[k + 1, i] - pos[k, i], rpy[k + 1, i] - rpy[k, i]
+            stance = plan.contact[k, i][:, None]
+            dp, dr = np.where(stance, 0.0, dp), np.where(stance, 0.0, dr)
+            out[side] = (pos[k, i] + c[:, None] * dp, (dc / tau)[:, None] * dp,
+                         rpy_to_matrix(rpy[k, i] + c[:, None] * dr), (dc / tau)[:, None] * dr)
+        return out
+
+    def base_rotation(self, plan: CDPlan, t: np.ndarray) -> np.ndarray:
+        """The CD-MPC's base rotation (quaternions (n, 4)) at times t, slerped between its key frames."""
+        k = plan.interval(t)
+        times = plan.times
+        s = np.clip((t - times[k]) / (times[k + 1] - times[k]), 0.0, 1.0)
+        q = quat_exp(plan.xs[:, CD_X["base_rot"]])
+        quat, _ = slerp(q[k], q[k + 1], s)
+        return quat
+
+    def problem(self, t0: float, state: RobotState, plan: CDPlan) -> WBProblem:
+        lay, n = self.layout, self.options.horizon
+        r_bar = state.rot
+        t = self.stage_times(t0)
+        wb, cen = self.reference.table().at(t)
+        p, v, L = plan.centroidal(t)
+        force, moment = self.cd.wrenches(plan, t)
+        base_quat = self.base_rotation(plan, t)
+        base_rot = quat_to_matrix(base_quat)
+        l_hat_world = np.einsum("nij,nj->ni", base_rot, cen.L_hat)
+        omega = np.linalg.solve(cen.inertia, (L - l_hat_world)[..., None])[..., 0]
+        feet = self.feet(plan, t)
+        refs, params = [], []
+        for j in range(n + 1):
+            values = {
+                "com_position": p[j], "com_velocity": v[j], "angular_momentum": L[j],
+                "base_rotation": Layout.tangent(base_rot[j], r_bar), "base_angular_velocity": omega[j],
+                "joint_angle": wb.theta[j], "joint_velocity": wb.dtheta[j],
+            }
+            for i, side in enumerate(SIDES):
+                pos, vel, rot, ang = (a[j] for a in feet[side])
+                values |= {f"foot_position_{side}": pos, f"foot_velocity_{side}": vel,
+                           f"foot_angular_velocity_{side}": ang}
+                if j < n:
+                    values |= {f"foot_force_{side}": force[j, i], f"foot_moment_{side}": moment[j, i]}
+            refs.append(lay.reference(values, terminal=(j == n)))
+            params.append(lay.parameters(r_bar, {side: feet[side][2][j] for side in SIDES}))
+        x0 = lay.pack_state(state, r_bar)
+        ocp = OCP([self.stage_model] * n, self.terminal_model, x0, params, refs)
+        return WBProblem(ocp, r_bar, force[:n], moment[:n])
+
+    # ---- solving ----------------------------------------------------------------------
+    def initial_guess(self, problem: WBProblem, t0: float, warm: WBSolution | None):
+        """The previous solution resampled at the new stage times and re-expressed for the new R̄;
+        without one, the measured state held and the reference wrenches."""
+        lay, n, ocp = self.layout, self.options.horizon, problem.ocp
+        if warm is None:
+            xs = np.repeat(ocp.x0[None], n + 1, 0)
+            us = np.zeros((n, lay.nu))
+            for i, side in enumerate(SIDES):
+                us[:, lay.u[f"f_{side}"]] = problem.force[:, i]
+                us[:, lay.u[f"eta_{side}"]] = problem.moment[:, i]
+            return xs, us
+        t = self.stage_times(t0)
+        xs = np.array([warm.state_at(tj) for tj in t])
+        us = np.array([warm.us[warm.stage(tj)[0]] for tj in t[:-1]])
+        q = lay.x["q"]
+        rots = quat_to_matrix(quat_multiply(quat_exp(xs[:, q]), matrix_to_quat(warm.r_bar)))
+        xs[:, q] = [Layout.tangent(r, problem.r_bar) for r in rots]
+        xs[0] = ocp.x0
+        return xs, us
+
+    def solve(self, t0: float, state: RobotState, plan: CDPlan, warm: WBSolution | None = None) -> WBSolution:
+        opt = self.options
+        start = time.perf_counter()
+        problem = self.problem(t0, state, plan)
+        xs, us = self.initial_guess(problem, t0, warm)
+        if self._solver is None:
+            self._solver = make_solver(problem.ocp, opt.solver)
+        solver = self._solver
+        solver.ocp = problem.ocp
+        sol = solver.solve(xs, us, max_iter=opt.iterations, tol=1e-10)
+        elapsed = 1e3 * (time.perf_counter() - start)
+        ok = bool(np.all(np.isfinite(sol.xs)) and np.all(np.isfinite(sol.us)))
+        gains = sol.gains if sol.gains is not None else np.zeros((opt.horizon, self.layout.nu, self.layout.nx))
+        return WBSolution(t0, opt.dt, sol.xs, sol.us, gains, state.rot.copy(), sol.iterations, elapsed, ok)
