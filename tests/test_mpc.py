@@ -1,0 +1,92 @@
+"""The hybrid MPC: CD-MPC plans, WB-MPC solutions, the staggered schedule, determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from formulations.centroidal import U, X
+from hmpc import choreography
+from hmpc.dance import dance
+from hmpc.mpc.cd import CentroidalMPC
+from hmpc.mpc.hybrid import HybridController, HybridOptions
+from hmpc.reference import ReferenceMotion
+from hmpc.robot_meta import SIDES
+
+
+@pytest.fixture(scope="module")
+def reference(robot):
+    return ReferenceMotion(choreography.load("part1", robot), robot)
+
+
+@pytest.fixture(scope="module")
+def plans(reference):
+    cd = CentroidalMPC(reference)
+    return cd, [cd.solve(k) for k in range(4)]
+
+
+def test_cd_plan_is_consistent(plans):
+    cd, (first, *later) = plans
+    for plan in (first, *later):
+        # the closed form evaluated at the planned key times gives the planned states
+        p, v, L = plan.centroidal(plan.times[1:-1] - 1e-12)
+        assert p == pytest.approx(plan.xs[1:-1, X["p"]], abs=1e-6)
+        assert L == pytest.approx(plan.xs[1:-1, X["L"]], abs=1e-5)
+        force, _ = cd.wrenches(plan, plan.times[:-1] + 1e-3)
+        pos, _ = plan.footsteps()
+        for i, side in enumerate(SIDES):
+            swing = ~plan.contact[:, i]
+            assert np.all(force[swing, i] == 0.0)  # no force on a swing foot
+            stance = plan.contact[:, i]
+            assert np.abs(pos[1:][stance, i] - pos[:-1][stance, i]).max(initial=0.0) < 1e-9  # stance feet stay
+        assert np.all(plan.us[:, U["tau"]] > 0.0)
+
+
+def test_cd_mpc_is_a_feed_forward_filter(plans):
+    _, (first, second, *_) = plans
+    assert second.k0 == first.k0 + 1
+    assert second.xs[0] == pytest.approx(first.xs[1], abs=0.0)  # starts from its own previous plan
+
+
+def test_cd_mpc_lowers_the_angular_momentum(robot):
+    """The paper's point: the CD-MPC cancels the local angular momentum with the base rotation."""
+    ref = ReferenceMotion(choreography.load(None, robot), robot)
+    cd = CentroidalMPC(ref)
+    table = ref.table()
+    k0 = int(np.argmax([np.abs(table.at(t)[1].L).max() for t in ref.choreo.times[:-1]]))
+    k0 = max(k0 - 2, 0)
+    plan = cd.solve(k0)
+    t = np.linspace(plan.times[0], plan.times[8], 400)
+    _, _, L_cd = plan.centroidal(t)
+    L_ref = table.at(t)[1].L
+    assert np.linalg.norm(L_cd, axis=1).max() < 0.5 * np.linalg.norm(L_ref, axis=1).max()
+
+
+def test_schedule_staggers_and_applies_the_newest(reference):
+    ctrl = HybridController(reference, HybridOptions())
+    state = ctrl.initial_state()
+    for i in range(30):
+        ctrl.update(i * 0.001, state)
+    starts = [r.start for r in ctrl.records if r.kind == "wb"]
+    assert starts[:4] == pytest.approx([0.0, 0.004, 0.008, 0.012])  # start-up solve, then every 4 ms
+    threads = [r.thread for r in ctrl.records if r.kind == "wb"][1:]
+    assert threads[:6] == [1, 2, 3, 4, 0, 1]  # five threads in turn
+    # at 29 ms the solves released are those started at least 20 ms before: the newest started at 8 ms
+    assert ctrl.applied.t0 == pytest.approx(0.008)
+
+
+def test_simulation_mode_reproduces_bit_for_bit(tmp_path, robot):
+    choreo = choreography.load("part1", robot)
+    runs = [dance(robot, choreo, tmp_path / f"run{i}", duration=0.12, progress=False) for i in range(2)]
+    logs = [np.load(r.log_path) for r in runs]
+    for name in ("theta", "tau", "com", "zmp"):
+        assert np.array_equal(logs[0][name], logs[1][name], equal_nan=True), name
+    assert not runs[0].summary["fell"]
+
+
+@pytest.mark.slow
+def test_dances_the_first_seconds_of_the_builtin_dance(tmp_path, robot):
+    result = dance(robot, choreography.load(None, robot), tmp_path / "dance", duration=3.0, progress=False)
+    s = result.summary
+    assert not s["fell"], s["fall"]
+    assert s["com_rms_err"] < 0.05 and s["zmp_in_support"] > 0.9
