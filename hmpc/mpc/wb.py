@@ -40,6 +40,7 @@ class WBMPCOptions:
     dt: float = 0.02  # s per step
     iterations: int = 2  # per solve
     solver: str = "cddp"
+    weights: tuple[tuple[str, float], ...] = ()  # overrides of Table I(c), e.g. (("joint_acceleration", 1.0),)
 
 
 @dataclass
@@ -95,7 +96,7 @@ class WholeBodyMPC:
         self.reference, self.cd = reference, cd
         self.robot = reference.robot
         self.options = opt = options or WBMPCOptions()
-        self.stage_model, self.terminal_model, self.layout = wb_mpc_models(self.robot, opt.dt)
+        self.stage_model, self.terminal_model, self.layout = wb_mpc_models(self.robot, opt.dt, dict(opt.weights))
         self.mass = self.robot.mass
         self._solver = None  # one per WB-MPC: every problem has the same stage models
 
