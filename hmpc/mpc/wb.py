@@ -40,7 +40,16 @@ class WBMPCOptions:
     dt: float = 0.02  # s per step
     iterations: int = 2  # per solve
     solver: str = "cddp"
-    weights: tuple[tuple[str, float], ...] = ()  # overrides of Table I(c), e.g. (("joint_acceleration", 1.0),)
+    # Overrides of the paper's Table I(c) weights (on our normalized variables). With the table's
+    # values the contact wrenches (200) dominate the CoM (5) and the joint accelerations (100) the
+    # joint angles (10) so much that our robot drifts and falls within 3 s: its normalization
+    # differs from the paper's, which it does not give. These were tuned on the built-in dance:
+    # the wrench weights stay, the CoM, base and feet weigh more, joint accelerations less.
+    weights: tuple[tuple[str, float], ...] = (
+        ("com_position", 1000.0), ("com_velocity", 200.0), ("base_rotation", 100.0),
+        ("base_angular_velocity", 20.0), ("foot_position", 100.0), ("foot_rotation", 100.0),
+        ("joint_acceleration", 1.0),
+    )
 
 
 @dataclass
