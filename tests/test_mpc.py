@@ -34,7 +34,7 @@ def test_cd_plan_is_consistent(plans):
         assert L == pytest.approx(plan.xs[1:-1, X["L"]], abs=1e-5)
         force, _ = cd.wrenches(plan, plan.times[:-1] + 1e-3)
         pos, _ = plan.footsteps()
-        for i, side in enumerate(SIDES):
+        for i in range(len(SIDES)):
             swing = ~plan.contact[:, i]
             assert np.all(force[swing, i] == 0.0)  # no force on a swing foot
             stance = plan.contact[:, i]
@@ -90,3 +90,12 @@ def test_dances_the_first_seconds_of_the_builtin_dance(tmp_path, robot):
     s = result.summary
     assert not s["fell"], s["fall"]
     assert s["com_rms_err"] < 0.05 and s["zmp_in_support"] > 0.9
+
+
+@pytest.mark.slow
+def test_dances_the_first_seconds_of_a_shared_sequence(tmp_path, robot):
+    from conftest import reference_file
+
+    choreo = choreography.load(reference_file("choreonoid", "motion", "boxstep.pseq"), robot)
+    result = dance(robot, choreo, tmp_path / "boxstep", duration=3.0, progress=False)
+    assert not result.summary["fell"], result.summary["fall"]
