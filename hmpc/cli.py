@@ -98,10 +98,12 @@ def _robot_import_body(args: argparse.Namespace) -> tuple[dict, str]:
 
 def _choreo_info(args: argparse.Namespace) -> tuple[dict, str]:
     from hmpc import choreography
+    from hmpc.reference import ReferenceMotion
     from hmpc.robot import Robot
 
     robot = Robot.load(args.robot)
     choreo = choreography.load(args.choreo, robot)
+    ReferenceMotion(choreo, robot)  # every key frame kinematically valid: the legs reach the feet within limits
     speed, fastest = choreography.max_joint_speed(choreo)
     lifts = choreo.lift_offs()
     info = {

@@ -117,6 +117,13 @@ def test_bad_yaml_is_reported_with_file_and_key_frame(tmp_path, robot, damage, f
     assert fragment in text and str(path) in text and "key frame 2" in text and "\n" not in text
 
 
+def test_a_foot_the_leg_cannot_reach_is_bad_input(tmp_path):
+    doc = _step_doc()
+    doc["keyframes"][3]["left_foot"]["pos"] = [0.5, 0.08, 0.0]  # half a metre ahead of the hip
+    path = _write(tmp_path, doc)
+    assert_bad_input(hmpc("choreo", "check", path), str(path), "key frame 3", "left leg cannot reach")
+
+
 def test_bad_yaml_via_cli(tmp_path):
     path = _write(tmp_path, _damaged(("time",), 0.4)(_step_doc()))
     assert_bad_input(hmpc("choreo", "check", path), str(path), "key frame 2", "does not increase")
