@@ -69,6 +69,7 @@ class HybridController:
         self.cd = CentroidalMPC(reference, opt.cd)
         self.wb = WholeBodyMPC(reference, self.cd, opt.wb)
         self.inverse_dynamics = InverseDynamics(self.robot)
+        reference.table()  # the reference grid every WB-MPC problem reads: built before any solve is timed
         self.key_times = reference.choreo.times
         self.plan: CDPlan | None = None
         self.applied: WBSolution | None = None
