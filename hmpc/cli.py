@@ -18,6 +18,7 @@ from pathlib import Path
 from hmpc.errors import InputError
 
 EXAMPLES = {
+    "codegen": "hmpc codegen --out build/c_tree --json\n  cd build/c_tree && make -j2 test",
     "dance": "hmpc dance --duration 5 --out runs/first\n"
              "  hmpc dance ../shared/reference/choreonoid/motion/boxstep.pseq --out runs/boxstep --json",
     "choreo info": "hmpc choreo info --json\n  hmpc choreo info ../shared/reference/choreonoid/motion/boxstep.pseq",
@@ -187,6 +188,26 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
     return s, "\n".join(lines)
 
 
+def _codegen(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc.deploy import write_tree
+    from hmpc.robot import Robot
+
+    robot = Robot.load(args.robot)
+    res = write_tree(robot, Path(args.out), compile_check=not args.no_check, include=args.include)
+    info = {"out": str(res.out), "robot": robot.name, "functions": res.functions, "compile_s": res.compile_s,
+            "cached": res.cached, "checked": not args.no_check, "files": res.files}
+    if res.cached:
+        status = "unchanged (same content hash), nothing rebuilt"
+    elif args.no_check:
+        status = "written, not built (--no-check)"
+    else:
+        status = f"built and checked by `make test` in {res.compile_s:.1f} s"
+    lines = [f"C tree {res.out}: {len(res.functions)} functions of {robot.name}, {status}",
+             "  " + " ".join(res.functions),
+             f"  to build and check it without Python: cd {res.out} && make -j2 test"]
+    return info, "\n".join(lines)
+
+
 def _add_choreo_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("choreo", nargs="?", default=None, metavar="CHOREO",
                    help="built-in name, hmpc YAML or Choreonoid .pseq (default: the built-in dance)")
@@ -241,6 +262,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="sim: latency emulated in simulation time, reproducible (default); realtime: wall clock")
     p.add_argument("--debug", action="store_true", help="one WB-MPC thread, zero latency")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    p = command(sub, "codegen", "codegen", _codegen,
+                "Write a self-contained C tree of the robot's CD-MPC and WB-MPC model functions and the DDP solver "
+                "(generated sources, hmpc_models.h, a Makefile whose `make test` checks them against Python's values "
+                "without Python), then build and check it; an unchanged tree is not rebuilt (compile_s 0).")
+    p.add_argument("--robot", default=None, metavar="ROBOT", help="robot name or path (default: humanoid32)")
+    p.add_argument("--out", required=True, metavar="DIR", help="directory of the tree: new, empty or an earlier tree")
+    p.add_argument("--include", default="cd,wb", metavar="FAMILIES", help="cd, wb or cd,wb (default cd,wb)")
+    p.add_argument("--no-check", action="store_true", help="write the tree only; do not run `make test`")
 
     choreo = sub.add_parser("choreo", help="inspect, check and import key-pose choreographies",
                             description="Inspect, check and import key-pose choreographies.")

@@ -44,7 +44,8 @@ def test_robot_bad_input(args, fragments):
 
 
 def test_every_command_has_help_with_example():
-    for args in (("robot", "info"), ("robot", "check"), ("robot", "import-body")):
+    for args in (("robot", "info"), ("robot", "check"), ("robot", "import-body"), ("choreo", "info"),
+                 ("choreo", "check"), ("choreo", "import"), ("dance",), ("codegen",)):
         res = hmpc(*args, "--help")
         assert res.code == 0 and "example:" in res.stdout and "hmpc " + " ".join(args) in res.stdout
 

@@ -1,0 +1,293 @@
+/*
+ * hmpc deployment tree: check the compiled model functions, and a DDP solve over them, against the
+ * reference values that Python (hmpc.deploy) computed and wrote into reference.txt. Plain C99.
+ *
+ *   usage: test_main [reference.txt]      exit 0: every check passed, 1: a mismatch, 2: unreadable file
+ *
+ * reference.txt is whitespace-separated text. After the header "hmpc-reference 1" come blocks:
+ *
+ *   function NAME CASES      then per case, per input i:  in i NNZ v_1 .. v_NNZ
+ *                                           per output i: out i NNZ v_1 .. v_NNZ
+ *   ddp PREFIX N NX NU NPAR NY NPAR_N NY_N   a solve with PREFIX_linearization, _rollout, _terminal_linearization
+ *                                           and _terminal_cost; then the keyed vectors options (max_iter, tol,
+ *                                           mu0, mu_min, mu_max, mu_factor, alpha_min, accept_ratio,
+ *                                           merit_rho: hmpc_ddp_options), x0, params,
+ *                                           refs, weights, xs, us (the initial guess), then "result STATUS
+ *                                           ITERATIONS COST MAX_DEFECT" and the keyed xs, us, gains (N x nu x
+ *                                           nx, row-major per stage) of the result
+ *   end
+ *
+ * Values are written as Python's repr (the shortest decimal that reads back exactly), so strtod reads
+ * back the very doubles Python had.
+ *
+ * Tolerances. The generated C is a statement-by-statement translation of the CasADi SX algorithm that
+ * Python evaluated (CasADi's virtual machine runs the same operations in the same order in double
+ * precision), and the Makefile compiles it with -ffp-contract=off (no fused multiply-add) and without
+ * -ffast-math, so on the machine that wrote the tree the results are bitwise equal (error 0). What may
+ * differ elsewhere is the last bit of libm's sin/cos/exp; propagated through the straight-line code
+ * that stays at a few ulps of the larger operands. The test accepts |c - r| <= RTOL * max(1, |r|):
+ * relative above 1, absolute below (entries that are zero or tiny by cancellation), RTOL = 1e-12.
+ * The DDP solve is compared with hmpc's Python DDP (numpy linear algebra, another summation order, so
+ * it agrees to round-off amplified by the conditioning of the Riccati recursion, not bitwise):
+ * iterations and status must be equal, trajectories and cost within DDP_RTOL = 1e-8 in the same sense.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "ddp.h"
+#include "hmpc_models.h"
+
+#define RTOL 1e-12
+#define DDP_RTOL 1e-8
+#define TOKEN 128
+
+static FILE *ref_file;
+static const char *ref_path;
+
+static void bad_file(const char *what) {
+    fprintf(stderr, "test_main: %s: %s\n", ref_path, what);
+    exit(2);
+}
+
+static int next_token(char *buf) {
+    return fscanf(ref_file, "%127s", buf) == 1;
+}
+
+static void expect(const char *word) {
+    char buf[TOKEN];
+    if (!next_token(buf) || strcmp(buf, word) != 0) {
+        char msg[2 * TOKEN + 32];
+        snprintf(msg, sizeof msg, "expected \"%s\"", word);
+        bad_file(msg);
+    }
+}
+
+static double next_double(void) {
+    char buf[TOKEN], *end;
+    if (!next_token(buf)) bad_file("unexpected end of file");
+    double v = strtod(buf, &end);
+    if (*end != '\0') bad_file("a number is malformed");
+    return v;
+}
+
+static long next_long(void) {
+    char buf[TOKEN], *end;
+    if (!next_token(buf)) bad_file("unexpected end of file");
+    long v = strtol(buf, &end, 10);
+    if (*end != '\0') bad_file("an integer is malformed");
+    return v;
+}
+
+static void *alloc(size_t n, size_t size) {
+    void *p = calloc(n ? n : 1, size);
+    if (!p) {
+        fprintf(stderr, "test_main: out of memory\n");
+        exit(2);
+    }
+    return p;
+}
+
+/* Number of stored entries of a CasADi sparsity pattern ({nrow, ncol, 1} is CasADi's dense shorthand). */
+static casadi_int nnz(const casadi_int *sp) {
+    return sp[2] == 1 ? sp[0] * sp[1] : sp[2 + sp[1]];
+}
+
+/* Read "KEY n v_1 .. v_n" into a new array of `expected` values. */
+static double *read_vector(const char *key, long expected) {
+    expect(key);
+    if (next_long() != expected) {
+        char msg[TOKEN + 64];
+        snprintf(msg, sizeof msg, "\"%s\" does not have %ld values", key, expected);
+        bad_file(msg);
+    }
+    double *v = alloc((size_t)expected, sizeof(double));
+    for (long i = 0; i < expected; ++i) v[i] = next_double();
+    return v;
+}
+
+/* The relative-ish error of c against the reference r (see the top of the file); NaN matches NaN. */
+static double error(double c, double r) {
+    if (isnan(r) || isnan(c)) return isnan(r) && isnan(c) ? 0.0 : INFINITY;
+    if (isinf(r) || isinf(c)) return c == r ? 0.0 : INFINITY;
+    return fabs(c - r) / fmax(1.0, fabs(r));
+}
+
+/* ------------------------------------------------------------------ one function, CASES inputs */
+
+static int check_function(const char *name, long cases) {
+    const hmpc_function *f = hmpc_find_function(name);
+    if (!f) {
+        printf("FAIL %-32s not in this library\n", name);
+        return 1;
+    }
+    casadi_int sz_arg, sz_res, sz_iw, sz_w;
+    f->work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+    casadi_int n_in = f->n_in(), n_out = f->n_out();
+    const casadi_real **arg = alloc((size_t)sz_arg, sizeof(*arg));
+    casadi_real **res = alloc((size_t)sz_res, sizeof(*res));
+    casadi_int *iw = alloc((size_t)sz_iw, sizeof(*iw));
+    casadi_real *w = alloc((size_t)sz_w, sizeof(*w));
+    double **inputs = alloc((size_t)n_in, sizeof(double *)), **outputs = alloc((size_t)n_out, sizeof(double *));
+    for (casadi_int i = 0; i < n_in; ++i) arg[i] = inputs[i] = alloc((size_t)nnz(f->sparsity_in(i)), sizeof(double));
+    for (casadi_int i = 0; i < n_out; ++i) res[i] = outputs[i] = alloc((size_t)nnz(f->sparsity_out(i)), sizeof(double));
+    double worst = 0.0;
+    int failed = 0;
+    char where[256] = "";
+    for (long c = 0; c < cases; ++c) {
+        for (casadi_int i = 0; i < n_in; ++i) {
+            expect("in");
+            casadi_int n = nnz(f->sparsity_in(i));
+            if (next_long() != i || next_long() != n) bad_file("an input block does not match the function");
+            for (casadi_int j = 0; j < n; ++j) inputs[i][j] = next_double();
+        }
+        int status = f->eval(arg, res, iw, w, 0);
+        for (casadi_int i = 0; i < n_out; ++i) {
+            expect("out");
+            casadi_int n = nnz(f->sparsity_out(i));
+            if (next_long() != i || next_long() != n) bad_file("an output block does not match the function");
+            for (casadi_int j = 0; j < n; ++j) {
+                double r = next_double(), e = status ? INFINITY : error(outputs[i][j], r);
+                if (e > worst || (e != e)) {
+                    worst = e;
+                    snprintf(where, sizeof where, "case %ld, output %s entry %lld: got %.17g, expected %.17g",
+                             c, f->name_out(i), (long long)j, outputs[i][j], r);
+                }
+                if (!(e <= RTOL)) failed = 1;
+            }
+        }
+    }
+    if (failed)
+        printf("FAIL %-32s %ld cases, max error %.1e > %.0e (%s)\n", name, cases, worst, RTOL, where);
+    else
+        printf("ok   %-32s %ld cases, max error %.1e\n", name, cases, worst);
+    for (casadi_int i = 0; i < n_in; ++i) free(inputs[i]);
+    for (casadi_int i = 0; i < n_out; ++i) free(outputs[i]);
+    free(inputs), free(outputs), free(arg), free(res), free(iw), free(w);
+    return failed;
+}
+
+/* ------------------------------------------------------------------ one DDP solve */
+
+static const hmpc_function *need(const char *prefix, const char *suffix) {
+    char name[TOKEN + 32];
+    snprintf(name, sizeof name, "%s_%s", prefix, suffix);
+    const hmpc_function *f = hmpc_find_function(name);
+    if (!f) {
+        printf("FAIL ddp %-28s %s is not in this library\n", prefix, name);
+        exit(1);
+    }
+    return f;
+}
+
+static void max_work(const hmpc_function *f, hmpc_ddp_problem *pb) {
+    casadi_int a, r, i, w;
+    f->work(&a, &r, &i, &w);
+    pb->sz_arg = a > pb->sz_arg ? a : pb->sz_arg;
+    pb->sz_res = r > pb->sz_res ? r : pb->sz_res;
+    pb->sz_iw = i > pb->sz_iw ? i : pb->sz_iw;
+    pb->sz_w = w > pb->sz_w ? w : pb->sz_w;
+}
+
+static double worst_error(long n, const double *c, const double *r, double worst) {
+    for (long i = 0; i < n; ++i) {
+        double e = error(c[i], r[i]);
+        if (!(e <= worst)) worst = e;
+    }
+    return worst;
+}
+
+static const char *status_name(long status) {
+    static const char *names[] = {"converged", "max_iter", "regularization_exceeded", "line_search_failed"};
+    return status >= 0 && status <= 3 ? names[status] : status == HMPC_DDP_EVAL_FAILED ? "eval_failed" : "?";
+}
+
+static int check_ddp(const char *prefix) {
+    long N = next_long(), nx = next_long(), nu = next_long(), npar = next_long(), ny = next_long();
+    long npar_N = next_long(), ny_N = next_long();
+    const hmpc_function *lin = need(prefix, "linearization"), *roll = need(prefix, "rollout");
+    const hmpc_function *term_lin = need(prefix, "terminal_linearization");
+    const hmpc_function *term_cost = need(prefix, "terminal_cost");
+    if (nnz(lin->sparsity_in(0)) != nx || nnz(lin->sparsity_in(1)) != nu || nnz(lin->sparsity_in(2)) != npar ||
+        nnz(lin->sparsity_in(3)) != ny || nnz(term_lin->sparsity_in(1)) != npar_N ||
+        nnz(term_lin->sparsity_in(2)) != ny_N)
+        bad_file("the sizes of a ddp block do not match its functions");
+    double *o = read_vector("options", 9);
+    double *x0 = read_vector("x0", nx);
+    double *params = read_vector("params", N * npar + npar_N);
+    double *refs = read_vector("refs", N * ny + ny_N), *weights = read_vector("weights", N * ny + ny_N);
+    double *xs = read_vector("xs", (N + 1) * nx), *us = read_vector("us", N * nu);
+    expect("result");
+    long status_ref = next_long(), iterations_ref = next_long();
+    double cost_ref = next_double(), defect_ref = next_double();
+    double *xs_ref = read_vector("xs", (N + 1) * nx), *us_ref = read_vector("us", N * nu);
+    double *gains_ref = read_vector("gains", N * nu * nx);
+
+    hmpc_ddp_model model = {(hmpc_casadi_fn)lin->eval, (hmpc_casadi_fn)roll->eval};
+    int *stage_model = alloc((size_t)N, sizeof(int));
+    hmpc_int *p_offset = alloc((size_t)N + 2, sizeof(hmpc_int)), *y_offset = alloc((size_t)N + 2, sizeof(hmpc_int));
+    for (long k = 0; k <= N + 1; ++k) {
+        p_offset[k] = k <= N ? k * npar : N * npar + npar_N;
+        y_offset[k] = k <= N ? k * ny : N * ny + ny_N;
+    }
+    hmpc_ddp_problem pb = {(int)N, (int)nx, (int)nu, (int)(ny > ny_N ? ny : ny_N), &model, stage_model,
+                           (hmpc_casadi_fn)term_lin->eval, (hmpc_casadi_fn)term_cost->eval, p_offset, y_offset,
+                           0, 0, 0, 0};
+    max_work(lin, &pb), max_work(roll, &pb), max_work(term_lin, &pb), max_work(term_cost, &pb);
+    int max_iter = (int)o[0];
+    hmpc_ddp_options opt = {max_iter, o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8]};
+    double *gains = alloc((size_t)(N * nu * nx), sizeof(double));
+    double *alphas = alloc((size_t)max_iter + 1, sizeof(double));
+    hmpc_ddp_result result;
+    memset(&result, 0, sizeof result);
+    result.alphas = alphas;
+    void *work = alloc(hmpc_ddp_work_size(&pb), 1);
+    clock_t start = clock();
+    int status = hmpc_ddp_solve(&pb, &opt, x0, params, refs, weights, xs, us, gains, &result, work);
+    double ms = 1e3 * (double)(clock() - start) / CLOCKS_PER_SEC;
+    double worst = worst_error((N + 1) * nx, xs, xs_ref, 0.0);
+    worst = worst_error(N * nu, us, us_ref, worst);
+    if (result.has_policy) worst = worst_error(N * nu * nx, gains, gains_ref, worst);
+    worst = worst_error(1, &result.cost, &cost_ref, worst);
+    worst = worst_error(1, &result.max_defect, &defect_ref, worst);
+    int failed = status != status_ref || result.iterations != iterations_ref || !(worst <= DDP_RTOL);
+    printf("%s ddp %-28s N %ld, %s (expected %s), %d iterations (expected %ld), cost %.6e, max error %.1e%s, "
+           "%.2f ms\n", failed ? "FAIL" : "ok  ", prefix, N, status_name(status), status_name(status_ref),
+           result.iterations, iterations_ref, result.cost, worst, worst <= DDP_RTOL ? "" : " > 1e-8", ms);
+    free(o), free(x0), free(params), free(refs), free(weights), free(xs), free(us);
+    free(xs_ref), free(us_ref), free(gains_ref);
+    free(stage_model), free(p_offset), free(y_offset), free(gains), free(alphas), free(work);
+    return failed;
+}
+
+int main(int argc, char **argv) {
+    ref_path = argc > 1 ? argv[1] : "reference.txt";
+    ref_file = fopen(ref_path, "r");
+    if (!ref_file) bad_file("cannot open");
+    expect("hmpc-reference");
+    if (next_long() != 1) bad_file("unknown format version");
+    printf("hmpc deployment tree of %s: %d functions, checking against %s\n", HMPC_ROBOT, hmpc_n_functions,
+           ref_path);
+    int failures = 0, checks = 0;
+    char word[TOKEN], name[TOKEN];
+    for (;;) {
+        if (!next_token(word)) bad_file("missing \"end\"");
+        if (strcmp(word, "end") == 0) break;
+        if (!next_token(name)) bad_file("unexpected end of file");
+        if (strcmp(word, "function") == 0) {
+            long cases = next_long();
+            failures += check_function(name, cases);
+        } else if (strcmp(word, "ddp") == 0) {
+            failures += check_ddp(name);
+        } else {
+            bad_file("expected \"function\", \"ddp\" or \"end\"");
+        }
+        ++checks;
+    }
+    fclose(ref_file);
+    if (checks == 0) bad_file("no checks");
+    printf("%s: %d of %d checks passed\n", failures ? "FAILED" : "passed", checks - failures, checks);
+    return failures ? 1 : 0;
+}

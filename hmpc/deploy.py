@@ -1,0 +1,552 @@
+"""A self-contained C tree of a robot's CD-MPC and WB-MPC model functions and the DDP solver (no Python).
+
+`write_tree(robot, out)` writes into `out`:
+
+- one generated C file per function (CasADi `CodeGenerator`, casadi_real double, casadi_int long long), for
+  each family (cd: `cd_mpc_models(robot.mass)`, wb: `wb_mpc_models(robot)`):
+  FAMILY_dynamics, FAMILY_output (the stage model), FAMILY_terminal_output (the terminal model) and the DDP's
+  functions of them, exactly those `hmpc.solvers.ddp.compiled` builds and `CDDP` compiles (renamed, outputs
+  dense): FAMILY_linearization, FAMILY_rollout, FAMILY_terminal_linearization, FAMILY_terminal_cost;
+- `hmpc_models.h` (CasADi's declarations of every function, their input and output sizes, the model sizes,
+  a table `hmpc_functions` of them) and `hmpc_models.c` (that table);
+- `ddp.c`, `ddp.h`: the DDP solver of `hmpc.solvers.cddp`, which takes the generated functions as pointers;
+- `reference.txt`: every function evaluated by CasADi in Python at `CASES` seeded random inputs near an
+  operating point, and per family one short DDP solve by the Python `DDP` (its data and result);
+- `test_main.c`, which reads `reference.txt` and checks the compiled functions and the C DDP against it;
+- a `Makefile` (`make`: libhmpc_models.a; `make test`: the check; flags per file size, see codegen/Makefile.in)
+  and README.txt.
+
+Cache: `.hmpc_tree.json` in the tree keeps its content hash (every file but reference.txt, which follows
+from them and this module's source, which is hashed too; the compiler's version) and whether `make test`
+passed. A second `write_tree` with the same hash does nothing and reports compile_s = 0 (when the tree was
+written but not yet checked, it only runs the check). Otherwise the earlier tree's files and build products
+are removed, the tree is written and, with compile_check, `make -jN test` runs: compile_s is its wall time.
+A directory that is not empty and holds no tree is refused (nothing of the user's is overwritten).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from hmpc.errors import InputError
+from hmpc.ocp import OCP, StageModel, TerminalModel
+from hmpc.robot import Robot
+from hmpc.solvers.ddp import DDP, DDPOptions, compiled
+
+FAMILIES = ("cd", "wb")
+TEMPLATES = Path(__file__).resolve().parents[1] / "codegen"  # ddp.c, ddp.h, Makefile.in, test_main.c
+STAMP = ".hmpc_tree.json"
+LARGE_SOURCE = 100_000  # bytes of generated C above which a file compiles at the Makefile's OPT_LARGE
+CASES = 3  # reference inputs per function
+SEED = 0
+DDP_N = 3  # stages of the reference DDP solve
+DDP_OPTIONS = DDPOptions(max_iter=3, tol=1e-10)  # stops at max_iter, far from the tolerance (no borderline test)
+STATUS_CODES = {"converged": 0, "max_iter": 1, "regularization_exceeded": 2, "line_search_failed": 3}
+BUILD_PRODUCTS = ("libhmpc_models.a", "libhmpc_models.so", "test_main", "test_main.o")
+
+# names of the inputs and outputs of the DDP functions (hmpc.solvers.ddp._build_stage / _build_terminal)
+_IO = {
+    "linearization": (("x", "u", "p", "ref", "w"), ("F", "F_x", "F_u", "r", "r_x", "r_u")),
+    "rollout": (("x_hat", "x", "u", "k", "K", "d_next", "p", "ref", "w", "alpha"), ("x_hat_next", "u_hat", "cost")),
+    "terminal_linearization": (("x", "p", "ref", "w"), ("r", "r_x")),
+    "terminal_cost": (("x", "p", "ref", "w"), ("cost",)),
+    "dynamics": (("x", "u", "p"), ("x_next",)),
+    "output": (("x", "u", "p"), ("y",)),
+    "terminal_output": (("x", "p"), ("y",)),
+}
+_DOC = {
+    "dynamics": "x+ = F(x, u, p): the stage dynamics",
+    "output": "y(x, u, p): the stage output (the cost is 1/2 |w .* (y - ref)|^2)",
+    "terminal_output": "y_N(x, p): the terminal output",
+    "linearization": "r = w .* (y - ref); F and the Jacobians F_x, F_u, r_x, r_u (DDP linearization)",
+    "rollout": "one stage of the DDP forward pass: u^ = u + alpha k + K (x^ - x), "
+               "x^+ = F(x^, u^, p) - (1 - alpha) d+, cost 1/2 |w .* (y(x^, u^, p) - ref)|^2",
+    "terminal_linearization": "r = w .* (y_N - ref) and r_x",
+    "terminal_cost": "1/2 |w .* (y_N(x, p) - ref)|^2",
+}
+
+
+@dataclass
+class DeployResult:
+    """What `write_tree` did: the tree, its function names, the check build's wall time [s] (0: cached)."""
+
+    out: Path
+    functions: list[str]
+    compile_s: float
+    files: list[str]
+    cached: bool = False
+    log: str = ""  # the output of `make test` (empty when cached or not built)
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One operating point of a family: stage (x, u, p) and terminal p."""
+
+    x: np.ndarray
+    u: np.ndarray
+    p: np.ndarray
+    p_terminal: np.ndarray
+
+
+@dataclass
+class Family:
+    """The models of one MPC (cd or wb), its reference operating points and its sizes for the header."""
+
+    name: str
+    stage: StageModel
+    terminal: TerminalModel
+    samples: list[Sample]
+    sizes: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One function of the tree."""
+
+    name: str
+    kind: str
+    family: str
+    fn: ca.Function
+
+
+# ---------------------------------------------------------------- the models and their operating points
+
+
+def _rotation(rng: np.random.Generator, scale: float) -> np.ndarray:
+    from hmpc import rotations
+
+    return rotations.quat_to_matrix(rotations.quat_exp(rng.normal(scale=scale, size=3)))
+
+
+def cd_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
+    """CD-MPC models of the robot's mass; operating points near standing, in double and single support."""
+    from formulations import centroidal as cd
+
+    models = cd.cd_mpc_models(robot.mass)
+    rng = np.random.default_rng(seed)
+    modes = [(True, True), (True, False), (False, True)]
+    samples = []
+    for k in range(cases):
+        contact = modes[k % len(modes)]
+        x = np.zeros(cd.NX)
+        x[cd.X["p"]] = [0.0, 0.0, 0.9] + rng.normal(scale=0.02, size=3)
+        x[cd.X["v"]], x[cd.X["L"]] = rng.normal(scale=0.1, size=3), rng.normal(scale=0.5, size=3)
+        x[cd.X["t"]], x[cd.X["base_rot"]] = 0.2 * k, rng.normal(scale=0.1, size=3)
+        u = np.zeros(cd.NU)
+        u[cd.U["tau"]] = 0.3 + 0.1 * rng.random()
+        lam = cd.static_stiffness(0.9, sum(contact))
+        for side, y, c in zip(cd.FEET, (0.1, -0.1), contact):
+            x[cd.X[f"{side}_pos"]] = [0.0, y, 0.0] + rng.normal(scale=0.02, size=3)
+            x[cd.X[f"{side}_rpy"]] = rng.normal(scale=0.05, size=3)
+            if c:
+                u[cd.U[f"{side}_lambda"]] = lam * (1.0 + 0.1 * rng.normal())
+                u[cd.U[f"{side}_r"]], u[cd.U[f"{side}_eta"]] = rng.normal(scale=0.02, size=2), rng.normal(size=3)
+            else:
+                u[cd.U[f"{side}_vel"]] = rng.normal(scale=0.3, size=3)
+                u[cd.U[f"{side}_omega"]] = rng.normal(scale=0.3, size=3)
+        inertias = np.array([np.diag([8.0, 7.0, 2.0]) + _sym(rng, 0.3) for _ in range(models.n_substeps)])
+        p = cd.stage_parameters(contact, inertias, rng.normal(scale=0.3, size=(models.n_substeps, 3)))
+        samples.append(Sample(x, u, p, np.zeros(models.terminal.npar)))
+    stage = models.stage((True, True))  # every contact mode shares these Functions (modes differ in bounds)
+    sizes = {"NX": stage.nx, "NU": stage.nu, "NP": stage.npar, "NY": stage.ny, "NP_N": models.terminal.npar,
+             "NY_N": models.terminal.ny}
+    return Family("cd", stage, models.terminal, samples, sizes)
+
+
+def _sym(rng: np.random.Generator, scale: float) -> np.ndarray:
+    a = rng.normal(scale=scale, size=(3, 3))
+    return 0.5 * (a + a.T)
+
+
+def wb_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
+    """WB-MPC models of the robot; operating points near its nominal posture, about half the weight per foot."""
+    from formulations.whole_body import FEET, wb_mpc_models
+
+    stage, terminal, layout = wb_mpc_models(robot)
+    rng = np.random.default_rng(seed + 1)
+    x_nominal = layout.pack_state(robot.nominal_state(), np.eye(3))
+    noise = np.zeros(layout.nx)
+    for name, scale in (("p", 0.01), ("v", 0.1), ("q", 0.1), ("omega", 0.2), ("theta", 0.1), ("dtheta", 0.5)):
+        noise[layout.x[name]] = scale
+    weight = robot.mass * 9.81
+    samples = []
+    for _ in range(cases):
+        x = x_nominal + noise * rng.normal(size=layout.nx)
+        u = np.zeros(layout.nu)
+        u[layout.u["ddtheta"]] = rng.normal(scale=5.0, size=layout.n_dof)
+        for side in FEET:
+            u[layout.u[f"f_{side}"]] = [0.0, 0.0, 0.5 * weight] + rng.normal(scale=0.1 * weight, size=3)
+            u[layout.u[f"eta_{side}"]] = rng.normal(scale=5.0, size=3)
+        p = layout.parameters(_rotation(rng, 0.2), {side: _rotation(rng, 0.2) for side in FEET})
+        samples.append(Sample(x, u, p, p))
+    sizes = {"NX": stage.nx, "NU": stage.nu, "NP": stage.npar, "NY": stage.ny, "NP_N": terminal.npar,
+             "NY_N": terminal.ny, "N_DOF": layout.n_dof}
+    return Family("wb", stage, terminal, samples, sizes)
+
+
+_FAMILY_BUILDERS: dict[str, Callable[[Robot], Family]] = {"cd": cd_family, "wb": wb_family}
+
+
+def _renamed(f: ca.Function, name: str, kind: str) -> ca.Function:
+    """f under its tree name, with named inputs and outputs, outputs dense."""
+    sym = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
+    names_in, names_out = _IO[kind]
+    return ca.Function(name, sym, [ca.densify(o) for o in f.call(sym)], list(names_in), list(names_out))
+
+
+def entries(family: Family) -> list[Entry]:
+    """The functions of a family, in the order of the header: the models, then the DDP's functions."""
+    stage, term = compiled(family.stage), compiled(family.terminal)
+    fns = {
+        "dynamics": family.stage.dynamics, "output": family.stage.output, "terminal_output": family.terminal.output,
+        "linearization": stage.linearization, "rollout": stage.rollout,
+        "terminal_linearization": term.linearization, "terminal_cost": term.cost,
+    }
+    out = []
+    for kind, f in fns.items():
+        name = f"{family.name}_{kind}"
+        out.append(Entry(name, kind, family.name, _renamed(f, name, kind)))
+    return out
+
+
+# ---------------------------------------------------------------- generated C
+
+
+def _generate(fn: ca.Function) -> tuple[str, str]:
+    """(C source, header) of one function in a file named after it."""
+    gen = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": True, "casadi_real": "double",
+                                              "casadi_int": "long long int"})
+    gen.add(fn)
+    with tempfile.TemporaryDirectory() as tmp:
+        gen.generate(tmp + os.sep)
+        return Path(tmp, f"{fn.name()}.c").read_text(), Path(tmp, f"{fn.name()}.h").read_text()
+
+
+def _declarations(header: str) -> str:
+    """The function declarations of a CasADi header (without its preamble and extern "C" wrapper)."""
+    lines = header.splitlines()
+    start = max(i for i, ln in enumerate(lines) if ln.startswith("#define casadi_int")) + 2  # after its #endif
+    stop = max(i for i, ln in enumerate(lines) if ln.startswith("#ifdef __cplusplus"))
+    return "\n".join(ln for ln in lines[start:stop] if ln.strip())
+
+
+def _shape(sp: ca.Sparsity) -> str:
+    return f"{sp.size1()}" if sp.size2() == 1 else f"{sp.size1()}x{sp.size2()}"
+
+
+def _signature(fn: ca.Function) -> str:
+    ins = ", ".join(f"{fn.name_in(i)}[{_shape(fn.sparsity_in(i))}]" for i in range(fn.n_in()))
+    outs = ", ".join(f"{fn.name_out(i)}[{_shape(fn.sparsity_out(i))}]" for i in range(fn.n_out()))
+    return f"{fn.name()}({ins}) -> ({outs})"
+
+
+def _header(robot: Robot, families: list[Family], items: list[tuple[Entry, str]]) -> str:
+    lines = [
+        f"/* hmpc deployment tree of robot {robot.name}: the CD-MPC / WB-MPC model functions (generated by",
+        f" * hmpc.deploy with CasADi {ca.__version__}). Every function has CasADi's C API:",
+        " *   int fn(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem);",
+        " * arg[i] / res[i]: input / output i, dense, column-major (vectors as they are; K of a rollout is",
+        " * vec(K), K nu x nx); iw, w: work arrays of fn_work's sz_iw, sz_w entries (fn_SZ_IW, fn_SZ_W); arg, res",
+        " * need fn_SZ_ARG, fn_SZ_RES pointers. Returns 0 on success. No global state: thread safe.",
+        " * Sizes below as name[rows] or name[rows x cols]. See README.txt. */",
+        "#ifndef HMPC_MODELS_H", "#define HMPC_MODELS_H", "", "#ifdef __cplusplus", 'extern "C" {', "#endif", "",
+        "#ifndef casadi_real", "#define casadi_real double", "#endif", "#ifndef casadi_int",
+        "#define casadi_int long long int", "#endif", "", f'#define HMPC_ROBOT "{robot.name}"',
+    ]
+    for fam in families:
+        lines.append(f"#define HMPC_HAS_{fam.name.upper()} 1")
+        lines += [f"#define HMPC_{fam.name.upper()}_{k} {v}" for k, v in fam.sizes.items()]
+    for entry, header in items:
+        lines += ["", f"/* {_signature(entry.fn)}", f" *   {_DOC[entry.kind]} */", _declarations(header)]
+    lines += [
+        "", "/* The table of every function above (hmpc_models.c). */", "typedef struct {", "    const char *name;",
+        "    int (*eval)(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem);",
+        "    int (*work)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int *sz_iw, casadi_int *sz_w);",
+        "    casadi_int (*n_in)(void);", "    casadi_int (*n_out)(void);",
+        "    const casadi_int *(*sparsity_in)(casadi_int i);", "    const casadi_int *(*sparsity_out)(casadi_int i);",
+        "    const char *(*name_in)(casadi_int i);", "    const char *(*name_out)(casadi_int i);",
+        "} hmpc_function;", "", "extern const hmpc_function hmpc_functions[];", "extern const int hmpc_n_functions;",
+        "/* The function called `name`, or NULL. */", "const hmpc_function *hmpc_find_function(const char *name);",
+        "", "#ifdef __cplusplus", '} /* extern "C" */', "#endif", "", "#endif /* HMPC_MODELS_H */", "",
+    ]
+    return "\n".join(lines)
+
+
+def _registry(names: list[str]) -> str:
+    rows = [f'    {{"{n}", {n}, {n}_work, {n}_n_in, {n}_n_out, {n}_sparsity_in, {n}_sparsity_out, {n}_name_in, '
+            f'{n}_name_out}},' for n in names]
+    return "\n".join([
+        "/* The table of the tree's functions (generated by hmpc.deploy). */", "#include <string.h>", "",
+        '#include "hmpc_models.h"', "", "const hmpc_function hmpc_functions[] = {", *rows, "};", "",
+        f"const int hmpc_n_functions = {len(names)};", "",
+        "const hmpc_function *hmpc_find_function(const char *name) {",
+        "    for (int i = 0; i < hmpc_n_functions; ++i)",
+        "        if (strcmp(hmpc_functions[i].name, name) == 0) return &hmpc_functions[i];",
+        "    return NULL;", "}", "",
+    ])
+
+
+def _makefile(robot: Robot, sources: dict[str, str]) -> str:
+    by_size = sorted(sources, key=lambda n: -len(sources[n]))  # largest first: make -j starts those at once
+    large = [n[:-2] + ".o" for n in by_size if len(sources[n]) > LARGE_SOURCE]
+    small = [n[:-2] + ".o" for n in by_size if len(sources[n]) <= LARGE_SOURCE]
+    text = (TEMPLATES / "Makefile.in").read_text()
+    for key, value in (("ROBOT", robot.name), ("LARGE_KB", str(LARGE_SOURCE // 1000)),
+                       ("LARGE_OBJS", " ".join(large)), ("SMALL_OBJS", " ".join(small))):
+        text = text.replace(f"@{key}@", value)
+    return text
+
+
+def _readme(robot: Robot, entries_: list[Entry], families: list[Family]) -> str:
+    title = f"hmpc deployment tree of robot {robot.name}"
+    lines = [
+        title,
+        "=" * len(title),
+        "",
+        "Generated C of the model functions a DDP needs for the CD-MPC (centroidal, cd_*) and WB-MPC",
+        "(whole-body, wb_*) problems of hmpc, and hmpc's DDP solver in C, written by `hmpc codegen`",
+        "(hmpc.deploy). Building and testing need GNU make and a C99 compiler only: no Python.",
+        "",
+        "Build:   make -j2          -> libhmpc_models.a (every function and hmpc_ddp_solve)",
+        "         make -j2 shared   -> libhmpc_models.so",
+        "Test:    make -j2 test     -> builds test_main and runs ./test_main reference.txt: each function",
+        "                             at a few seeded random inputs, and per family one short DDP solve,",
+        "                             against the values Python computed (one line per check; exit 1 on",
+        "                             a mismatch). See test_main.c for the tolerances.",
+        "Flags:   make CC=clang CFLAGS='-O2 -fPIC'   (see the Makefile for the per-file optimization levels)",
+        "",
+        "Files",
+        "  hmpc_models.h        declarations of every function (CasADi's C API), their sizes, the table",
+        "  hmpc_models.c        the table hmpc_functions / hmpc_find_function",
+        "  ddp.h, ddp.c         hmpc_ddp_solve: Gauss-Newton multiple-shooting DDP over the functions",
+        "                       FAMILY_linearization / _rollout / _terminal_linearization / _terminal_cost",
+        "                       (fill a hmpc_ddp_problem with their pointers and work sizes; test_main.c",
+        "                       shows how)",
+        "  test_main.c          the check;  reference.txt  its reference values",
+        "  Makefile, README.txt",
+        "",
+        "Functions (inputs -> outputs, sizes as rows or rows x cols; all dense, column-major)",
+    ]
+    for e in entries_:
+        lines += [f"  {e.name}.c", f"      {_signature(e.fn)}", f"      {_DOC[e.kind]}"]
+    lines += ["", "Model sizes"]
+    for fam in families:
+        lines.append(f"  {fam.name}: " + ", ".join(f"{k} {v}" for k, v in fam.sizes.items()))
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------- reference values
+
+
+def _inputs(entry: Entry, fam: Family, s: Sample, rng: np.random.Generator) -> list[np.ndarray]:
+    """Inputs of a function at an operating point: refs near the outputs there, the model weights."""
+    st, te = fam.stage, fam.terminal
+    y = np.asarray(st.output(s.x, s.u, s.p)).ravel()
+    ref, w = y + 0.1 * rng.normal(size=y.size), np.asarray(st.weights, dtype=float)
+    y_n = np.asarray(te.output(s.x, s.p_terminal)).ravel()
+    ref_n, w_n = y_n + 0.1 * rng.normal(size=y_n.size), np.asarray(te.weights, dtype=float)
+    nx, nu = st.nx, st.nu
+    if entry.kind in ("dynamics", "output"):
+        return [s.x, s.u, s.p]
+    if entry.kind == "terminal_output":
+        return [s.x, s.p_terminal]
+    if entry.kind == "linearization":
+        return [s.x, s.u, s.p, ref, w]
+    if entry.kind == "rollout":
+        dx = 0.01 * rng.normal(size=nx) * np.maximum(1.0, np.abs(s.x))
+        return [s.x + dx, s.x, s.u, 0.01 * rng.normal(size=nu), 0.01 * rng.normal(size=nu * nx),
+                1e-3 * rng.normal(size=nx), s.p, ref, w, np.array([rng.uniform(0.25, 1.0)])]
+    return [s.x, s.p_terminal, ref_n, w_n]  # terminal_linearization, terminal_cost
+
+
+def _numbers(values: np.ndarray) -> str:
+    return " ".join(repr(float(v)) for v in np.ravel(values))  # repr: the shortest string that reads back exactly
+
+
+def _vector(key: str, values) -> str:
+    values = np.ravel(np.asarray(values, dtype=float))
+    return f"{key} {values.size} {_numbers(values)}"
+
+
+def _function_reference(entry: Entry, fam: Family, seed: int) -> list[str]:
+    rng = np.random.default_rng([seed, sum(map(ord, entry.name))])
+    lines = [f"function {entry.name} {len(fam.samples)}"]
+    fn = entry.fn
+    for s in fam.samples:
+        args = [np.asarray(a, dtype=float).ravel() for a in _inputs(entry, fam, s, rng)]
+        for i, a in enumerate(args):
+            if a.size != fn.nnz_in(i):
+                raise ValueError(f"{entry.name}: input {i} needs {fn.nnz_in(i)} numbers, got {a.size}")
+            lines.append(f"in {i} {a.size} {_numbers(a)}")
+        outs = fn.call([ca.DM(a) for a in args])
+        for i, o in enumerate(outs):
+            v = np.array(o.nonzeros(), dtype=float)
+            if not np.all(np.isfinite(v)):
+                raise RuntimeError(f"{entry.name}: output {fn.name_out(i)} is not finite at a reference input")
+            lines.append(f"out {i} {v.size} {_numbers(v)}")
+    return lines
+
+
+def _ddp_reference(fam: Family, seed: int) -> list[str]:
+    """A short DDP solve on DDP_N stages by the Python DDP: references from a rollout of the samples' inputs."""
+    st, te = fam.stage, fam.terminal
+    rng = np.random.default_rng([seed, 99])
+    n = DDP_N
+    picks = [fam.samples[k % len(fam.samples)] for k in range(n)]
+    x0 = picks[0].x
+    us_ref = np.array([s.u for s in picks])
+    params = [s.p for s in picks] + [picks[0].p_terminal]
+    xs_ref = [x0]
+    for k in range(n):
+        xs_ref.append(np.asarray(st.dynamics(xs_ref[k], us_ref[k], params[k])).ravel())
+    refs = [np.asarray(st.output(xs_ref[k], us_ref[k], params[k])).ravel() for k in range(n)]
+    refs.append(np.asarray(te.output(xs_ref[n], params[n])).ravel())
+    refs = [r + 0.05 * rng.normal(size=r.size) for r in refs]
+    ocp = OCP([st] * n, te, x0, params=params, refs=refs)
+    xs0 = np.tile(x0, (n + 1, 1))
+    us0 = us_ref * (1.0 + 0.05 * rng.normal(size=us_ref.shape))
+    sol = DDP(ocp, DDP_OPTIONS).solve(xs0, us0)
+    gains = np.zeros((n, st.nu, st.nx)) if sol.gains is None else sol.gains  # (not compared without a policy)
+    o = DDP_OPTIONS
+    opts = [o.max_iter, o.tol, o.mu0, o.mu_min, o.mu_max, o.mu_factor, o.alpha_min, o.accept_ratio, o.merit_rho]
+    return [
+        f"ddp {fam.name} {n} {st.nx} {st.nu} {st.npar} {st.ny} {te.npar} {te.ny}",
+        _vector("options", opts), _vector("x0", x0), _vector("params", np.concatenate(params)),
+        _vector("refs", np.concatenate(ocp.refs)), _vector("weights", np.concatenate(ocp.weights)),
+        _vector("xs", xs0), _vector("us", us0),
+        f"result {STATUS_CODES[sol.info['status']]} {sol.iterations} {sol.cost!r} {sol.max_defect!r}",
+        _vector("xs", sol.xs), _vector("us", sol.us), _vector("gains", gains),  # (N, nu, nx) C order
+    ]
+
+
+def reference_text(families: list[Family], entries_: list[Entry], seed: int = SEED) -> str:
+    """reference.txt: every function at its family's samples, then one DDP solve per family."""
+    by_name = {f.name: f for f in families}
+    lines = ["hmpc-reference 1"]
+    for e in entries_:
+        lines += _function_reference(e, by_name[e.family], seed)
+    for fam in families:
+        lines += _ddp_reference(fam, seed)
+    return "\n".join(lines + ["end", ""])
+
+
+# ---------------------------------------------------------------- the tree
+
+
+def _compiler_version() -> str:
+    cc = os.environ.get("CC") or "cc"
+    try:
+        proc = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
+        return f"{cc}: {proc.stdout.splitlines()[0] if proc.stdout else proc.stderr.strip()}"
+    except (OSError, subprocess.SubprocessError):
+        return f"{cc}: not found"
+
+
+def _read_stamp(out: Path) -> dict:
+    try:
+        return json.loads((out / STAMP).read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _clean(out: Path, stamp: dict) -> None:
+    """Remove the files of an earlier tree (by its stamp) and the build products."""
+    old = list(stamp.get("files", [])) + [f[:-2] + ".o" for f in stamp.get("files", []) if f.endswith(".c")]
+    for name in {*old, *BUILD_PRODUCTS, STAMP}:
+        path = out / name
+        if path.is_file() and path.parent == out:
+            path.unlink()
+
+
+def _parse_include(include: Sequence[str] | str) -> tuple[str, ...]:
+    items = [include] if isinstance(include, str) else list(include)
+    items = [p.strip() for item in items for p in item.split(",") if p.strip()]
+    unknown = [p for p in items if p not in FAMILIES]
+    if unknown or not items:
+        raise InputError(None, f"include: choose among {', '.join(FAMILIES)} (got {', '.join(items) or 'nothing'})")
+    return tuple(f for f in FAMILIES if f in items)
+
+
+def write_tree(robot: Robot | str | Path | None, out: Path | str, *, compile_check: bool = True,
+               include: Sequence[str] | str = FAMILIES, jobs: int | None = None) -> DeployResult:
+    """Write (or keep, when its content hash is unchanged) the C tree of `robot` in `out`; see the module docstring.
+
+    include: the families, "cd" and/or "wb". compile_check: run `make -j<jobs> test` (default jobs: the CPU
+    count) and raise RuntimeError if it fails. Returns the tree, its functions, files and compile_s, the
+    wall time of that build (0.0 when the tree was already there).
+    """
+    robot = robot if isinstance(robot, Robot) else Robot.load(robot)
+    out = Path(out)
+    stamp = _read_stamp(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(out, "is not a directory")
+    if not stamp and out.is_dir() and any(out.iterdir()):
+        raise InputError(out, "is not empty and holds no hmpc C tree: choose a new or empty directory")
+    families = [_FAMILY_BUILDERS[name](robot) for name in _parse_include(include)]
+    all_entries = [e for fam in families for e in entries(fam)]
+    names = [e.name for e in all_entries]
+    generated = [(e, *_generate(e.fn)) for e in all_entries]
+    sources = {f"{e.name}.c": src for e, src, _ in generated}
+    files = {
+        **sources,
+        "hmpc_models.h": _header(robot, families, [(e, h) for e, _, h in generated]),
+        "hmpc_models.c": _registry(names),
+        "ddp.c": (TEMPLATES / "ddp.c").read_text(),
+        "ddp.h": (TEMPLATES / "ddp.h").read_text(),
+        "test_main.c": (TEMPLATES / "test_main.c").read_text(),
+        "Makefile": _makefile(robot, sources),
+        "README.txt": _readme(robot, all_entries, families),
+    }
+    digest = hashlib.sha256()
+    for name in sorted(files):
+        digest.update(f"{name}\0{files[name]}\0".encode())
+    digest.update(Path(__file__).read_bytes())  # the reference inputs and the DDP problem are defined here
+    digest.update(_compiler_version().encode())
+    key = digest.hexdigest()[:32]
+    listed = sorted([*files, "reference.txt"])
+
+    same = stamp.get("hash") == key and all((out / f).is_file() for f in listed)
+    if same and (stamp.get("checked") or not compile_check):
+        return DeployResult(out, names, 0.0, listed, cached=True)
+    if not same:  # a new tree; (the same one, never checked: keep what make built from the unchanged files)
+        out.mkdir(parents=True, exist_ok=True)
+        _clean(out, stamp)
+    files["reference.txt"] = reference_text(families, all_entries)
+    for name, text in files.items():
+        path = out / name
+        if not path.is_file() or path.read_text() != text:
+            path.write_text(text)
+    compile_s, log = 0.0, ""
+    record = {"hash": key, "checked": False, "robot": robot.name, "functions": names, "files": listed}
+    (out / STAMP).write_text(json.dumps(record, indent=1))  # unchecked until `make test` passes
+    if compile_check:
+        compile_s, log = build(out, jobs)
+        (out / STAMP).write_text(json.dumps({**record, "checked": True, "compile_s": compile_s}, indent=1))
+    return DeployResult(out, names, compile_s, listed, log=log)
+
+
+def build(out: Path, jobs: int | None = None, target: str = "test") -> tuple[float, str]:
+    """Run `make -j<jobs> <target>` in the tree; (wall time [s], output). RuntimeError if make fails."""
+    make = shutil.which("make")
+    if make is None:
+        raise RuntimeError("make is not installed: cannot build the C tree")
+    jobs = jobs or os.cpu_count() or 1
+    start = time.perf_counter()
+    proc = subprocess.run([make, f"-j{jobs}", target], cwd=out, capture_output=True, text=True)
+    elapsed = time.perf_counter() - start
+    log = proc.stdout + proc.stderr
+    if proc.returncode != 0:
+        raise RuntimeError(f"`make {target}` in {out} failed (exit {proc.returncode}): {log.strip()[-2000:]}")
+    return elapsed, log
