@@ -24,7 +24,9 @@ import numpy as np
 
 DEFAULT_FLAGS = ("-O2", "-fPIC", "-shared", "-march=native")
 LARGE_SOURCE = 1_000_000  # bytes: above this gcc's -O2 takes minutes on long straight-line functions
-LARGE_SOURCE_LEVEL = "-O1"  # ... so large sources compile at -O1 (a few times faster, as fast to run)
+# ... so large sources compile at -O1 without the dominator passes, where gcc spends most of its -O1
+# time on them (the WB-MPC linearization: 134 s -> 50 s of CPU, and it runs faster, 161 -> 141 us)
+LARGE_SOURCE_LEVEL = ("-O1", "-fno-tree-dominator-opts")
 
 
 def cache_root() -> Path:
@@ -79,7 +81,7 @@ def compile_functions(functions: list[ca.Function], name: str, flags: tuple[str,
     """Compile (or fetch from the cache) and load `functions`; see the module docstring."""
     source = generate_source(functions, name)
     if len(source) > LARGE_SOURCE:
-        flags = tuple(LARGE_SOURCE_LEVEL if f.startswith("-O") else f for f in flags)
+        flags = tuple(g for f in flags for g in (LARGE_SOURCE_LEVEL if f.startswith("-O") else (f,)))
     cc = compiler()
     key = hashlib.sha256("\n".join([source, cc, *flags, ca.__version__, _machine()]).encode()).hexdigest()[:20]
     folder = (cache or cache_root()) / "codegen" / f"{name}-{key}"
