@@ -1,0 +1,602 @@
+"""`hmpc bench`: the solvers on CD-MPC and WB-MPC instances of a dance, and the MPC timing along it.
+
+`bench_solvers` takes instances from the dance and solves each with every back-end to tolerance:
+
+* CD: the CD-MPC's own windows (`CentroidalMPC.window_reference`) at key frames spread over the
+  dance, from the reference guess (x_ref, u_ref). The initial state is, by default (`cd_start="mpc"`),
+  the one the CD-MPC meets in the dance: the state its previous plan predicted for the key frame (the
+  CD-MPC is run along the dance up to the last instance). `cd_start="reference"` starts from the
+  reference state x_ref[0] instead; that state does not follow the closed-form centroidal dynamics
+  (L = 0, the interpolated CoM velocity), and in about one window in five the optimum then squeezes the
+  first intervals to the bound tau >= min_duration (0.02 s): Ipopt and FATROP stop there while the
+  DDP, which has no bounds, goes on to tau < 0 (time running backwards) and a lower cost: a gap that
+  is a property of those instances, not of the solvers (see `active_bounds` in the records).
+* WB: WB-MPC problems (`WholeBodyMPC.problem`) in the middle of the same key-frame intervals, from
+  the CD-MPC's plan of that window and the reference state at that time, perturbed by a seeded random
+  offset so that the problems are not solved by the guess; the guess is the state held with the
+  reference wrenches (`WholeBodyMPC.initial_guess` without a warm start). The WB models have no bounds.
+
+Every (instance, back-end) pair is solved twice from the same guess (the first run pays for loading
+and first-touch work), the second is timed. Cost and defects are evaluated by the OCP itself
+(`OCP.cost`, `OCP.defects`), so every back-end is judged the same way; the cost gap is relative to
+the lowest cost of the instance among the feasible solutions. Ipopt and FATROP enforce the models'
+input bounds; the DDP does not, but the CD dynamics mask the pinned inputs (their optimum is the
+reference, 0), so where no other bound is active the optima agree; every record carries its bound
+violation and the number of active (not pinned) bounds.
+
+`bench_mpc` runs the MPCs as the hybrid controller does, without the simulator: the CD-MPC at
+every key frame switch (warm-started from its previous plan) and the WB-MPC every 20 ms (its step,
+the delay of the staggered threads) from the perturbed reference state, warm-started from the
+previous solution. It reports the solve times, where the time goes, and the two-thread speed-up of
+the C DDP.
+"""
+
+from __future__ import annotations
+
+import ctypes as ct
+import json
+import os
+import platform
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from formulations import centroidal as cdm
+from hmpc.choreography import Choreography
+from hmpc.mpc.cd import CDMPCOptions, CDPlan, CentroidalMPC
+from hmpc.mpc.wb import WBMPCOptions, WBSolution, WholeBodyMPC
+from hmpc.ocp import OCP, Solution
+from hmpc.reference import ReferenceMotion, ReferenceTable
+from hmpc.robot import Robot, RobotState
+from hmpc.rotations import quat_exp, quat_multiply
+from hmpc.solvers import SOLVERS, make_solver
+
+GAP_TOL = 1e-4  # accepted relative cost gap between back-ends
+DEFECT_TOL = 1e-6  # accepted max |defect|
+SOLVE_TOL = 1e-8  # every back-end's tolerance
+MAX_ITER = 500
+SEED = 0
+PERTURBATION = {"pos": 0.005, "rot": 0.01, "theta": 0.01, "vel": 0.02, "omega": 0.05, "dtheta": 0.05}  # SI
+
+
+# ---------------------------------------------------------------- helpers
+
+
+def machine_info() -> dict:
+    """CPU model, cores, Python and library versions."""
+    model = ""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+        model = next((ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("model name")), "")
+    except OSError:
+        pass
+    affinity = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return {"cpu": model or platform.processor(), "cores": os.cpu_count(), "usable_cores": affinity,
+            "machine": platform.machine(), "python": platform.python_version(), "casadi": ca.__version__,
+            "numpy": np.__version__, "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
+
+
+def key_frames(choreo: Choreography, n: int) -> list[int]:
+    """n key frames spread over the dance (the middle of n equal parts of its key-frame intervals)."""
+    n_intervals = choreo.n_keyframes - 1
+    return sorted({int((i + 0.5) * n_intervals / n) for i in range(n)})
+
+
+def perturbed_state(table: ReferenceTable, t: float, rng: np.random.Generator, scale: float = 1.0) -> RobotState:
+    """The reference state at time t with a seeded random offset of `PERTURBATION` (times scale)."""
+    wb, _ = table.at(t)
+    p = {k: scale * v for k, v in PERTURBATION.items()}
+    n = wb.theta.shape[1]
+    quat = quat_multiply(quat_exp(p["rot"] * rng.standard_normal(3)), wb.base_quat[0])
+    return RobotState(wb.base_pos[0] + p["pos"] * rng.standard_normal(3), quat,
+                      wb.theta[0] + p["theta"] * rng.standard_normal(n),
+                      wb.base_vel[0] + p["vel"] * rng.standard_normal(3),
+                      wb.base_omega[0] + p["omega"] * rng.standard_normal(3),
+                      wb.dtheta[0] + p["dtheta"] * rng.standard_normal(n))
+
+
+def cd_chain(cd: CentroidalMPC, keys: list[int]) -> dict[int, tuple[np.ndarray, CDPlan]]:
+    """Run the CD-MPC from key frame 0 to max(keys) as in the dance; for each key k of `keys`, the
+    initial state of its window (the previous plan's prediction; x_ref[0] at k = 0) and its plan."""
+    out, prev = {}, None
+    for k in range(max(keys) + 1):
+        x0 = cd.window_reference(k).x_ref[0].copy() if prev is None else prev.xs[1].copy()
+        prev = cd.solve(k)
+        if k in keys:
+            out[k] = (x0, prev)
+    return out
+
+
+def active_bounds(ocp: OCP, us: np.ndarray, tol: float = 1e-6) -> int:
+    """How many input bounds that are not pins (lower < upper) hold with equality (within tol) in us."""
+    count = 0
+    for k, s in enumerate(ocp.stages):
+        if s.u_bounds is not None:
+            lo, hi = s.u_bounds
+            free = lo < hi
+            count += int(np.sum(free & ((np.abs(us[k] - lo) <= tol) | (np.abs(us[k] - hi) <= tol))))
+    return count
+
+
+def bound_violation(ocp: OCP, xs: np.ndarray, us: np.ndarray) -> float:
+    """Largest violation of the models' box bounds by (xs, us) (0 inside or without bounds)."""
+    worst = 0.0
+    pairs = [(s.u_bounds, us[k]) for k, s in enumerate(ocp.stages)] + \
+            [(s.x_bounds, xs[k]) for k, s in enumerate(ocp.stages)] + [(ocp.terminal.x_bounds, xs[-1])]
+    for bounds, v in pairs:
+        if bounds is not None:
+            worst = max(worst, float(np.max(bounds[0] - v, initial=0.0)), float(np.max(v - bounds[1], initial=0.0)))
+    return worst
+
+
+def _stats(ms: list[float]) -> dict:
+    a = np.asarray(ms, dtype=float)
+    return {"mean_ms": float(a.mean()), "max_ms": float(a.max()), "median_ms": float(np.median(a))}
+
+
+# ---------------------------------------------------------------- solver comparison
+
+
+@dataclass
+class Instance:
+    """One OCP of the benchmark with its initial guess; `structure` groups instances one solver can serve."""
+
+    problem: str  # "cd" | "wb"
+    index: int
+    label: str
+    ocp: OCP
+    xs: np.ndarray
+    us: np.ndarray
+    structure: tuple
+
+
+def cd_instances(cd: CentroidalMPC, keys: list[int], chain: dict | None = None) -> list[Instance]:
+    """The CD-MPC windows at key frames `keys` from their reference guess; the initial state from `chain`
+    (`cd_chain`: the CD-MPC's own) or, without one, the reference state x_ref[0]."""
+    out = []
+    for i, k in enumerate(keys):
+        ref = cd.window_reference(k)
+        ocp = cdm.cd_mpc_ocp(cd.models, ref, None if chain is None else chain[k][0])
+        out.append(Instance("cd", i, f"key frame {k} (t = {cd.key_times[k]:.2f} s)", ocp, ref.x_ref.copy(),
+                            ref.u_ref.copy(), tuple(id(s) for s in ocp.stages)))
+    return out
+
+
+def wb_instances(wb: WholeBodyMPC, table: ReferenceTable, keys: list[int], chain: dict,
+                 seed: int = SEED) -> list[Instance]:
+    """WB-MPC problems in the middle of the intervals after key frames `keys`, from the CD-MPC plans of
+    `chain` (see the module docstring)."""
+    times = wb.reference.choreo.times
+    out = []
+    for i, k in enumerate(keys):
+        t = float(0.5 * (times[k] + times[k + 1]))
+        state = perturbed_state(table, t, np.random.default_rng([seed, i]))
+        problem = wb.problem(t, state, chain[k][1])
+        xs, us = wb.initial_guess(problem, t, None)
+        out.append(Instance("wb", i, f"t = {t:.3f} s (key frame {k})", problem.ocp, xs, us,
+                            tuple(id(s) for s in problem.ocp.stages)))
+    return out
+
+
+def solve_instances(instances: list[Instance], solvers: tuple[str, ...], tol: float = SOLVE_TOL,
+                    max_iter: int = MAX_ITER) -> list[dict]:
+    """Solve every instance with every back-end (one solver per back-end and structure); one record each."""
+    built: dict[tuple, object] = {}
+    records = []
+    for inst in instances:
+        for name in solvers:
+            start = time.perf_counter()
+            key = (name, inst.structure)
+            new = key not in built
+            if new:
+                built[key] = make_solver(inst.ocp, name)
+            solver = built[key]
+            solver.ocp = inst.ocp
+            solver.solve(inst.xs, inst.us, max_iter=max_iter, tol=tol)  # untimed: loading, first touch
+            setup_s = time.perf_counter() - start
+            sol: Solution = solver.solve(inst.xs, inst.us, max_iter=max_iter, tol=tol)
+            records.append({
+                "problem": inst.problem, "instance": inst.index, "label": inst.label, "solver": name,
+                "time_ms": 1e3 * sol.time_s, "iterations": int(sol.iterations),
+                "cost": inst.ocp.cost(sol.xs, sol.us),
+                "max_defect": float(np.abs(inst.ocp.defects(sol.xs, sol.us)).max()),
+                "bound_violation": bound_violation(inst.ocp, sol.xs, sol.us),
+                "active_bounds": active_bounds(inst.ocp, sol.us),
+                "converged": bool(sol.converged),
+                "status": str(sol.info.get("status", sol.info.get("return_status"))),
+                "setup_s": setup_s if new else 0.0,
+            })
+    for problem, index in {(r["problem"], r["instance"]) for r in records}:
+        group = [r for r in records if (r["problem"], r["instance"]) == (problem, index)]
+        feasible = [r["cost"] for r in group if r["max_defect"] <= DEFECT_TOL] or [r["cost"] for r in group]
+        best = min(feasible)
+        for r in group:
+            r["cost_rel_gap"] = max(0.0, (r["cost"] - best) / max(abs(best), 1e-300))
+    return records
+
+
+def summarize(records: list[dict]) -> list[dict]:
+    """One row per (problem, solver): the fields of DESIGN §10 (and the setup time, bound violation)."""
+    rows = []
+    for problem in dict.fromkeys(r["problem"] for r in records):
+        for solver in dict.fromkeys(r["solver"] for r in records if r["problem"] == problem):
+            rs = [r for r in records if (r["problem"], r["solver"]) == (problem, solver)]
+            times = [r["time_ms"] for r in rs]
+            rows.append({
+                "problem": problem, "solver": solver, "instances": len(rs),
+                "time_ms_median": float(np.median(times)), "time_ms_max": float(np.max(times)),
+                "iterations_median": float(np.median([r["iterations"] for r in rs])),
+                "cost_rel_gap": max(r["cost_rel_gap"] for r in rs),
+                "max_defect": max(r["max_defect"] for r in rs),
+                "converged": all(r["converged"] for r in rs),
+                "bound_violation": max(r["bound_violation"] for r in rs),
+                "active_bounds": max(r["active_bounds"] for r in rs),
+                "setup_s": sum(r["setup_s"] for r in rs),
+            })
+    return rows
+
+
+def bench_solvers(robot: Robot, choreo: Choreography, problems: tuple[str, ...] = ("cd", "wb"),
+                  solvers: tuple[str, ...] = SOLVERS, instances: int = 5, out: Path | None = None,
+                  seed: int = SEED, keys: list[int] | None = None, cd_start: str = "mpc") -> dict:
+    """Solve `instances` CD and/or WB problems of the dance (at `key_frames`, or at the key frames `keys`)
+    with each back-end to tolerance; rows per (problem, solver), the per-instance records, the machine;
+    with `out`, write solvers.json, solvers.md and solvers.png there. See the module docstring."""
+    unknown = (set(problems) - {"cd", "wb"}) | (set(solvers) - set(SOLVERS))
+    if unknown:
+        raise ValueError(f"bench_solvers: unknown problem or solver {sorted(unknown)}")
+    if cd_start not in ("mpc", "reference"):
+        raise ValueError(f"bench_solvers: cd_start must be 'mpc' or 'reference', not {cd_start!r}")
+    if keys is None and instances < 1:
+        raise ValueError("bench_solvers: need at least one instance")
+    start = time.perf_counter()
+    reference = ReferenceMotion(choreo, robot)
+    cd = CentroidalMPC(reference, CDMPCOptions())
+    keys = key_frames(choreo, instances) if keys is None else sorted(set(int(k) for k in keys))
+    if keys[0] < 0 or keys[-1] > choreo.n_keyframes - 2:
+        raise ValueError(f"bench_solvers: key frames must lie in 0 .. {choreo.n_keyframes - 2}")
+    chain = cd_chain(cd, keys) if ("wb" in problems or cd_start == "mpc") else None
+    todo: list[Instance] = []
+    if "cd" in problems:
+        todo += cd_instances(cd, keys, chain if cd_start == "mpc" else None)
+    if "wb" in problems:
+        todo += wb_instances(WholeBodyMPC(reference, cd, WBMPCOptions()), reference.table(), keys, chain, seed)
+    chain_s = time.perf_counter() - start
+    records = solve_instances(todo, tuple(solvers))
+    rows = summarize(records)
+    result = {
+        "rows": rows, "instances": records, "key_frames": keys, "cd_start": cd_start,
+        "tolerances": {"solver_tol": SOLVE_TOL, "max_iter": MAX_ITER, "cost_rel_gap": GAP_TOL,
+                       "max_defect": DEFECT_TOL},
+        "passed": all(r["converged"] and r["cost_rel_gap"] <= GAP_TOL and r["max_defect"] <= DEFECT_TOL
+                      for r in rows),
+        "machine": machine_info(), "setup_s": chain_s, "wall_s": time.perf_counter() - start,
+    }
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "solvers.json").write_text(json.dumps(result, indent=2))
+        (out / "solvers.md").write_text(solvers_markdown(result))
+        solvers_figure(records, out / "solvers.png")
+        result["files"] = [str(out / n) for n in ("solvers.json", "solvers.md", "solvers.png")]
+    return result
+
+
+def solvers_markdown(result: dict) -> str:
+    """The rows and the per-instance records as Markdown tables."""
+    m, tol = result["machine"], result["tolerances"]
+    lines = [
+        "# Solver benchmark", "",
+        f"{m['cpu']}, {m['cores']} cores; Python {m['python']}, CasADi {m['casadi']}. Every back-end at tol "
+        f"{tol['solver_tol']:g}, max_iter {tol['max_iter']}; accepted: cost gap ≤ {tol['cost_rel_gap']:g}, "
+        f"defects ≤ {tol['max_defect']:g}. {'PASSED' if result['passed'] else 'FAILED'}.", "",
+        "| problem | solver | instances | time median [ms] | time max [ms] | iterations median | cost gap | "
+        "max defect | bound violation | active bounds | converged | setup [s] |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|",
+    ]
+    for r in result["rows"]:
+        lines.append(f"| {r['problem']} | {r['solver']} | {r['instances']} | {r['time_ms_median']:.2f} | "
+                     f"{r['time_ms_max']:.2f} | {r['iterations_median']:g} | {r['cost_rel_gap']:.1e} | "
+                     f"{r['max_defect']:.1e} | {r['bound_violation']:.1e} | {r['active_bounds']} | "
+                     f"{'yes' if r['converged'] else 'NO'} | "
+                     f"{r['setup_s']:.1f} |")
+    lines += ["", f"## Instances (CD-MPC initial state: {result['cd_start']})", "",
+              "| problem | instance | solver | time [ms] | iterations | cost | cost gap | max defect | "
+              "bound violation | status |", "|---|---|---|---:|---:|---:|---:|---:|---:|---|"]
+    for r in result["instances"]:
+        lines.append(f"| {r['problem']} | {r['label']} | {r['solver']} | {r['time_ms']:.2f} | {r['iterations']} | "
+                     f"{r['cost']:.10g} | {r['cost_rel_gap']:.1e} | {r['max_defect']:.1e} | "
+                     f"{r['bound_violation']:.1e} | {r['status']} |")
+    return "\n".join(lines) + "\n"
+
+
+def solvers_figure(records: list[dict], path: Path) -> None:
+    """Solve time, cost and cost gap per instance and solver, one row of panels per problem (Agg, no pyplot)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    problems = list(dict.fromkeys(r["problem"] for r in records))
+    fig = Figure(figsize=(14, 3.6 * len(problems)))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(problems), 3, squeeze=False)
+    for row, problem in zip(axes, problems):
+        rs = [r for r in records if r["problem"] == problem]
+        instances = sorted({r["instance"] for r in rs})
+        names = list(dict.fromkeys(r["solver"] for r in rs))
+        width = 0.8 / len(names)
+        by = {(r["instance"], r["solver"]): r for r in rs}
+        for j, name in enumerate(names):
+            x = np.arange(len(instances)) + (j - (len(names) - 1) / 2) * width
+            got = [by[(i, name)] for i in instances]
+            row[0].bar(x, [r["time_ms"] for r in got], width, label=name)
+            row[1].bar(x, [r["cost"] for r in got], width, label=name)
+            row[2].bar(x, [max(r["cost_rel_gap"], 1e-17) for r in got], width, label=name)
+        row[2].axhline(GAP_TOL, color="k", ls="--", lw=0.8, label=f"accepted {GAP_TOL:g}")
+        titles = ("solve time [ms]", "cost", "relative cost gap to the best (0 drawn at 1e-17)")
+        for ax, title in zip(row, titles):
+            ax.set_title(f"{problem.upper()}-MPC: {title}")
+            ax.set_yscale("log")
+            ax.set_xticks(np.arange(len(instances)), [str(i) for i in instances])
+            ax.set_xlabel("instance")
+        row[0].legend(fontsize=8)
+        row[2].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+# ---------------------------------------------------------------- MPC timing
+
+
+def _best_ms(fn, repeat: int = 20) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return 1e3 * best
+
+
+def _c_call(library: Path, name: str, args: tuple) -> Callable[[], int]:
+    """A call of the generated function `name` of `library` on fixed inputs, with its buffers bound once
+    (so a timing sees the C function and a ctypes call, about a microsecond, not the set-up of CFunction)."""
+    lib = ct.CDLL(str(library))
+    fn = getattr(lib, name)
+    fn.restype = ct.c_int
+    sizes = [ct.c_longlong() for _ in range(4)]
+    getattr(lib, f"{name}_work")(*(ct.byref(v) for v in sizes))
+    n_arg, n_res, n_iw, n_w = (max(int(v.value), 1) for v in sizes)
+    f = ca.external(name, str(library))
+    keep = [np.ascontiguousarray(a, dtype=float).ravel() for a in args]
+    keep += [np.empty(f.nnz_out(i)) for i in range(f.n_out())]
+    arg = (ct.c_void_p * n_arg)(*[a.ctypes.data for a in keep[: len(args)]])
+    res = (ct.c_void_p * n_res)(*[o.ctypes.data for o in keep[len(args):]])
+    iw, w = np.empty(n_iw, dtype=np.int64), np.empty(n_w)
+    keep += [iw, w]
+    iw_p, w_p = ct.c_void_p(iw.ctypes.data), ct.c_void_p(w.ctypes.data)
+
+    def call() -> int:
+        return fn(arg, res, iw_p, w_p, 0) + 0 * len(keep)  # keep: the buffers live as long as the call
+
+    return call
+
+
+def solver_parts_ms(ocp: OCP, xs: np.ndarray, us: np.ndarray, tol: float = 1e-10) -> dict:
+    """Where a C DDP iteration goes, per horizon [ms] (best of several runs): the generated model functions
+    (one linearization, dynamics and output Jacobians of all N stages, and one rollout of all N stages, with
+    the first stage's data) and the dense linear algebra of an iteration (Gauss-Newton products and the
+    Riccati pass: a solve with max_iter 0, one linearization and one backward pass, minus the linearization)."""
+    solver = make_solver(ocp, "cddp")
+    nx, nu = ocp.nx, ocp.stages[0].nu
+    p, r, w = ocp.params[0], ocp.refs[0], ocp.weights[0]
+    lin = _c_call(solver.library, "cddp_lin_0", (xs[0], us[0], p, r, w))
+    roll = _c_call(solver.library, "cddp_roll_0", (xs[0], xs[0], us[0], np.zeros(nu), np.zeros(nu * nx),
+                                                   np.zeros(nx), p, r, w, np.ones(1)))
+
+    def horizon(f):
+        return lambda: [f() for _ in range(ocp.N)]
+
+    out = {"linearization_ms": _best_ms(horizon(lin)), "rollout_ms": _best_ms(horizon(roll))}
+    first = _best_ms(lambda: solver.solve(xs, us, max_iter=0, tol=tol))
+    out["algebra_ms"] = max(first - out["linearization_ms"], 0.0)
+    return out
+
+
+def threads_speedup(make: Callable[[], Callable[[], object]], n: int = 10, repeat: int = 5) -> dict:
+    """2n calls of make()'s solve function one after the other vs n on each of two threads at once (each
+    thread with its own solve function from `make`); best of `repeat`; ratio and CPU/wall of the threaded round."""
+    solves = [make(), make()]
+
+    def run(i: int, count: int) -> None:
+        for _ in range(count):
+            solves[i]()
+
+    def two_threads() -> None:
+        threads = [threading.Thread(target=run, args=(i, n)) for i in range(2)]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+
+    two_threads()  # warm up
+    sequential = parallel = float("inf")
+    cpu = 0.0
+    for _ in range(repeat):
+        start = time.perf_counter()
+        run(0, n)
+        run(1, n)
+        sequential = min(sequential, time.perf_counter() - start)
+        start, cpu0 = time.perf_counter(), time.process_time()
+        two_threads()
+        wall = time.perf_counter() - start
+        if wall < parallel:
+            parallel, cpu = wall, (time.process_time() - cpu0) / wall
+    return {"speedup": sequential / parallel, "sequential_ms": 1e3 * sequential / (2 * n),
+            "threaded_ms": 1e3 * parallel / (2 * n), "cpu_per_wall": cpu, "solves": 2 * n}
+
+
+def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, out: Path | None = None,
+              wb_period: float = 0.02, seed: int = SEED, thread_solves: int = 10) -> dict:
+    """CD-MPC (15 intervals, 20 iterations) at every key frame and WB-MPC (10 steps, 2 iterations) every
+    `wb_period` over the first `seconds` of the dance (default: all), warm-started along it; see the module
+    docstring. Times as the controller records them (`CDPlan.solve_ms`: the solver; `WBSolution.solve_ms`:
+    problem building and solver); the first WB-MPC solve, which builds its solver, is reported apart.
+    With `out`, write mpc.json there."""
+    start_wall = time.perf_counter()
+    reference = ReferenceMotion(choreo, robot)
+    table = reference.table()
+    cd_opt, wb_opt = CDMPCOptions(horizon=15, iterations=20), WBMPCOptions(horizon=10, iterations=2)
+    cd = CentroidalMPC(reference, cd_opt)
+    wb = WholeBodyMPC(reference, cd, wb_opt)
+    times = choreo.times
+    end = times[-1] if seconds is None else min(times[0] + seconds, times[-1])
+    if not end > times[0]:
+        raise ValueError("bench_mpc: need a positive number of seconds")
+    rng = np.random.default_rng(seed)
+    cd_ms, cd_wall, cd_its, cd_ok, cd_tau, sequences = [], [], [], [], [], set()
+    wb_ms, wb_problem_ms, wb_its, wb_ok = [], [], [], []
+    next_key, plan, warm, last = 0, None, None, None
+    for t in times[0] + wb_period * np.arange(int(np.floor((end - times[0]) / wb_period + 1e-9)) + 1):
+        t = float(t)
+        while next_key < choreo.n_keyframes - 1 and t >= times[next_key] - 1e-12:
+            t0 = time.perf_counter()
+            plan = cd.solve(next_key)
+            cd_wall.append(1e3 * (time.perf_counter() - t0))
+            cd_ms.append(plan.solve_ms)
+            cd_its.append(plan.iterations)
+            cd_ok.append(plan.converged)
+            cd_tau.append(float(np.min(np.diff(plan.times))))
+            sequences.add(tuple(map(tuple, plan.contact)))
+            next_key += 1
+        state = perturbed_state(table, t, rng)
+        t0 = time.perf_counter()  # the Python part of a WB-MPC solve, timed apart
+        problem = wb.problem(t, state, plan)
+        xs, us = wb.initial_guess(problem, t, warm)
+        wb_problem_ms.append(1e3 * (time.perf_counter() - t0))
+        sol: WBSolution = wb.solve(t, state, plan, warm)
+        wb_ms.append(sol.solve_ms)
+        wb_its.append(sol.iterations)
+        wb_ok.append(sol.ok)
+        warm = sol if sol.ok else warm
+        last = (t, state, plan, problem, xs, us)
+    if len(wb_ms) < 2:
+        raise ValueError("bench_mpc: too short a run for two WB-MPC solves")
+    wb_first_ms, wb_ms, wb_problem_ms = wb_ms[0], wb_ms[1:], wb_problem_ms[1:]
+
+    # where the time goes
+    t, state, plan, problem, xs, us = last
+    wb_parts = solver_parts_ms(problem.ocp, xs, us)
+    cd_ref = cd.window_reference(plan.k0)
+    cd_ocp = cdm.cd_mpc_ocp(cd.models, cd_ref, plan.xs[0])
+    cd_parts = solver_parts_ms(cd_ocp, plan.xs, plan.us)
+    window_ms = _best_ms(lambda: cdm.cd_mpc_ocp(cd.models, cd.window_reference(plan.k0)), repeat=5)
+
+    def make_wb_solve():
+        s = make_solver(problem.ocp, "cddp")
+        return lambda: s.solve(xs, us, max_iter=wb_opt.iterations, tol=1e-10)
+
+    def make_wb_mpc_solve():
+        m = WholeBodyMPC(reference, cd, wb_opt)
+        return lambda: m.solve(t, state, plan, warm)
+
+    speed = threads_speedup(make_wb_solve, thread_solves)
+    speed_mpc = threads_speedup(make_wb_mpc_solve, thread_solves)
+
+    def parts(solver_ms: float, iterations: float, p: dict) -> dict:
+        n = iterations + 1  # linearizations and backward passes of a solve: one per iteration and the last test
+        lin, algebra = n * p["linearization_ms"], n * p["algebra_ms"]
+        return {"linearization_ms": p["linearization_ms"], "algebra_ms": p["algebra_ms"],
+                "rollout_ms": p["rollout_ms"], "linearizations_ms_est": lin, "algebra_ms_est": algebra,
+                "line_search_and_rest_ms_est": solver_ms - lin - algebra}
+
+    cd_solver_ms, cd_its_mean = float(np.mean(cd_ms)), float(np.mean(cd_its))
+    wb_total, wb_prob = float(np.mean(wb_ms)), float(np.mean(wb_problem_ms))
+    breakdown = {
+        "cd": {
+            "solver_ms_mean": cd_solver_ms, "iterations_mean": cd_its_mean,
+            "ms_per_iteration": cd_solver_ms / max(cd_its_mean, 1.0), **parts(cd_solver_ms, cd_its_mean, cd_parts),
+            "window_and_ocp_ms": window_ms, "wall_ms_mean": float(np.mean(cd_wall)),
+            "wall_ms_max": float(np.max(cd_wall)), "solver_builds": len(sequences),
+            "outside_solver_ms_total": float(np.sum(cd_wall) - np.sum(cd_ms)),
+            "note": "solve_ms times the solver only; CentroidalMPC.solve also builds the window's references and "
+                    "OCP, and a new solver (CDDP: generated C source, hash, load) for every new sequence of "
+                    "contact modes in a window (wall_ms)",
+        },
+        "wb": {
+            "solve_ms_mean": wb_total, "problem_ms_mean": wb_prob, "solver_ms_est": wb_total - wb_prob,
+            **parts(wb_total - wb_prob, float(np.mean(wb_its)), wb_parts),
+            "note": "solve_ms (as the controller records it) = problem building in Python (problem_ms) + the C DDP",
+        },
+    }
+    breakdown["summary"] = _dominant(breakdown)
+    result = {
+        "cd": {"horizon": cd_opt.horizon, "iterations": cd_opt.iterations, "solves": len(cd_ms),
+               "iterations_mean": cd_its_mean, "converged_share": float(np.mean(cd_ok)), **_stats(cd_ms),
+               "tau_min": float(np.min(cd_tau))},
+        "wb": {"horizon": wb_opt.horizon, "iterations": wb_opt.iterations, "solves": len(wb_ms),
+               "period_s": wb_period, "ok_share": float(np.mean(wb_ok)), **_stats(wb_ms), "first_ms": wb_first_ms},
+        "threads_speedup": speed["speedup"],
+        "threads": {"wb_cddp": speed, "wb_mpc_solve": speed_mpc},
+        "targets": {"cd_mean_ms": 12.0, "wb_mean_ms": 7.0, "threads_speedup": 1.6},
+        "seconds": float(end - times[0]),
+        "breakdown": breakdown,
+        "machine": machine_info(),
+        "wall_s": time.perf_counter() - start_wall,
+    }
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "mpc.json").write_text(json.dumps(result, indent=2))
+        result["files"] = [str(out / "mpc.json")]
+    return result
+
+
+def _dominant(b: dict) -> str:
+    """One sentence per MPC on what its solve time is made of."""
+    cd, wb = b["cd"], b["wb"]
+
+    def solver(d: dict) -> str:
+        return (f"model Jacobians ~{d['linearizations_ms_est']:.1f} ms ({d['linearization_ms']:.2f} ms a horizon), "
+                f"dense algebra (Gauss-Newton products, Riccati) ~{d['algebra_ms_est']:.1f} ms "
+                f"({d['algebra_ms']:.2f} ms an iteration), line search (rollout {d['rollout_ms']:.2f} ms) and the "
+                f"rest ~{d['line_search_and_rest_ms_est']:.1f} ms")
+
+    return (f"CD-MPC: {cd['solver_ms_mean']:.1f} ms a solve = {cd['iterations_mean']:.1f} iterations x "
+            f"{cd['ms_per_iteration']:.2f} ms: {solver(cd)}; besides, {cd['solver_builds']} solver builds for new "
+            f"contact sequences (wall up to {cd['wall_ms_max']:.0f} ms a solve). "
+            f"WB-MPC: {wb['solve_ms_mean']:.1f} ms a solve = {wb['problem_ms_mean']:.1f} ms problem building "
+            f"(Python) + ~{wb['solver_ms_est']:.1f} ms C DDP: {solver(wb)}.")
+
+
+def solvers_text(result: dict) -> str:
+    """Readable summary of `bench_solvers`."""
+    lines = [f"{'problem':<8}{'solver':<8}{'n':>3}{'median ms':>11}{'max ms':>10}{'iter':>6}{'cost gap':>10}"
+             f"{'defect':>10}  converged"]
+    for r in result["rows"]:
+        lines.append(f"{r['problem']:<8}{r['solver']:<8}{r['instances']:>3}{r['time_ms_median']:>11.2f}"
+                     f"{r['time_ms_max']:>10.2f}{r['iterations_median']:>6g}{r['cost_rel_gap']:>10.1e}"
+                     f"{r['max_defect']:>10.1e}  {'yes' if r['converged'] else 'NO'}")
+    lines.append("passed: same optimum" if result["passed"] else
+                 f"FAILED: a gap above {GAP_TOL:g}, a defect above {DEFECT_TOL:g} or no convergence")
+    lines += [f"wrote {f}" for f in result.get("files", [])]
+    return "\n".join(lines)
+
+
+def mpc_text(result: dict) -> str:
+    """Readable summary of `bench_mpc`."""
+    cd, wb, tg = result["cd"], result["wb"], result["targets"]
+    lines = [
+        f"CD-MPC ({cd['horizon']} intervals, {cd['iterations']} iterations): mean {cd['mean_ms']:.1f} ms, max "
+        f"{cd['max_ms']:.1f} ms over {cd['solves']} solves (target mean <= {tg['cd_mean_ms']:g} ms)",
+        f"WB-MPC ({wb['horizon']} steps, {wb['iterations']} iterations): mean {wb['mean_ms']:.1f} ms, max "
+        f"{wb['max_ms']:.1f} ms over {wb['solves']} solves (target mean <= {tg['wb_mean_ms']:g} ms)",
+        f"two threads: {result['threads_speedup']:.2f}x (C DDP), {result['threads']['wb_mpc_solve']['speedup']:.2f}x "
+        f"(whole WB-MPC solve) (target >= {tg['threads_speedup']:g})",
+        result["breakdown"]["summary"],
+    ]
+    lines += [f"wrote {f}" for f in result.get("files", [])]
+    return "\n".join(lines)
