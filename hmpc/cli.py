@@ -18,6 +18,8 @@ from pathlib import Path
 from hmpc.errors import InputError
 
 EXAMPLES = {
+    "bench solvers": "hmpc bench solvers --json\n  hmpc bench solvers --problem cd --instances 2 --out runs/bench",
+    "bench mpc": "hmpc bench mpc --json\n  hmpc bench mpc --seconds 5 --out runs/bench",
     "codegen": "hmpc codegen --out build/c_tree --json\n  cd build/c_tree && make -j2 test",
     "dance": "hmpc dance --duration 5 --out runs/first\n"
              "  hmpc dance ../shared/reference/choreonoid/motion/boxstep.pseq --out runs/boxstep --json",
@@ -208,6 +210,32 @@ def _codegen(args: argparse.Namespace) -> tuple[dict, str]:
     return info, "\n".join(lines)
 
 
+def _bench_solvers(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc import bench, choreography
+    from hmpc.robot import Robot
+
+    if args.instances < 1:
+        raise InputError(None, "--instances must be at least 1")
+    robot = Robot.load(args.robot)
+    choreo = choreography.load(args.choreo, robot)
+    problems = ("cd", "wb") if args.problem is None else (args.problem,)
+    result = bench.bench_solvers(robot, choreo, problems=problems, instances=args.instances, out=Path(args.out),
+                                 cd_start=args.cd_start)
+    return result, bench.solvers_text(result)
+
+
+def _bench_mpc(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc import bench, choreography
+    from hmpc.robot import Robot
+
+    if args.seconds is not None and not args.seconds > 0:
+        raise InputError(None, "--seconds must be a positive number of seconds")
+    robot = Robot.load(args.robot)
+    choreo = choreography.load(args.choreo, robot)
+    result = bench.bench_mpc(robot, choreo, seconds=args.seconds, out=Path(args.out))
+    return result, bench.mpc_text(result)
+
+
 def _add_choreo_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("choreo", nargs="?", default=None, metavar="CHOREO",
                    help="built-in name, hmpc YAML or Choreonoid .pseq (default: the built-in dance)")
@@ -285,6 +313,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("pseq", metavar="FILE.pseq", help="Choreonoid pose sequence")
     p.add_argument("--robot", default=None, metavar="ROBOT", help="robot name or path (default: humanoid32)")
     p.add_argument("-o", "--out", required=True, metavar="OUT.yaml", help="choreography YAML to write")
+
+    bench_p = sub.add_parser("bench", help="benchmark the solvers and the MPCs on the dance",
+                             description="Benchmark the solvers and the MPCs on the dance.")
+    bsub = bench_p.add_subparsers(dest="bench_command", required=True, metavar="SUBCOMMAND")
+    p = command(bsub, "solvers", "bench solvers", _bench_solvers,
+                "Solve CD-MPC and WB-MPC instances of the dance with ddp, cddp, ipopt and fatrop to tolerance; "
+                "per problem and solver: time, iterations, cost gap to the best, defects. Writes DIR/solvers.json, "
+                "solvers.md and solvers.png. Exit 1 if the solvers disagree (gap > 1e-4, defect > 1e-6).")
+    _add_choreo_args(p)
+    p.add_argument("--problem", choices=("cd", "wb"), default=None,
+                   help="only CD-MPC or WB-MPC instances (default both)")
+    p.add_argument("--instances", type=int, default=5, metavar="N", help="instances per problem (default 5)")
+    p.add_argument("--out", default="runs/bench", metavar="DIR", help="output folder (default runs/bench)")
+    p.add_argument("--cd-start", choices=("mpc", "reference"), default="mpc",
+                   help="initial state of the CD windows: the CD-MPC's own along the dance (default) or the "
+                        "reference state")
+    p = command(bsub, "mpc", "bench mpc", _bench_mpc,
+                "Time the CD-MPC (15 intervals, 20 iterations) and the WB-MPC (10 steps, 2 iterations) warm-started "
+                "along the dance, where the time goes, and the two-thread speed-up; writes DIR/mpc.json.")
+    _add_choreo_args(p)
+    p.add_argument("--seconds", type=float, default=None, metavar="S", help="seconds of the dance (default: all)")
+    p.add_argument("--out", default="runs/bench", metavar="DIR", help="output folder (default runs/bench)")
     return parser
 
 
