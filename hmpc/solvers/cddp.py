@@ -34,6 +34,7 @@ import numpy as np
 from hmpc.codegen import DEFAULT_FLAGS, _machine, cache_root, compile_functions, compiler
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
 from hmpc.solvers.ddp import DDPOptions, compiled, shift
+from hmpc.timing import threads_speedup as measure
 
 FLAGS = (*DEFAULT_FLAGS, "-ffp-contract=off")  # generated model functions
 SOLVER_FLAGS = ("-O3", "-fPIC", "-shared", "-march=native", "-ffp-contract=off", "-std=c99", "-Wall", "-Wextra")
@@ -285,38 +286,15 @@ def chain_problem(links: int = 20, N: int = 10, seed: int = 0) -> OCP:
 
 
 def threads_speedup(ocp: OCP, n: int = 10, options: DDPOptions | None = None, repeat: int = 5) -> float:
-    """Time 2n solves one after the other and n solves on each of two threads at once (best of `repeat`
-    rounds of each); print and return the ratio (2: perfect overlap on two cores). The printed CPU/wall
-    ratio of the threaded round tells a busy machine (about 1) from a serialized solver."""
+    """Two-thread speed-up of CDDP solves of `ocp` (hmpc.timing.threads_speedup, one shared solver);
+    print and return the ratio (2: perfect overlap on two cores). The printed CPU/wall ratio of the
+    threaded round tells a busy machine (about 1) from a serialized solver."""
     solver = CDDP(ocp, options)
-
-    def run(count: int) -> None:
-        for _ in range(count):
-            solver.solve()
-
-    def on_two_threads() -> None:
-        threads = [threading.Thread(target=run, args=(n,)) for _ in range(2)]
-        for th in threads:
-            th.start()
-        for th in threads:
-            th.join()
-
-    on_two_threads()  # warm up: loads, caches
-    sequential = parallel = float("inf")
-    cpu = 0.0
-    for _ in range(repeat):
-        start = time.perf_counter()
-        run(2 * n)
-        sequential = min(sequential, time.perf_counter() - start)
-        start, cpu_start = time.perf_counter(), time.process_time()
-        on_two_threads()
-        wall = time.perf_counter() - start
-        if wall < parallel:
-            parallel, cpu = wall, (time.process_time() - cpu_start) / wall
-    ratio = sequential / parallel
-    print(f"{2 * n} solves (nx {ocp.nx}, nu {solver.nu}, N {ocp.N}): sequential {sequential:.3f} s, two threads "
-          f"{parallel:.3f} s (CPU/wall {cpu:.2f}), speedup {ratio:.2f}x ({sequential / (2 * n) * 1e3:.2f} ms a solve)")
-    return ratio
+    r = measure(lambda: solver.solve, n, repeat)
+    print(f"{r['solves']} solves (nx {ocp.nx}, nu {solver.nu}, N {ocp.N}): {r['sequential_ms']:.2f} ms a solve one "
+          f"after the other, {r['threaded_ms']:.2f} ms on two threads (CPU/wall {r['cpu_per_wall']:.2f}), "
+          f"speedup {r['speedup']:.2f}x")
+    return r["speedup"]
 
 
 if __name__ == "__main__":
