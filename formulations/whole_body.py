@@ -340,16 +340,22 @@ class Layout:
         return self.y_terminal["joint_velocity"].stop
 
     def parameters(self, r_bar: np.ndarray, foot_rotations: Mapping[str, np.ndarray]) -> np.ndarray:
-        """p from R̄ (the same for every stage of a solve) and the foot reference rotations {side: 3x3}."""
-        mats = [r_bar] + [foot_rotations[side] for side in FEET]
-        return np.concatenate([np.asarray(r, dtype=float).reshape(9) for r in mats])
+        """p from R̄ (the same for every stage of a solve) and the foot reference rotations {side: (..., 3, 3)};
+        (..., npar) for stacks of rotations."""
+        feet = [np.asarray(foot_rotations[side], dtype=float) for side in FEET]
+        lead = feet[0].shape[:-2]
+        mats = [np.broadcast_to(np.asarray(r_bar, dtype=float), lead + (3, 3))] + feet
+        return np.concatenate([r.reshape(lead + (9,)) for r in mats], -1)
 
     def reference(self, values: Mapping[str, np.ndarray], terminal: bool = False) -> np.ndarray:
-        """Normalized y_ref from physical values by y name (SI; base_rotation as q = `tangent`(R_ref, R̄)); others 0."""
-        ref = np.zeros(self.ny_terminal if terminal else self.ny)
+        """Normalized y_ref from physical values by y name (SI; base_rotation as q = `tangent`(R_ref, R̄)); others 0.
+        Values may carry leading axes (e.g. one row per stage): y_ref then has them too."""
         slices = self.y_terminal if terminal else self.y
-        for name, value in values.items():
-            ref[slices[name]] = np.asarray(value, dtype=float) / self.y_scale[slices[name]]
+        arrays = {name: np.asarray(value, dtype=float) for name, value in values.items()}
+        lead = next(iter(arrays.values())).shape[:-1] if arrays else ()
+        ref = np.zeros(lead + ((self.ny_terminal if terminal else self.ny),))
+        for name, value in arrays.items():
+            ref[..., slices[name]] = value / self.y_scale[slices[name]]
         return ref
 
     @staticmethod

@@ -21,27 +21,28 @@ def quat_to_matrix(quat) -> np.ndarray:
 
 
 def matrix_to_quat(rot) -> np.ndarray:
-    """Unit quaternions (..., 4) with w >= 0 of rotation matrices (..., 3, 3) (Shepperd's method)."""
+    """Unit quaternions (..., 4) with w >= 0 of rotation matrices (..., 3, 3) (Shepperd's method:
+    of the four formulas, the one with the largest square root, for every matrix at once)."""
     r = np.asarray(rot, dtype=float)
-    flat = r.reshape(-1, 3, 3)
-    out = np.empty((len(flat), 4))
-    for n, m in enumerate(flat):
-        tr = np.trace(m)
-        if tr > 0.0:
-            s = 2.0 * np.sqrt(1.0 + tr)
-            q = np.array([0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s])
-        else:
-            i = int(np.argmax(np.diag(m)))
-            j, k = (i + 1) % 3, (i + 2) % 3
-            s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
-            q = np.empty(4)
-            q[0] = (m[k, j] - m[j, k]) / s
-            q[1 + i] = 0.25 * s
-            q[1 + j] = (m[j, i] + m[i, j]) / s
-            q[1 + k] = (m[k, i] + m[i, k]) / s
-        q /= np.linalg.norm(q)
-        out[n] = q if q[0] >= 0.0 else -q
-    return out.reshape(r.shape[:-2] + (4,))
+    m = r.reshape(-1, 3, 3)
+    d0, d1, d2 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
+    # 4 w^2, 4 x^2, 4 y^2, 4 z^2 (up to the common +1), and the off-diagonal sums and differences
+    diag = np.stack([1 + d0 + d1 + d2, 1 + d0 - d1 - d2, 1 - d0 + d1 - d2, 1 - d0 - d1 + d2], -1)
+    a21, a02, a10 = m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0], m[:, 1, 0] - m[:, 0, 1]
+    s01, s02, s12 = m[:, 0, 1] + m[:, 1, 0], m[:, 0, 2] + m[:, 2, 0], m[:, 1, 2] + m[:, 2, 1]
+    # row i: 4 q_i q_j for j = w, x, y, z (row i of the symmetric matrix 4 q q^T)
+    outer = np.stack([
+        np.stack([diag[:, 0], a21, a02, a10], -1),
+        np.stack([a21, diag[:, 1], s01, s02], -1),
+        np.stack([a02, s01, diag[:, 2], s12], -1),
+        np.stack([a10, s02, s12, diag[:, 3]], -1),
+    ], 1)
+    best = np.argmax(diag, axis=-1)
+    row = outer[np.arange(len(m)), best]
+    q = row / np.sqrt(np.maximum(row[np.arange(len(m)), best], 1e-300))[:, None]
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    q = np.where(q[:, :1] < 0.0, -q, q)
+    return q.reshape(r.shape[:-2] + (4,))
 
 
 def rpy_to_matrix(rpy) -> np.ndarray:

@@ -66,11 +66,16 @@ class WBSolution:
     solve_ms: float
     ok: bool
 
+    def stages(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The stages holding times t [s] (n,) and the fractions of them elapsed (clamped to the horizon)."""
+        s = (np.asarray(t, dtype=float) - self.t0) / self.dt
+        k = np.clip(np.floor(s), 0, len(self.us) - 1).astype(int)
+        return k, np.clip(s - k, 0.0, 1.0)
+
     def stage(self, t: float) -> tuple[int, float]:
-        """The stage holding time t and the fraction of it elapsed (clamped to the horizon)."""
-        s = (t - self.t0) / self.dt
-        k = int(np.clip(np.floor(s), 0, len(self.us) - 1))
-        return k, float(np.clip(s - k, 0.0, 1.0))
+        """The stage holding time t [s] and the fraction of it elapsed (clamped to the horizon)."""
+        k, a = self.stages(np.array([t]))
+        return int(k[0]), float(a[0])
 
     def state_at(self, t: float) -> np.ndarray:
         k, a = self.stage(t)
@@ -151,21 +156,19 @@ class WholeBodyMPC:
         l_hat_world = np.einsum("nij,nj->ni", base_rot, cen.L_hat)
         omega = np.linalg.solve(cen.inertia, (L - l_hat_world)[..., None])[..., 0]
         feet = self.feet(plan, t)
-        refs, params = [], []
-        for j in range(n + 1):
-            values = {
-                "com_position": p[j], "com_velocity": v[j], "angular_momentum": L[j],
-                "base_rotation": Layout.tangent(base_rot[j], r_bar), "base_angular_velocity": omega[j],
-                "joint_angle": wb.theta[j], "joint_velocity": wb.dtheta[j],
-            }
-            for i, side in enumerate(SIDES):
-                pos, vel, rot, ang = (a[j] for a in feet[side])
-                values |= {f"foot_position_{side}": pos, f"foot_velocity_{side}": vel,
-                           f"foot_angular_velocity_{side}": ang}
-                if j < n:
-                    values |= {f"foot_force_{side}": force[j, i], f"foot_moment_{side}": moment[j, i]}
-            refs.append(lay.reference(values, terminal=(j == n)))
-            params.append(lay.parameters(r_bar, {side: feet[side][2][j] for side in SIDES}))
+        values = {
+            "com_position": p, "com_velocity": v, "angular_momentum": L,
+            "base_rotation": Layout.tangent(base_rot, r_bar), "base_angular_velocity": omega,
+            "joint_angle": wb.theta, "joint_velocity": wb.dtheta,
+        }
+        for i, side in enumerate(SIDES):
+            pos, vel, _, ang = feet[side]
+            values |= {f"foot_position_{side}": pos, f"foot_velocity_{side}": vel,
+                       f"foot_angular_velocity_{side}": ang,
+                       f"foot_force_{side}": force[:, i], f"foot_moment_{side}": moment[:, i]}
+        stage_refs = lay.reference(values)  # every stage time; the terminal keeps the prefix it has
+        refs = [*stage_refs[:n], stage_refs[n, :lay.ny_terminal].copy()]
+        params = list(lay.parameters(r_bar, {side: feet[side][2] for side in SIDES}))
         x0 = lay.pack_state(state, r_bar)
         ocp = OCP([self.stage_model] * n, self.terminal_model, x0, params, refs)
         return WBProblem(ocp, r_bar, force[:n], moment[:n])
@@ -183,11 +186,12 @@ class WholeBodyMPC:
                 us[:, lay.u[f"eta_{side}"]] = problem.moment[:, i]
             return xs, us
         t = self.stage_times(t0)
-        xs = np.array([warm.state_at(tj) for tj in t])
-        us = np.array([warm.us[warm.stage(tj)[0]] for tj in t[:-1]])
+        k, a = warm.stages(t)
+        xs = (1.0 - a)[:, None] * warm.xs[k] + a[:, None] * warm.xs[k + 1]
+        us = warm.us[k[:-1]].copy()
         q = lay.x["q"]
         rots = quat_to_matrix(quat_multiply(quat_exp(xs[:, q]), matrix_to_quat(warm.r_bar)))
-        xs[:, q] = [Layout.tangent(r, problem.r_bar) for r in rots]
+        xs[:, q] = Layout.tangent(rots, problem.r_bar)
         xs[0] = ocp.x0
         return xs, us
 

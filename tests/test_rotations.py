@@ -1,0 +1,43 @@
+"""hmpc.rotations against pinocchio's conversions (an independent implementation)."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hmpc.rotations import matrix_to_quat, quat_log, quat_to_matrix
+
+
+def _pin_quat(rot: np.ndarray) -> np.ndarray:
+    x, y, z, w = pin.Quaternion(rot).coeffs()
+    q = np.array([w, x, y, z])
+    return q if q[0] >= 0 else -q
+
+
+def _rotations(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=(200, 4))
+    random = quat_to_matrix(q)
+    axes = rng.normal(size=(30, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    half_turns = np.array([pin.exp3(np.pi * a) for a in axes])  # w = 0: the branch of each diagonal entry
+    near = np.array([pin.exp3((np.pi - 1e-7) * a) for a in axes])
+    return np.concatenate([random, half_turns, near, np.eye(3)[None]])
+
+
+def test_matrix_to_quat_matches_pinocchio_in_a_batch_and_one_by_one():
+    rots = _rotations(np.random.default_rng(3))
+    batch = matrix_to_quat(rots)
+    for rot, q in zip(rots, batch):
+        ref = _pin_quat(rot)
+        if abs(ref[0]) < 1e-12:  # a half turn: q and -q both have w = 0
+            assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-12
+        else:
+            assert np.abs(q - ref).max() < 1e-12
+        assert np.array_equal(matrix_to_quat(rot), q)
+    assert np.abs(quat_to_matrix(batch) - rots).max() < 1e-12
+
+
+@pytest.mark.parametrize("shape", [(), (5,), (2, 3)])
+def test_matrix_to_quat_keeps_leading_axes(shape):
+    rots = np.broadcast_to(pin.exp3(np.array([0.1, -0.2, 0.3])), shape + (3, 3))
+    assert matrix_to_quat(rots).shape == shape + (4,)
+    assert np.abs(quat_log(matrix_to_quat(rots)) - np.array([0.1, -0.2, 0.3])).max() < 1e-14
