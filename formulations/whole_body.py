@@ -47,7 +47,9 @@ without those input entries (a prefix). The foot rotation error is the skew part
 M = R_refᵀ R_foot (sin of the angle times the axis, in the reference's axes; equal to Log(M) to second
 order, smooth everywhere, no branch); its reference is 0 and R_ref is a parameter.
 
-Parameters p (27): R̄, then the left and the right foot reference rotation R_ref, each 3x3 row-major. All
+Parameters p (29): R̄, then the left and the right foot reference rotation R_ref, each 3x3 row-major, then
+the contact flags c_l of the left and right foot (1 in stance, 0 in swing): the wrench that acts in the
+dynamics is c_l (f_l, η_l), so a swing foot carries none whatever its input, which the cost pulls to 0. All
 stages and the terminal of one solve must share the same R̄ (q is relative to it); a warm start shifted to a
 new solve with a new R̄ must re-express q (`Layout.tangent`). Nothing here imports MuJoCo or pinocchio.
 """
@@ -291,7 +293,8 @@ def _y_fields(n: int, terminal: bool) -> list[Field]:
     return out
 
 
-_P_FIELDS = [Field("R_bar", 9, "angle"), *(Field(f"R_ref_{side}", 9, "angle") for side in FEET)]
+_P_FIELDS = [Field("R_bar", 9, "angle"), *(Field(f"R_ref_{side}", 9, "angle") for side in FEET),
+             Field("contact", 2, "length")]  # the scale of a parameter is unused
 
 
 @dataclass(frozen=True, eq=False)
@@ -299,7 +302,7 @@ class Layout:
     """Index slices of x, u, p, y (and the terminal y, a prefix of y) by name, scales and state packing.
 
     x: p, v, q, omega, theta, dtheta.  u: ddtheta, f_left, eta_left, f_right, eta_right.
-    p: R_bar, R_ref_left, R_ref_right (3x3 row-major each).
+    p: R_bar, R_ref_left, R_ref_right (3x3 row-major each), contact (left, right: 1 stance, 0 swing).
     y: com_position, com_velocity, base_rotation, base_angular_velocity, angular_momentum,
        foot_{position,rotation,velocity,angular_velocity}_{left,right}, joint_angle, joint_velocity,
        foot_force_{left,right}, foot_moment_{left,right}, joint_acceleration; foot_position etc. (6) name
@@ -329,7 +332,7 @@ class Layout:
 
     @property
     def npar(self) -> int:
-        return self.p["R_ref_right"].stop
+        return self.p["contact"].stop
 
     @property
     def ny(self) -> int:
@@ -339,13 +342,15 @@ class Layout:
     def ny_terminal(self) -> int:
         return self.y_terminal["joint_velocity"].stop
 
-    def parameters(self, r_bar: np.ndarray, foot_rotations: Mapping[str, np.ndarray]) -> np.ndarray:
-        """p from R̄ (the same for every stage of a solve) and the foot reference rotations {side: (..., 3, 3)};
-        (..., npar) for stacks of rotations."""
+    def parameters(self, r_bar: np.ndarray, foot_rotations: Mapping[str, np.ndarray],
+                   contact: np.ndarray | None = None) -> np.ndarray:
+        """p from R̄ (the same for every stage of a solve), the foot reference rotations {side: (..., 3, 3)}
+        and the contact flags (..., 2) (left, right; default: both in stance); (..., npar) for stacks."""
         feet = [np.asarray(foot_rotations[side], dtype=float) for side in FEET]
         lead = feet[0].shape[:-2]
         mats = [np.broadcast_to(np.asarray(r_bar, dtype=float), lead + (3, 3))] + feet
-        return np.concatenate([r.reshape(lead + (9,)) for r in mats], -1)
+        flags = np.broadcast_to(np.ones(2) if contact is None else np.asarray(contact, dtype=float), lead + (2,))
+        return np.concatenate([r.reshape(lead + (9,)) for r in mats] + [flags], -1)
 
     def reference(self, values: Mapping[str, np.ndarray], terminal: bool = False) -> np.ndarray:
         """Normalized y_ref from physical values by y name (SI; base_rotation as q = `tangent`(R_ref, R̄)); others 0.
@@ -476,8 +481,11 @@ def whole_body_expressions(kin: SymbolicKinematics, layout: Layout) -> WholeBody
     motion = base_motion(kin, theta, dtheta, ddtheta)
     arms = {side: ca.mtimes(rot, f.pos - motion.com) for side, f in motion.feet.items()}
     feet = _world_feet(motion, rot, arms, vel, omega, com)
-    forces = {side: u[lu[f"f_{side}"]] for side in FEET}
-    moments = {side: u[lu[f"eta_{side}"]] for side in FEET}
+    flags = {side: p[lp["contact"]][i] for i, side in enumerate(FEET)}
+    inputs = {side: (u[lu[f"f_{side}"]], u[lu[f"eta_{side}"]]) for side in FEET}
+    # the wrench that acts: none on a swing foot (its input is then only pulled to 0 by the cost)
+    forces = {side: flags[side] * inputs[side][0] for side in FEET}
+    moments = {side: flags[side] * inputs[side][1] for side in FEET}
     torque = sum((moments[s] + ca.cross(arms[s], forces[s]) for s in FEET), ca.SX.zeros(3))
     omega_dot = _angular_acceleration(motion, rot, omega, torque)
     inertia = ca.mtimes([rot, motion.inertia, rot.T])
@@ -494,7 +502,7 @@ def whole_body_expressions(kin: SymbolicKinematics, layout: Layout) -> WholeBody
         r_ref = row_major_matrix(p[lp[f"R_ref_{side}"]])
         raw |= {f"foot_position_{side}": f.pos, f"foot_rotation_{side}": skew_part(ca.mtimes(r_ref.T, f.rot)),
                 f"foot_velocity_{side}": f.vel, f"foot_angular_velocity_{side}": f.omega,
-                f"foot_force_{side}": forces[side], f"foot_moment_{side}": moments[side]}
+                f"foot_force_{side}": inputs[side][0], f"foot_moment_{side}": inputs[side][1]}
     y = ca.vertcat(*(raw[f.name] for f in _y_fields(n, terminal=False))) / _const(layout.y_scale)
     return WholeBodyExpressions(x, u, p, rot, motion, inertia, inertia_rate, momentum, torque, omega_dot, feet,
                                 x_next, y)

@@ -17,12 +17,16 @@ from pathlib import Path
 
 from hmpc.errors import InputError
 
+if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    os.environ.setdefault("MUJOCO_GL", "egl")  # headless: offscreen rendering by EGL (read when mujoco is imported)
+
 EXAMPLES = {
     "bench solvers": "hmpc bench solvers --json\n  hmpc bench solvers --problem cd --instances 2 --out runs/bench",
     "bench mpc": "hmpc bench mpc --json\n  hmpc bench mpc --seconds 5 --out runs/bench",
     "codegen": "hmpc codegen --out build/c_tree --json\n  cd build/c_tree && make -j2 test",
     "dance": "hmpc dance --duration 5 --out runs/first\n"
              "  hmpc dance ../shared/reference/choreonoid/motion/boxstep.pseq --out runs/boxstep --json",
+    "plot": "hmpc plot runs/dance\n  hmpc plot runs/dance --video",
     "choreo info": "hmpc choreo info --json\n  hmpc choreo info ../shared/reference/choreonoid/motion/boxstep.pseq",
     "choreo check": "hmpc choreo check my_dance.yaml",
     "choreo import": "hmpc choreo import boxstep.pseq -o boxstep.yaml\n  hmpc choreo info boxstep.yaml",
@@ -165,13 +169,12 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
 
     if args.duration is not None and not args.duration > 0:
         raise InputError(None, "--duration must be a positive number of seconds")
-    if args.mode != "sim":
-        raise InputError(None, f"--mode {args.mode}: only the simulation mode is available in this version")
     robot = Robot.load(args.robot)
     choreo = choreography.load(args.choreo, robot)
     options = HybridOptions.debug() if args.debug else HybridOptions()
     out = Path(args.out)
-    result = dance(robot, choreo, out, duration=args.duration, options=options, progress=not args.quiet)
+    result = dance(robot, choreo, out, duration=args.duration, options=options, progress=not args.quiet,
+                   mode=args.mode)
     s = result.summary
     status = s["fall"] if s["fell"] else ("interrupted" if s["interrupted"] else "danced to the end")
     lines = [
@@ -187,7 +190,51 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
             lines.append(f"  {kind.upper()}-MPC solve: mean {t['mean_ms']:.1f} ms, max {t['max_ms']:.1f} ms "
                          f"({s[f'n_{kind}_solves']} solves)")
     lines.append(f"  wrote {result.summary_path} and {result.log_path}")
+    s = dict(s, files=[str(result.summary_path), str(result.log_path)])
+    _studies(args, robot, out, s, lines)
     return s, "\n".join(lines)
+
+
+def _studies(args: argparse.Namespace, robot, out: Path, info: dict, lines: list[str]) -> None:
+    """The figures and tables of a run folder, its video (--video) and the viewer (--watch)."""
+    if not getattr(args, "no_figures", False):
+        from hmpc.report import draw_run
+
+        paths = draw_run(out, robot=robot.meta.path or robot.name)
+        info["files"] = info.get("files", []) + [str(p) for p in paths]
+        lines.append(f"  drew {len(paths) - 2} figures and timing.md / timing.csv into {out}")
+    if args.video:
+        from hmpc.video import render_video
+
+        video = render_video(out, robot, fps=args.fps)
+        info["video"] = {k: str(v) if isinstance(v, Path) else v for k, v in video.items()}
+        lines.append(f"  rendered {video['video']} ({video['frames']} frames at {video['fps']} fps, "
+                     f"{video['render_s']:.1f} s) and {video['strip']}")
+    if args.watch:
+        from hmpc.video import watch
+
+        watch(out, robot)
+
+
+def _plot(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc.robot import Robot
+
+    out = Path(args.run)
+    if not (out / "log.npz").is_file():
+        raise InputError(out / "log.npz", "no run log here (`hmpc dance --out DIR` writes DIR/log.npz)")
+    robot = Robot.load(args.robot or _summary_robot(out))  # the run's robot: its metadata path, else its name
+    info: dict = {"run": str(out), "files": []}
+    lines = [f"run {out}"]
+    _studies(args, robot, out, info, lines)
+    return info, "\n".join(lines)
+
+
+def _summary_robot(run: Path) -> str | None:
+    try:
+        summary = json.loads((run / "summary.json").read_text())
+        return summary.get("robot_meta") or summary.get("robot")
+    except (OSError, ValueError):
+        return None
 
 
 def _codegen(args: argparse.Namespace) -> tuple[dict, str]:
@@ -247,6 +294,14 @@ def _add_robot_arg(p: argparse.ArgumentParser) -> None:
                    help="registered name, MJCF path or .robot.yaml metadata path (default: humanoid32)")
 
 
+def _add_video_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--video", action="store_true",
+                   help="render DIR/dance.mp4 offscreen (camera following the robot, footsteps, CoM and ZMP drawn) "
+                        "and DIR/strip.png, a strip of stills")
+    p.add_argument("--fps", type=int, default=30, help="video frames per second (default 30)")
+    p.add_argument("--watch", action="store_true", help="replay the run in MuJoCo's viewer (needs a display)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hmpc", description="Humanoid optimal control with CasADi: robots, choreography, hybrid MPC dance.",
@@ -290,6 +345,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="sim: latency emulated in simulation time, reproducible (default); realtime: wall clock")
     p.add_argument("--debug", action="store_true", help="one WB-MPC thread, zero latency")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures and timing tables")
+    _add_video_args(p)
+
+    p = command(sub, "plot", "plot", _plot,
+                "Re-draw a run's figures (footsteps, CoM/ZMP, angular momentum, joint tracking, solve times) and "
+                "its timing.md / timing.csv from DIR/log.npz alone; optionally its video.")
+    p.add_argument("run", metavar="DIR", help="run folder written by `hmpc dance --out DIR`")
+    p.add_argument("--robot", default=None, metavar="ROBOT", help="robot name or path (default: the run's)")
+    _add_video_args(p)
 
     p = command(sub, "codegen", "codegen", _codegen,
                 "Write a self-contained C tree of the robot's CD-MPC and WB-MPC model functions and the DDP solver "

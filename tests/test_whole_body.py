@@ -134,7 +134,7 @@ def _vec(a) -> np.ndarray:
 
 def test_layout_sizes_and_weights(model):
     lay = model.layout
-    assert (lay.nx, lay.nu, lay.npar, lay.ny, lay.ny_terminal) == (76, 44, 27, 147, 103)
+    assert (lay.nx, lay.nu, lay.npar, lay.ny, lay.ny_terminal) == (76, 44, 29, 147, 103)
     assert lay.u["f_left"] == slice(32, 35) and lay.u["eta_right"] == slice(41, 44)
     assert lay.y["foot_force"] == slice(lay.y["foot_force_left"].start, lay.y["foot_force_right"].stop)
     stage, terminal = model.models()
@@ -227,6 +227,24 @@ def test_euler_step_matches_numpy(robot, model, fns, samples):
             x["theta"] + dt * x["dtheta"], x["dtheta"] + dt * s.ddtheta,
         ])
         assert np.allclose(x_next, expected, rtol=1e-10, atol=1e-10)
+
+
+def test_swing_foot_carries_no_wrench(robot, model, fns, samples):
+    """With a foot's contact flag 0 its wrench input has no effect on the step (the same step as with that
+    input zeroed and the flag 1), while the output still reports the input (for the cost to pull it to 0)."""
+    lay = model.layout
+    for s in samples[:3]:
+        for i, side in enumerate(wb.FEET):
+            flags = np.ones(2)
+            flags[i] = 0.0
+            p_swing = lay.parameters(s.r_bar, s.foot_refs, flags)
+            zeroed = s.u.copy()
+            zeroed[lay.u[f"f_{side}"]] = zeroed[lay.u[f"eta_{side}"]] = 0.0
+            swing = _vec(fns["F"](s.x, s.u, p_swing))
+            assert np.allclose(swing, _vec(fns["F"](s.x, zeroed, s.p)), rtol=1e-12, atol=1e-12)
+            assert not np.allclose(swing, _vec(fns["F"](s.x, s.u, s.p)))
+            y = _vec(fns["y"](s.x, s.u, p_swing)) * lay.y_scale
+            assert np.allclose(y[lay.y[f"foot_force_{side}"]], s.u[lay.u[f"f_{side}"]], rtol=1e-12)
 
 
 def test_rotation_helpers():

@@ -62,6 +62,7 @@ class WBSolution:
     us: np.ndarray  # (N, 44)
     gains: np.ndarray  # (N, 44, 76)
     r_bar: np.ndarray  # (3, 3) the base rotation the state's q is relative to
+    contact: np.ndarray  # (N, 2) bool: the feet planned in stance over each stage (left, right)
     iterations: int
     solve_ms: float
     ok: bool
@@ -95,6 +96,7 @@ class WBProblem:
     r_bar: np.ndarray
     force: np.ndarray  # (N, 2, 3) N
     moment: np.ndarray  # (N, 2, 3) N m
+    contact: np.ndarray  # (N + 1, 2) bool, the CD-MPC's stance at each stage time
 
 
 def cycloid(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -112,7 +114,7 @@ class WholeBodyMPC:
         self.options = opt = options or WBMPCOptions()
         self.stage_model, self.terminal_model, self.layout = wb_mpc_models(self.robot, opt.dt, dict(opt.weights))
         self.mass = self.robot.mass
-        self._solver = None  # one per WB-MPC: every problem has the same stage models
+        self._solvers: dict[int, object] = {}  # one per thread: every problem has the same stage models
 
     # ---- references -------------------------------------------------------------------
     def stage_times(self, t0: float) -> np.ndarray:
@@ -168,10 +170,11 @@ class WholeBodyMPC:
                        f"foot_force_{side}": force[:, i], f"foot_moment_{side}": moment[:, i]}
         stage_refs = lay.reference(values)  # every stage time; the terminal keeps the prefix it has
         refs = [*stage_refs[:n], stage_refs[n, :lay.ny_terminal].copy()]
-        params = list(lay.parameters(r_bar, {side: feet[side][2] for side in SIDES}))
+        contact = plan.contact[plan.interval(t)].astype(bool)
+        params = list(lay.parameters(r_bar, {side: feet[side][2] for side in SIDES}, contact))
         x0 = lay.pack_state(state, r_bar)
         ocp = OCP([self.stage_model] * n, self.terminal_model, x0, params, refs)
-        return WBProblem(ocp, r_bar, force[:n], moment[:n])
+        return WBProblem(ocp, r_bar, force[:n], moment[:n], contact)
 
     # ---- solving ----------------------------------------------------------------------
     def initial_guess(self, problem: WBProblem, t0: float, warm: WBSolution | None):
@@ -195,17 +198,20 @@ class WholeBodyMPC:
         xs[0] = ocp.x0
         return xs, us
 
-    def solve(self, t0: float, state: RobotState, plan: CDPlan, warm: WBSolution | None = None) -> WBSolution:
+    def solve(self, t0: float, state: RobotState, plan: CDPlan, warm: WBSolution | None = None,
+              thread: int = 0) -> WBSolution:
+        """Solve the problem starting at t0 [s] from `state`; solves on different `thread`s may overlap."""
         opt = self.options
+        if thread not in self._solvers:  # built (compiled, or loaded from the cache) outside the timed solve
+            self._solvers[thread] = make_solver(self.problem(t0, state, plan).ocp, opt.solver)
+        solver = self._solvers[thread]
         start = time.perf_counter()
         problem = self.problem(t0, state, plan)
         xs, us = self.initial_guess(problem, t0, warm)
-        if self._solver is None:
-            self._solver = make_solver(problem.ocp, opt.solver)
-        solver = self._solver
         solver.ocp = problem.ocp
         sol = solver.solve(xs, us, max_iter=opt.iterations, tol=1e-10)
         elapsed = 1e3 * (time.perf_counter() - start)
         ok = bool(np.all(np.isfinite(sol.xs)) and np.all(np.isfinite(sol.us)))
         gains = sol.gains if sol.gains is not None else np.zeros((opt.horizon, self.layout.nu, self.layout.nx))
-        return WBSolution(t0, opt.dt, sol.xs, sol.us, gains, state.rot.copy(), sol.iterations, elapsed, ok)
+        return WBSolution(t0, opt.dt, sol.xs, sol.us, gains, state.rot.copy(), problem.contact[:-1].copy(),
+                          sol.iterations, elapsed, ok)
