@@ -419,6 +419,8 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 1
     print(json.dumps(info, indent=2, default=_jsonable) if args.json else text)
+    if info.get("interrupted"):
+        return 130
     return 1 if info.get("passed") is False else 0
 
 

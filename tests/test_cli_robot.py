@@ -43,11 +43,25 @@ def test_robot_bad_input(args, fragments):
     assert_bad_input(hmpc(*args), *fragments)
 
 
+def _leaf_commands(parser=None, prefix=()) -> list[tuple[str, ...]]:
+    """Every runnable command of the parser, as argument tuples (e.g. ("bench", "mpc"))."""
+    import argparse
+
+    from hmpc.cli import build_parser
+
+    parser = parser or build_parser()
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        return [prefix]
+    return [leaf for name, p in subs[0].choices.items() for leaf in _leaf_commands(p, prefix + (name,))]
+
+
 def test_every_command_has_help_with_example():
-    for args in (("robot", "info"), ("robot", "check"), ("robot", "import-body"), ("choreo", "info"),
-                 ("choreo", "check"), ("choreo", "import"), ("dance",), ("codegen",)):
+    leaves = _leaf_commands()
+    assert {("dance",), ("plot",), ("bench", "solvers"), ("bench", "mpc"), ("codegen",)} <= set(leaves)
+    for args in leaves:
         res = hmpc(*args, "--help")
-        assert res.code == 0 and "example:" in res.stdout and "hmpc " + " ".join(args) in res.stdout
+        assert res.code == 0 and "example:" in res.stdout and "hmpc " + " ".join(args) in res.stdout, args
 
 
 def test_import_body_then_use_the_mjcf_as_robot(tmp_path):

@@ -99,3 +99,37 @@ def test_dances_the_first_seconds_of_a_shared_sequence(tmp_path, robot):
     choreo = choreography.load(reference_file("choreonoid", "motion", "boxstep.pseq"), robot)
     result = dance(robot, choreo, tmp_path / "boxstep", duration=3.0, progress=False)
     assert not result.summary["fell"], result.summary["fall"]
+
+
+def test_realtime_mode_solves_on_threads_against_the_wall_clock(tmp_path, robot):
+    choreo = choreography.load("part1", robot)
+    result = dance(robot, choreo, tmp_path / "rt", duration=0.1, progress=False, mode="realtime")
+    s, log = result.summary, np.load(result.log_path)
+    assert s["mode"] == "realtime" and not s["fell"]
+    assert s["realtime"]["speed"] == 1.0 and s["wall_time"] >= 0.1  # never ahead of the clock
+    wb = log["solve_kind"] == "wb"
+    # every 4 ms a thread takes its turn or the turn is skipped (counted as a deadline miss)
+    assert wb.sum() + s["realtime"]["skipped_turns"] >= 0.1 / 0.004
+    assert len(set(log["solve_thread"][wb].tolist())) > 1
+    assert s["deadline_misses"] >= s["realtime"]["skipped_turns"]
+    assert len(log["t"]) == 100 and np.all(np.isfinite(log["tau"]))
+
+
+def test_interrupt_keeps_the_log_so_far(tmp_path, robot, monkeypatch):
+    from hmpc.sim import Simulation
+
+    steps = {"n": 0}
+    original = Simulation.step
+
+    def step(self, torque):  # Ctrl-C arrives during the 40th control cycle
+        steps["n"] += 1
+        if steps["n"] == 40:
+            raise KeyboardInterrupt
+        original(self, torque)
+
+    monkeypatch.setattr(Simulation, "step", step)
+    result = dance(robot, choreography.load("part1", robot), tmp_path / "int", duration=1.0, progress=False)
+    log = np.load(result.log_path)
+    assert result.summary["interrupted"] and not result.summary["fell"]
+    assert len(log["t"]) == 40 and len(log["com"]) == 40  # the raw records and the signals derived from them
+    assert result.summary["sim_time"] == pytest.approx(0.040)

@@ -1,0 +1,45 @@
+"""`hmpc dance` and `hmpc plot` end to end, as a user runs them."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from cli import assert_bad_input, hmpc
+
+FIGURES = ("footsteps.png", "com_zmp.png", "angular_momentum.png", "joint_tracking.png", "solve_times.png")
+
+
+def test_dance_writes_log_summary_figures_and_tables_then_plot_redraws_them(tmp_path):
+    run = tmp_path / "run"
+    res = hmpc("dance", "part1", "--duration", "0.08", "--out", run, "--json", "--quiet")
+    assert res.code == 0, res.stderr
+    info = res.json
+    assert not info["fell"] and info["sim_time"] > 0.079
+    for name in ("summary.json", "log.npz", "timing.md", "timing.csv", *FIGURES):
+        assert (run / name).stat().st_size > 0, name
+    summary = json.loads((run / "summary.json").read_text())
+    rows = (run / "timing.csv").read_text().splitlines()
+    wb = next(r.split(",") for r in rows[1:] if r.startswith("WB"))
+    assert int(wb[rows[0].split(",").index("solves")]) == summary["n_wb_solves"]
+    log = np.load(run / "log.npz")
+    assert len(log["t"]) == 80 and log["com"].shape == (80, 3)
+    for name in FIGURES:
+        (run / name).unlink()
+    res = hmpc("plot", run, "--json")
+    assert res.code == 0, res.stderr
+    assert all((run / name).is_file() for name in FIGURES)
+
+
+def test_plot_without_a_log_is_bad_input(tmp_path):
+    assert_bad_input(hmpc("plot", tmp_path), "log.npz")
+    (tmp_path / "log.npz").write_bytes(b"not an npz")
+    assert_bad_input(hmpc("plot", tmp_path), "log.npz")
+
+
+def test_watch_without_a_display_is_bad_input(tmp_path, monkeypatch):
+    for name in ("DISPLAY", "WAYLAND_DISPLAY"):
+        monkeypatch.delenv(name, raising=False)
+    run = tmp_path / "run"
+    assert hmpc("dance", "part1", "--duration", "0.02", "--out", run, "--quiet", "--no-figures").code == 0
+    assert_bad_input(hmpc("plot", run, "--watch"), "display")
