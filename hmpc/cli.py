@@ -26,6 +26,7 @@ EXAMPLES = {
     "codegen": "hmpc codegen --out build/c_tree --json\n  cd build/c_tree && make -j2 test",
     "dance": "hmpc dance --duration 5 --out runs/first\n"
              "  hmpc dance ../shared/reference/choreonoid/motion/boxstep.pseq --out runs/boxstep --json",
+    "reproduce": "hmpc reproduce\n  hmpc reproduce --seconds 2 --instances 1 --out runs/quick_study",
     "plot": "hmpc plot runs/dance\n  hmpc plot runs/dance --video",
     "choreo info": "hmpc choreo info --json\n  hmpc choreo info ../shared/reference/choreonoid/motion/boxstep.pseq",
     "choreo check": "hmpc choreo check my_dance.yaml",
@@ -237,6 +238,25 @@ def _summary_robot(run: Path) -> str | None:
         return None
 
 
+def _reproduce(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc.reproduce import ReproduceOptions, reproduce
+
+    if args.seconds is not None and not args.seconds > 0:
+        raise InputError(None, "--seconds must be a positive number of seconds")
+    if args.instances < 1:
+        raise InputError(None, "--instances must be at least 1")
+    out = Path(args.out)
+    options = ReproduceOptions(seconds=args.seconds, instances=args.instances, strip=not args.no_strip,
+                               video=args.video)
+    study = reproduce(out, options, progress=not args.quiet)
+    lines = [f"rewrote {out}: {', '.join(study['runs'])}, the solver comparison and the MPC timing "
+             f"({study['wall_s'] / 60:.1f} min); see {out / 'README.md'}"]
+    for part, run in study["runs"].items():
+        s = run["summary"]
+        lines.append(f"  {part}: {s['fall'] if s['fell'] else 'danced to the end'} ({s['sim_time']:.2f} s)")
+    return study, "\n".join(lines)
+
+
 def _codegen(args: argparse.Namespace) -> tuple[dict, str]:
     from hmpc.deploy import write_tree
     from hmpc.robot import Robot
@@ -354,6 +374,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run", metavar="DIR", help="run folder written by `hmpc dance --out DIR`")
     p.add_argument("--robot", default=None, metavar="ROBOT", help="robot name or path (default: the run's)")
     _add_video_args(p)
+
+    p = command(sub, "reproduce", "reproduce", _reproduce,
+                "Run the paper's study on the built-in dance and rewrite OUT: both parts danced (figures of Figs. "
+                "8 and 9, Table II timing, a strip of stills), the solver comparison, the MPC timing, and "
+                "OUT/README.md with the machine, the command and our figures beside the paper's.")
+    p.add_argument("--out", default="results", metavar="DIR", help="folder to rewrite (default results)")
+    p.add_argument("--seconds", type=float, default=None, metavar="S",
+                   help="dance only the first S seconds of each part (default: all)")
+    p.add_argument("--instances", type=int, default=5, metavar="N", help="solver comparison instances (default 5)")
+    p.add_argument("--no-strip", action="store_true", help="no strip of stills (no offscreen rendering)")
+    p.add_argument("--video", action="store_true", help="also an MP4 of each part")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = command(sub, "codegen", "codegen", _codegen,
                 "Write a self-contained C tree of the robot's CD-MPC and WB-MPC model functions and the DDP solver "

@@ -1,0 +1,177 @@
+"""`hmpc reproduce`: the paper's study on the built-in dance, rewritten into results/.
+
+What it runs, in order, and where it writes (all under OUT, default results/):
+
+* each part of the built-in dance (part1 ≈ the paper's Part 1, part2 ≈ Part 2) danced in
+  simulation mode: OUT/<part>/ gets summary.json, log.npz, the figures (Fig. 8: footsteps,
+  CoM and ZMP; Fig. 9: angular momentum; joint tracking; solve times) and timing.md / .csv
+  (Table II), and a strip of stills (Fig. 1) when `strip` is set;
+* the solver comparison (`hmpc bench solvers`): OUT/bench/solvers.{json,md,png};
+* the MPC timing along the dance (`hmpc bench mpc`): OUT/bench/mpc.json;
+* OUT/README.md: the machine, the command, and our figures beside the paper's.
+
+`seconds` limits every dance and the MPC timing (for a quick look; the committed results
+use the whole parts). Nothing from ../shared/reference is read or written.
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from hmpc import bench, choreography
+from hmpc.dance import dance
+from hmpc.report import draw_run, timing_table
+from hmpc.robot import Robot
+
+PARTS = ("part1", "part2")
+# the paper's figures (Table II; §V: the dance is completed without a fall)
+PAPER_TABLE_II = {"cd": {"mean_ms": 12.0, "max_ms": 14.0, "iterations": 20},
+                  "wb": {"mean_ms": 14.0, "max_ms": 16.0, "iterations": 2}}
+
+
+@dataclass(frozen=True)
+class ReproduceOptions:
+    parts: tuple[str, ...] = PARTS
+    seconds: float | None = None  # per dance and for the MPC timing (None: all)
+    instances: int = 5  # per problem in the solver comparison
+    strip: bool = True  # a strip of stills per part (needs offscreen rendering)
+    video: bool = False  # an MP4 per part
+
+
+def reproduce(out: Path, options: ReproduceOptions | None = None, robot: Robot | None = None,
+              progress: bool = True) -> dict:
+    """Run the study of the module docstring into `out`; returns what README.md reports."""
+    opt = options or ReproduceOptions()
+    robot = robot or Robot.load(None)
+    out.mkdir(parents=True, exist_ok=True)
+    wall0 = time.perf_counter()
+    runs = {}
+    for part in opt.parts:
+        choreo = choreography.load(part, robot)
+        _say(progress, f"dancing {part} ({choreo.duration:.1f} s of choreography)")
+        result = dance(robot, choreo, out / part, duration=opt.seconds, progress=progress)
+        draw_run(out / part, robot=robot.meta.path or robot.name)
+        media = _media(out / part, robot, opt)
+        log_rows = timing_table(dict(_load(result.log_path)))
+        runs[part] = {"summary": result.summary, "timing": log_rows, **media}
+    dance_choreo = choreography.load(None, robot)
+    _say(progress, "comparing the solvers")
+    solvers = bench.bench_solvers(robot, dance_choreo, instances=opt.instances, out=out / "bench")
+    _say(progress, "timing the MPCs along the dance")
+    mpc = bench.bench_mpc(robot, dance_choreo, seconds=opt.seconds, out=out / "bench")
+    study = {"command": _command(), "machine": bench.machine_info(), "wall_s": time.perf_counter() - wall0,
+             "runs": runs, "solvers": solvers["rows"], "solvers_agree": solvers["passed"], "mpc": _mpc_figures(mpc)}
+    (out / "study.json").write_text(json.dumps(study, indent=2, default=str))
+    (out / "README.md").write_text(readme(study))
+    return study
+
+
+def _say(enabled: bool, text: str) -> None:
+    if enabled:
+        print(f"hmpc reproduce: {text}", file=sys.stderr, flush=True)
+
+
+def _load(path: Path):
+    import numpy as np
+
+    with np.load(path) as log:
+        return {k: log[k] for k in log.files}
+
+
+def _media(run: Path, robot: Robot, opt: ReproduceOptions) -> dict:
+    if not (opt.strip or opt.video):
+        return {}
+    from hmpc.video import render_video
+
+    if opt.video:
+        video = render_video(run, robot)
+        return {"video": str(video["video"]), "strip": str(video["strip"])}
+    video = render_video(run, robot, out=run / ".strip_frames.mp4", fps=25, width=480, height=360, strip=8)
+    Path(video["video"]).unlink(missing_ok=True)  # the strip is what is kept
+    strip = run / "strip.png"
+    Path(video["strip"]).replace(strip)
+    return {"strip": str(strip)}
+
+
+def _command() -> str:
+    return "hmpc " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["reproduce"] \
+        else "hmpc reproduce"
+
+
+def _mpc_figures(mpc: dict) -> dict:
+    return {"cd": mpc["cd"], "wb": mpc["wb"], "threads_speedup": mpc["threads_speedup"],
+            "seconds": mpc["seconds"], "dominant": mpc["breakdown"]["summary"]}
+
+
+def _fmt(value, digits: int = 1, unit: str = "") -> str:
+    if value is None:
+        return "–"
+    return f"{value:.{digits}f}{unit}"
+
+
+def readme(study: dict) -> str:
+    """results/README.md: what was run where, and our figures beside the paper's."""
+    m = study["machine"]
+    lines = [
+        "# Reproduced study",
+        "",
+        "Made by `hmpc reproduce` (hmpc/reproduce.py); rerun it to rewrite this folder:",
+        "",
+        f"    {study['command']}",
+        "",
+        f"Machine: {m.get('cpu')}, {m.get('usable_cores')} usable cores, Python {m.get('python')}, "
+        f"CasADi {m.get('casadi')}, NumPy {m.get('numpy')}; load average at the end "
+        f"{', '.join(f'{x:.1f}' for x in m.get('load_average') or [])}. The study took "
+        f"{study['wall_s'] / 60:.1f} min.",
+        "",
+        "## The dances (paper §V, Figs. 8 and 9)",
+        "",
+        "| part | danced | sim time [s] | real-time factor | CoM RMS [m] | ZMP in support | "
+        "|L| peak ref / CD / WB / measured [kg m²/s] | CD peak / ref | WB peak < ref |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for part, run in study["runs"].items():
+        s = run["summary"]
+        peak = s["L_peak"]
+        ref, cd, wb = peak["reference"], peak["cd"], peak["wb"]
+        lines.append(
+            f"| {part} | {'fell: ' + s['fall'] if s['fell'] else 'to the end'} | {s['sim_time']:.2f} | "
+            f"{_fmt(s['rtf'], 3)} | {_fmt(s['com_rms_err'], 3)} | {_fmt(100 * (s['zmp_in_support'] or 0), 1)} % | "
+            f"{_fmt(ref, 1)} / {_fmt(cd, 1)} / {_fmt(wb, 1)} / {_fmt(peak['measured'], 1)} | "
+            f"{_fmt(cd / ref if ref else None, 2)} (paper: attenuated) | {'yes' if ref and wb < ref else 'no'} |")
+    lines += ["", "Figures per part: `<part>/footsteps.png`, `<part>/com_zmp.png` (Fig. 8), "
+              "`<part>/angular_momentum.png` (Fig. 9), `<part>/joint_tracking.png`, `<part>/solve_times.png`, "
+              "`<part>/strip.png` (Fig. 1).", "",
+              "## Computation time (paper Table II)", "",
+              "In the closed loop (every solve of the runs above, problem building included for WB-MPC):", "",
+              "| MPC | iterations | ours mean / max [ms] | paper mean / max [ms] |", "|---|---|---|---|"]
+    for kind, label in (("cd", "CD-MPC"), ("wb", "WB-MPC")):
+        paper = PAPER_TABLE_II[kind]
+        rows = [r for run in study["runs"].values() for r in run["timing"] if r["mpc"].startswith(label[:2])]
+        means = [r["mean_ms"] for r in rows if r["mean_ms"] is not None]
+        maxes = [r["max_ms"] for r in rows if r["max_ms"] is not None]
+        ours = f"{_fmt(sum(means) / len(means) if means else None)} / {_fmt(max(maxes) if maxes else None)}"
+        lines.append(f"| {label} | {paper['iterations']} | {ours} | {paper['mean_ms']:.0f} / {paper['max_ms']:.0f} |")
+    mpc = study["mpc"]
+    if "cd" in mpc and "wb" in mpc:
+        lines += ["", "Warm-started along the dance on an otherwise idle loop (`bench/mpc.json`):", "",
+                  f"- CD-MPC: mean {_fmt(mpc['cd'].get('mean_ms'))} ms, max {_fmt(mpc['cd'].get('max_ms'))} ms",
+                  f"- WB-MPC: mean {_fmt(mpc['wb'].get('mean_ms'))} ms, max {_fmt(mpc['wb'].get('max_ms'))} ms",
+                  f"- two solves on two threads: {_fmt(mpc.get('threads_speedup'), 2)}x faster than in turn",
+                  f"- where the time goes: {mpc['dominant']}"]
+    lines += ["", "## Solver comparison", "",
+              "`bench/solvers.md` and `bench/solvers.png`: the same CD-MPC and WB-MPC instances solved to "
+              "tolerance by our DDP (Python and C), Ipopt and FATROP; "
+              f"{'they reach the same optimum' if study['solvers_agree'] else 'they DISAGREE (see the table)'}.", "",
+              "| problem | solver | median / max [ms] | iterations | cost gap | max defect |",
+              "|---|---|---|---|---|---|"]
+    for r in study["solvers"]:
+        lines.append(f"| {r['problem']} | {r['solver']} | {_fmt(r['time_ms_median'])} / {_fmt(r['time_ms_max'])} | "
+                     f"{_fmt(r['iterations_median'], 0)} | {r['cost_rel_gap']:.1e} | {r['max_defect']:.1e} |")
+    lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,28 @@
+"""`hmpc reproduce`: the study folder it rewrites (a very short version of it)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from hmpc.reproduce import ReproduceOptions, reproduce
+
+
+@pytest.mark.slow
+def test_reproduce_rewrites_the_study_folder(tmp_path, robot):
+    out = tmp_path / "results"
+    (out / "part1").mkdir(parents=True)
+    (out / "part1" / "summary.json").write_text("{}")  # an older study: rewritten
+    study = reproduce(out, ReproduceOptions(parts=("part1",), seconds=0.03, instances=1, strip=False),
+                      robot=robot, progress=False)
+    for name in ("README.md", "study.json", "part1/summary.json", "part1/log.npz", "part1/timing.md",
+                 "part1/footsteps.png", "part1/angular_momentum.png", "bench/solvers.md", "bench/solvers.png",
+                 "bench/mpc.json"):
+        assert (out / name).stat().st_size > 0, name
+    summary = json.loads((out / "part1" / "summary.json").read_text())
+    assert summary["sim_time"] == pytest.approx(0.03)
+    readme = (out / "README.md").read_text()
+    assert "hmpc reproduce" in readme and "| part1 | to the end |" in readme
+    assert "| CD-MPC | 20 |" in readme and "12 / 14" in readme and "14 / 16" in readme  # beside Table II
+    assert study["solvers_agree"] and {r["solver"] for r in study["solvers"]} >= {"ddp", "ipopt", "fatrop"}
