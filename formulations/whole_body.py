@@ -374,7 +374,7 @@ class Layout:
         rot = s.rot
         c_b, dc_b = (np.asarray(v).ravel() for v in self.base_com(s.theta, s.dtheta))
         arm = rot @ c_b
-        return np.concatenate([s.pos + arm, s.vel + np.cross(s.omega, arm) + rot @ dc_b,
+        return np.concatenate([s.pos + arm, s.vel + rotations.cross3(s.omega, arm) + rot @ dc_b,
                                self.tangent(rot, r_bar), s.omega, s.theta, s.dtheta])
 
     def unpack_state(self, x: np.ndarray, r_bar: np.ndarray) -> RobotState:

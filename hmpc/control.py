@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from hmpc.robot import Robot, RobotState
 from hmpc.robot_meta import SIDES
+from hmpc.rotations import cross3
 
 
 @dataclass
@@ -58,7 +59,7 @@ class InverseDynamics:
         for side, w in wrenches.items():
             fid = self.sole_frames[side]
             p = d.oMf[fid].translation
-            world = pin.Force(np.asarray(w.force, float), np.asarray(w.moment, float) + np.cross(p, w.force))
+            world = pin.Force(np.asarray(w.force, float), np.asarray(w.moment, float) + cross3(p, w.force))
             joint = m.frames[fid].parentJoint
             fext[joint] = fext[joint] + d.oMi[joint].actInv(world)
         return fext

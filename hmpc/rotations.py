@@ -12,6 +12,11 @@ def quat_to_matrix(quat) -> np.ndarray:
     """Rotation matrices (..., 3, 3) of quaternions (..., 4) = (w, x, y, z), normalized here."""
     q = np.asarray(quat, dtype=float)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    if q.ndim == 1:  # one rotation (the control loop's case): no stacking overhead
+        w, x, y, z = q.tolist()
+        return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
     w, x, y, z = np.moveaxis(q, -1, 0)
     return np.stack([
         np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
@@ -24,6 +29,8 @@ def matrix_to_quat(rot) -> np.ndarray:
     """Unit quaternions (..., 4) with w >= 0 of rotation matrices (..., 3, 3) (Shepperd's method:
     of the four formulas, the one with the largest square root, for every matrix at once)."""
     r = np.asarray(rot, dtype=float)
+    if r.ndim == 2:
+        return _matrix_to_quat_one(r)
     m = r.reshape(-1, 3, 3)
     d0, d1, d2 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
     # 4 w^2, 4 x^2, 4 y^2, 4 z^2 (up to the common +1), and the off-diagonal sums and differences
@@ -43,6 +50,19 @@ def matrix_to_quat(rot) -> np.ndarray:
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
     q = np.where(q[:, :1] < 0.0, -q, q)
     return q.reshape(r.shape[:-2] + (4,))
+
+
+def _matrix_to_quat_one(m: np.ndarray) -> np.ndarray:
+    """`matrix_to_quat` of one matrix, in scalar arithmetic (the same formulas)."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m.tolist()
+    diag = [1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22]
+    a21, a02, a10 = m21 - m12, m02 - m20, m10 - m01
+    s01, s02, s12 = m01 + m10, m02 + m20, m12 + m21
+    outer = [[diag[0], a21, a02, a10], [a21, diag[1], s01, s02], [a02, s01, diag[2], s12], [a10, s02, s12, diag[3]]]
+    best = max(range(4), key=diag.__getitem__)
+    q = np.array(outer[best]) / np.sqrt(max(outer[best][best], 1e-300))
+    q /= np.linalg.norm(q)
+    return -q if q[0] < 0.0 else q
 
 
 def rpy_to_matrix(rpy) -> np.ndarray:
@@ -75,9 +95,19 @@ def rotation_error(rot) -> np.ndarray:
     return np.maximum(ortho, np.abs(np.linalg.det(r) - 1.0))
 
 
+def cross3(a, b) -> np.ndarray:
+    """a x b of two 3-vectors (np.cross without its axis handling, for the control loop's single vectors)."""
+    (a0, a1, a2), (b0, b1, b2) = np.asarray(a, dtype=float).tolist(), np.asarray(b, dtype=float).tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def quat_multiply(a, b) -> np.ndarray:
     """Hamilton product a * b of quaternions (..., 4)."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.ndim == b.ndim == 1:
+        (aw, ax, ay, az), (bw, bx, by, bz) = a.tolist(), b.tolist()
+        return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                         aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
     aw, ax, ay, az = np.moveaxis(a, -1, 0)
     bw, bx, by, bz = np.moveaxis(b, -1, 0)
     return np.stack([

@@ -32,7 +32,7 @@ def test_matrix_to_quat_matches_pinocchio_in_a_batch_and_one_by_one():
             assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-12
         else:
             assert np.abs(q - ref).max() < 1e-12
-        assert np.array_equal(matrix_to_quat(rot), q)
+        assert np.abs(matrix_to_quat(rot) - q).max() < 1e-15  # one matrix: the scalar path
     assert np.abs(quat_to_matrix(batch) - rots).max() < 1e-12
 
 
