@@ -170,12 +170,14 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
 
     if args.duration is not None and not args.duration > 0:
         raise InputError(None, "--duration must be a positive number of seconds")
+    if not args.speed > 0:
+        raise InputError(None, "--speed must be positive")
     robot = Robot.load(args.robot)
     choreo = choreography.load(args.choreo, robot)
     options = HybridOptions.debug() if args.debug else HybridOptions()
     out = Path(args.out)
     result = dance(robot, choreo, out, duration=args.duration, options=options, progress=not args.quiet,
-                   mode=args.mode)
+                   mode=args.mode, speed=args.speed)
     s = result.summary
     status = s["fall"] if s["fell"] else ("interrupted" if s["interrupted"] else "danced to the end")
     lines = [
@@ -363,6 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=None, metavar="S", help="seconds to dance (default: all)")
     p.add_argument("--mode", choices=("sim", "realtime"), default="sim",
                    help="sim: latency emulated in simulation time, reproducible (default); realtime: wall clock")
+    p.add_argument("--speed", type=float, default=1.0, metavar="X",
+                   help="realtime mode: simulation time runs at X times the wall clock (default 1; below 1 gives "
+                        "the solves more wall time per simulated second)")
     p.add_argument("--debug", action="store_true", help="one WB-MPC thread, zero latency")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip the figures and timing tables")

@@ -43,12 +43,16 @@ class WBMPCOptions:
     # Overrides of the paper's Table I(c) weights (on our normalized variables). With the table's
     # values the contact wrenches (200) dominate the CoM (5) and the joint accelerations (100) the
     # joint angles (10) so much that our robot drifts and falls within 3 s: its normalization
-    # differs from the paper's, which it does not give. These were tuned on the built-in dance:
-    # the wrench weights stay, the CoM, base and feet weigh more, joint accelerations less.
+    # differs from the paper's, which it does not give. Tuned on the built-in dance and the shared
+    # sequences: the wrench weights stay; the CoM, base and feet weigh more (a swing foot that lags
+    # its cycloid lands late, hence foot position 300 and velocity 20); joint accelerations less; and
+    # the leg joints keep a small weight (3, the table's 0) towards the key poses' IK, which keeps the
+    # knees off full stretch, the singularity where a CoM the CD-MPC plans higher than the key poses
+    # otherwise drives them.
     weights: tuple[tuple[str, float], ...] = (
         ("com_position", 1000.0), ("com_velocity", 200.0), ("base_rotation", 100.0),
-        ("base_angular_velocity", 20.0), ("foot_position", 100.0), ("foot_rotation", 100.0),
-        ("joint_acceleration", 1.0),
+        ("base_angular_velocity", 20.0), ("foot_position", 300.0), ("foot_velocity", 20.0),
+        ("foot_rotation", 100.0), ("joint_acceleration", 1.0), ("leg_joint_angle", 3.0),
     )
 
 
