@@ -61,7 +61,7 @@ def dance(robot: Robot, choreo, out: Path, duration: float | None = None, option
     n_cycles = int(round((t_end - choreo.times[0]) / sim.config.control_period))
     t_grid = choreo.times[0] + sim.config.control_period * np.arange(n_cycles)
     table = reference.table(sim.config.control_period)
-    driver = RealtimeController(ctrl) if mode == "realtime" else ctrl
+    driver = RealtimeController(ctrl, speed) if mode == "realtime" else ctrl
     pacer = None
     rec, fell, reason, interrupted = RunRecorder(), False, "", False
     wall0 = time.perf_counter()

@@ -8,7 +8,7 @@ while the control loop goes on:
 * n_threads WB-MPC threads; every `update_period` the next thread in turn is handed the
   state measured then. A thread still busy with its previous solve cannot take its turn:
   that turn is skipped and counted as a deadline miss, as is a solve that takes longer
-  than `delay` of wall time;
+  than `delay` (of simulation time: wall time x speed, see `Pacer`);
 * every control cycle applies the newest finished WB-MPC solution (by start time).
 
 Each WB-MPC thread has its own solver, and the C DDP releases the GIL, so solves overlap on
@@ -93,8 +93,9 @@ class Pacer:
 class RealtimeController:
     """`HybridController`'s CD-MPC and WB-MPC solves on threads; same update/command interface."""
 
-    def __init__(self, ctrl: HybridController):
+    def __init__(self, ctrl: HybridController, speed: float = 1.0):
         self.ctrl = ctrl
+        self.speed = speed  # simulation time per wall time: a solve's deadline is `delay` of simulation time
         self.options = ctrl.options
         self._lock = threading.Lock()
         self._finished: list[WBSolution] = []
@@ -168,5 +169,5 @@ class RealtimeController:
         with self._lock:
             ctrl.records.append(SolveRecord("wb", job.start, sol.solve_ms, sol.iterations, sol.ok, thread))
             ctrl.failures += not sol.ok
-            ctrl.deadline_misses += sol.solve_ms > 1e3 * self.options.delay
+            ctrl.deadline_misses += sol.solve_ms * self.speed > 1e3 * self.options.delay
             self._finished.append(sol)
