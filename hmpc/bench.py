@@ -567,3 +567,33 @@ def mpc_text(result: dict) -> str:
     ]
     lines += [f"wrote {f}" for f in result.get("files", [])]
     return "\n".join(lines)
+
+
+# ---------------------------------------------------------------- reference motion
+
+
+def bench_reference(robot: Robot, choreo: Choreography, dt: float = 0.001, repeat: int = 5) -> dict:
+    """Time the reference table of a choreography (`ReferenceMotion.table(dt)`: its grid over the
+    choreography and 1 s of hold) `repeat` times, warm (after a first call that builds or loads
+    the compiled kinematics): the whole-body part (interpolation, leg IK and joint rates) and the
+    centroidal part (CoM, momenta, inertia). Times in ms, median and max."""
+    if repeat < 1:
+        raise ValueError(f"repeat must be >= 1, not {repeat}")
+    ref = ReferenceMotion(choreo, robot)
+    t = ref.grid(dt)
+    ref.centroidal(ref.whole_body(t))  # first call: builds (or loads) the generated C
+    whole, cen = [], []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        wb = ref.whole_body(t)
+        mid = time.perf_counter()
+        ref.centroidal(wb)
+        whole.append(1e3 * (mid - start))
+        cen.append(1e3 * (time.perf_counter() - mid))
+
+    def stats(ms: list[float]) -> dict:
+        return {"median": float(np.median(ms)), "max": float(np.max(ms))}
+
+    return {"samples": len(t), "duration_s": float(t[-1] - t[0]), "dt": dt, "repeat": repeat,
+            "whole_body_ms": stats(whole), "centroidal_ms": stats(cen),
+            "total_ms": stats([a + b for a, b in zip(whole, cen)]), "machine": machine_info()}

@@ -22,6 +22,7 @@ if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
 
 EXAMPLES = {
     "bench solvers": "hmpc bench solvers --json\n  hmpc bench solvers --problem cd --instances 2 --out runs/bench",
+    "bench reference": "hmpc bench reference --json\n  hmpc bench reference choreography/part1.yaml --repeat 10",
     "bench mpc": "hmpc bench mpc --json\n  hmpc bench mpc --seconds 5 --out runs/bench",
     "codegen": "hmpc codegen --out build/c_tree --json\n  cd build/c_tree && make -j2 test",
     "dance": "hmpc dance --duration 5 --out runs/first\n"
@@ -305,6 +306,23 @@ def _bench_mpc(args: argparse.Namespace) -> tuple[dict, str]:
     return result, bench.mpc_text(result)
 
 
+def _bench_reference(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc import bench, choreography
+    from hmpc.robot import Robot
+
+    if args.repeat < 1:
+        raise InputError(None, "--repeat must be at least 1")
+    robot = Robot.load(args.robot)
+    choreo = choreography.load(args.choreo, robot)
+    r = bench.bench_reference(robot, choreo, repeat=args.repeat)
+    text = (f"reference of {choreo.name} at 1 kHz: {r['samples']} samples over {r['duration_s']:.1f} s\n"
+            f"  whole body {r['whole_body_ms']['median']:.0f} ms (max {r['whole_body_ms']['max']:.0f}), "
+            f"centroidal {r['centroidal_ms']['median']:.0f} ms (max {r['centroidal_ms']['max']:.0f}), "
+            f"total {r['total_ms']['median']:.0f} ms (max {r['total_ms']['max']:.0f}); median of {r['repeat']}, "
+            f"load average {', '.join(f'{x:.1f}' for x in r['machine']['load_average'] or [])}")
+    return r, text
+
+
 def _add_choreo_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("choreo", nargs="?", default=None, metavar="CHOREO",
                    help="built-in name, hmpc YAML or Choreonoid .pseq (default: the built-in dance)")
@@ -436,6 +454,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_choreo_args(p)
     p.add_argument("--seconds", type=float, default=None, metavar="S", help="seconds of the dance (default: all)")
     p.add_argument("--out", default="runs/bench", metavar="DIR", help="output folder (default runs/bench)")
+    p = command(bsub, "reference", "bench reference", _bench_reference,
+                "Time sampling the reference motion of a choreography at 1 kHz (interpolation, leg IK and joint "
+                "rates, then the centroidal references), warm; median and max of --repeat runs.")
+    _add_choreo_args(p)
+    p.add_argument("--repeat", type=int, default=5, metavar="N", help="timed runs (default 5)")
     return parser
 
 

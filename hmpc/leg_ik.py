@@ -34,6 +34,10 @@ pinocchio model). Both choose by the same branch and bound (`_closed_form`: the 
 for the branches that can win) and polish answers whose residual exceeds TOL by the same
 POLISH_STEPS Levenberg-Marquardt steps on `_Chain` (analytic world Jacobian), so a batch
 sample equals the single solve with the same guess. No CasADi.
+
+`LegIK.rates_batch` gives the joint rates [rad/s] of moving poses, the exact derivative of
+the IK solution: the leg's 6x6 world Jacobian solved against the sole's twist relative to
+the base link (vectorized on `_Chain`: block elimination at the hip point, two 3x3 solves).
 """
 
 from __future__ import annotations
@@ -59,6 +63,7 @@ LIMIT_TOL = 1e-9  # [rad] slack of `within_limits`
 GEOMETRY_TOL = 1e-9  # [m] axes nearer than this meet; unit axes whose cross product is below 1e-6 are parallel
 DEFICIT_TOL = 1e-12  # [squared unit length] a subproblem-2 deficit above this is out of the axes' reach
 SINGULAR = 1e-24  # [squared unit length] plane vectors shorter than this leave a turn free (singular)
+RATE_SINGULAR = 1e-9  # |det| / product of column norms of a Jacobian block below this: singular (`rates_batch`)
 MAX_ITER = 100
 POLISH_STEPS = 3
 LIMIT_WEIGHT = 1e3  # [rad of distance per rad of limit violation] in the choice among candidates (must be > 1)
@@ -687,6 +692,18 @@ class _Chain:
             rot = tuple(xp.rotate(axis, c, -s, row) for row in rot)  # row exp(K theta) = (exp(-K theta) row^T)^T
         return _mm(rot, self.sole_rot, xp), _add(pos, xp.mv(rot, self.sole_trans)), origins, axes
 
+    def joint_axes(self, rot: Mat, pos: Vec, theta, xp: _Ops) -> tuple[Vec, list[Vec], list[Vec]]:
+        """As `forward` but without the sole rotation: the world sole position [m], joint origins [m]
+        and joint axes, a principal axis's turn changing two columns only (`_turn_columns`)."""
+        origins, axes = [], []
+        for k, axis in enumerate(self.axes):
+            pos = _add(pos, xp.mv(rot, self.trans[k]))
+            rot = _mm(rot, self.rots[k], xp)
+            origins.append(pos)
+            axes.append(xp.mv(rot, axis.w))
+            rot = _turn_columns(rot, axis, *xp.cos_sin(theta[k]), xp)
+        return _add(pos, xp.mv(rot, self.sole_trans)), origins, axes
+
     def evaluator(self, rot: Mat, pos: Vec, target_rot: Mat, target_pos: Vec) -> Evaluate:
         """`Evaluate` of sole targets from poses of P (world, components (m,)), with the world
         Jacobian: columns axis x (sole - joint origin) and axis."""
@@ -904,6 +921,32 @@ class LegIK:
                 theta[rows], residual[rows], ok[rows] = self._solve_block(side, *args)
         return theta, residual, ok
 
+    def rates_batch(self, side: str, base_pos, base_rot, base_vel, base_omega, foot_vel, foot_omega,
+                    theta) -> tuple[np.ndarray, np.ndarray]:
+        """Leg joint rates [rad/s] of N samples at leg angles theta (N, 6) [rad] (e.g. from
+        `solve_batch`): the solution of J dtheta = the sole's twist relative to the base link,
+        with J the leg's world Jacobian (6x6). World frame: base_pos (N, 3) [m], base_rot
+        (N, 3, 3), base_vel (N, 3) [m/s] of the base-link origin, base_omega (N, 3) [rad/s],
+        foot_vel (N, 3) [m/s] of the sole-frame origin, foot_omega (N, 3) [rad/s]. Where the
+        poses are the IK solution of a moving sole pose, that is the exact time derivative of
+        the IK solution. Returns dtheta (N, 6) and singular (N,): J is (nearly) singular there
+        (RATE_SINGULAR; e.g. a stretched knee) and dtheta is NaN. With the closed form:
+        vectorized, by block elimination at the hip point (two 3x3 solves); else pinocchio per
+        sample (slow)."""
+        leg = self._leg(side)
+        args = [np.asarray(a, dtype=float).reshape(-1, *shape) for a, shape in
+                ((base_pos, (3,)), (base_rot, (3, 3)), (base_vel, (3,)), (base_omega, (3,)), (foot_vel, (3,)),
+                 (foot_omega, (3,)), (theta, (6,)))]
+        if leg.closed is None:
+            return self._rates_each(leg, *args)
+        n = len(args[-1])
+        rates, singular = np.empty((n, 6)), np.empty(n, dtype=bool)
+        size = max(1, -(-n // max(1, -(-n // CHUNK))))  # blocks of equal size, as solve_batch
+        for start in range(0, n, size):
+            rows = slice(start, start + size)
+            rates[rows], singular[rows] = _rates_block(leg, *(a[rows] for a in args))
+        return rates, singular
+
     # ---- internals ---------------------------------------------------------------------
     def _leg(self, side: str) -> _Leg:
         if side not in self.legs:
@@ -949,6 +992,22 @@ class LegIK:
             message = f"Newton stopped at residual {residual:.3g} after {steps} steps (out of reach or guess too far)"
         return LegIKResult(theta, residual, not message, bool(leg.within_limits(theta)), "newton", message, steps)
 
+    def _rates_each(self, leg: _Leg, base_pos, base_rot, base_vel, base_omega, foot_vel, foot_omega,
+                    theta) -> tuple[np.ndarray, np.ndarray]:
+        """`rates_batch` per sample by pinocchio (any leg): the sole's world-aligned Jacobian."""
+        out, singular = np.full((len(theta), 6), np.nan), np.zeros(len(theta), dtype=bool)
+        for i in range(len(theta)):
+            pin.computeJointJacobians(leg.model, leg.data, leg.config(self._root(leg, base_pos[i], base_rot[i]),
+                                                                      theta[i]))
+            sole = pin.updateFramePlacement(leg.model, leg.data, leg.sole_id).translation
+            jac = pin.getFrameJacobian(leg.model, leg.data, leg.sole_id, pin.LOCAL_WORLD_ALIGNED)[:, 6:]
+            twist = np.concatenate([foot_vel[i] - base_vel[i] - np.cross(base_omega[i], sole - base_pos[i]),
+                                    foot_omega[i] - base_omega[i]])
+            singular[i] = _hadamard_ratio(jac[None])[0] < RATE_SINGULAR
+            if not singular[i]:
+                out[i] = np.linalg.solve(jac, twist)
+        return out, singular
+
     def _solve_each(self, side: str, base_pos, base_rot, foot_pos, foot_rot,
                     ref) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """`solve` per sample, as solve_batch's (theta, residual, ok)."""
@@ -993,3 +1052,74 @@ def _samples(base_pos, base_rot, foot_pos, foot_rot) -> tuple[np.ndarray, ...]:
     return (np.broadcast_to(np.asarray(base_pos, dtype=float), (n, 3)),
             np.broadcast_to(np.asarray(base_rot, dtype=float), (n, 3, 3)), foot_pos,
             np.broadcast_to(np.asarray(foot_rot, dtype=float), (n, 3, 3)))
+
+
+# ---- joint rates ----------------------------------------------------------------------------
+def _turn_columns(rot: Mat, axis: _Axis, c, s, xp: _Ops) -> Mat:
+    """rot exp([w] theta) for the angle of cosine c and sine s about axis.w: about a principal
+    axis e_a (+-), columns i, j = a + 1, a + 2 (mod 3) turn, c col_i + s col_j and c col_j - s col_i."""
+    principal = [a for a, x in enumerate(axis.w) if x != 0.0]
+    if len(principal) != 1:
+        return tuple(xp.rotate(axis, c, -s, row) for row in rot)
+    a = principal[0]
+    s = s if axis.w[a] > 0.0 else -s
+    i, j = (a + 1) % 3, (a + 2) % 3
+    out = []
+    for row in rot:
+        turned = list(row)
+        turned[i], turned[j] = c * row[i] + s * row[j], c * row[j] - s * row[i]
+        out.append(tuple(turned))
+    return tuple(out)
+
+
+def _cross(a: Vec, b: Vec) -> Vec:
+    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+
+
+def _combine(cols: list[Vec], x: tuple) -> Vec:
+    """sum_k cols[k] x_k (3-vector components)."""
+    return tuple(cols[0][i] * x[0] + cols[1][i] * x[1] + cols[2][i] * x[2] for i in range(3))
+
+
+def _solve3(cols: list[Vec], rhs: list[Vec]) -> tuple[list[tuple], np.ndarray]:
+    """Solutions x of [c0 c1 c2] x = b (3x3 of column components (N,)) for each b of rhs, by the
+    inverse's rows c1 x c2, c2 x c0, c0 x c1 over the determinant; and the Hadamard ratio
+    |det| / (|c0| |c1| |c2|) in [0, 1] (0: singular)."""
+    rows = _cross(cols[1], cols[2]), _cross(cols[2], cols[0]), _cross(cols[0], cols[1])
+    det = _float_dot3(cols[0], rows[0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / det
+        ratio = np.abs(det) / np.sqrt(_float_dot3(cols[0], cols[0]) * _float_dot3(cols[1], cols[1])
+                                      * _float_dot3(cols[2], cols[2]))
+    return [tuple(_float_dot3(r, b) * inv for r in rows) for b in rhs], ratio
+
+
+def _hadamard_ratio(jac: np.ndarray) -> np.ndarray:
+    """|det J| / product of J's column norms (..., 6, 6): in [0, 1], 0 where J is singular."""
+    return np.abs(np.linalg.det(jac)) / np.prod(np.linalg.norm(jac, axis=-2), axis=-1)
+
+
+def _rates_block(leg: _Leg, base_pos, base_rot, base_vel, base_omega, foot_vel, foot_omega,
+                 theta) -> tuple[np.ndarray, np.ndarray]:
+    """`rates_batch` with `_Chain` (closed-form legs). At the hip point X, where the three hip
+    axes meet, the world Jacobian is [[E, F], [G, K]]: E (linear, hip columns a_k x (X - o_k))
+    vanishes up to GEOMETRY_TOL, F (linear, knee and ankle) and the axes G (hip), K (knee and
+    ankle). Exact block elimination on F: x2 = F^-1 (b1 - E x1), (G - K F^-1 E) x1 = b2 - K F^-1 b1."""
+    xp, chain, n = _ARRAYS, leg.chain, len(theta)
+    rot_p, pos_p = chain.parent(_columns(base_rot), _columns(base_pos), xp)
+    sole, origins, axes = chain.joint_axes(rot_p, pos_p, np.ascontiguousarray(theta.T), xp)
+    hip = _add(pos_p, xp.mv(rot_p, leg.closed.hip_p))
+    v_b, w_b, v_f, w_f, p_b = (_columns(a) for a in (base_vel, base_omega, foot_vel, foot_omega, base_pos))
+    # the sole's twist relative to the base link, with the velocity at the hip point (world)
+    b1 = _sub(_add(v_f, _cross(w_f, _sub(hip, sole))), _add(v_b, _cross(w_b, _sub(hip, p_b))))
+    b2 = _sub(w_f, w_b)
+    lin = [_cross(a, _sub(hip, o)) for a, o in zip(axes, origins)]
+    solved, ratio_f = _solve3(lin[3:], [*lin[:3], b1])
+    y_e, y_b = solved[:3], solved[3]
+    schur = [_sub(g, _combine(axes[3:], y)) for g, y in zip(axes[:3], y_e)]
+    (x1,), ratio_s = _solve3(schur, [_sub(b2, _combine(axes[3:], y_b))])
+    x2 = tuple(y_b[i] - (y_e[0][i] * x1[0] + y_e[1][i] * x1[1] + y_e[2][i] * x1[2]) for i in range(3))
+    singular = ~(np.minimum(ratio_f, ratio_s) >= RATE_SINGULAR)
+    rates = _stack(x1 + x2, n)
+    rates[singular] = np.nan
+    return rates, singular
