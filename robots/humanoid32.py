@@ -68,7 +68,7 @@ def _leg(side: str, sign: float, first_id: int) -> list[Link]:
     s = side[0]
     base = "pelvis"
     big = dict(armature=0.05, damping=0.2)
-    hip_r = (-36, 36)
+    hip_r = (-45, 45)  # wide enough for the side steps of the shared mikumiku_1a (-38 deg at its key frame 8)
     knee = dict(armature=0.05, damping=0.2)
     sole_x = (SOLE[0] + SOLE[1]) / 2.0
     foot_geom = Geom(
@@ -84,7 +84,7 @@ def _leg(side: str, sign: float, first_id: int) -> list[Link]:
               cylinder_inertia(3.0, 0.06, 0.34), [_capsule(0.06, -0.03, -0.31, LIGHT)], torque=300, **big),
         _link(f"{s}_knee", f"{s}_hip_pitch_link", (0, 0, -0.36), Y, (0, 140), first_id + 3, 3.1, (0, 0, -0.15),
               cylinder_inertia(3.1, 0.055, 0.32), [_capsule(0.055, -0.03, -0.31, LIGHT)], torque=300, **knee),
-        _link(f"{s}_ankle_roll", f"{s}_knee_link", (0, 0, -0.36), X, (-30, 30), first_id + 4, 0.06, (0, 0, 0),
+        _link(f"{s}_ankle_roll", f"{s}_knee_link", (0, 0, -0.36), X, (-40, 40), first_id + 4, 0.06, (0, 0, 0),
               box_inertia(0.06, 0.05, 0.05, 0.05), torque=200, armature=0.03, damping=0.1),
         _link(f"{s}_ankle_pitch", f"{s}_ankle_roll_link", (0, 0, 0), Y, (-90, 40), first_id + 5, 1.3,
               (sole_x, 0, -0.07), box_inertia(1.3, 0.25, 0.10, 0.06), [foot_geom], torque=200,

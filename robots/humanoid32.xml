@@ -108,7 +108,7 @@
         <inertial pos="0 0 0" mass="0.7" fullinertia="0.0006475 0.0006475 0.000875 0 0 0"/>
         <geom type="sphere" size="0.05" pos="0 0 0" rgba="0.35 0.37 0.42 1"/>
         <body name="l_hip_roll_link" pos="0 0 -0.055">
-          <joint name="l_hip_roll" type="hinge" axis="1 0 0" range="-0.628318530718 0.628318530718" armature="0.05" damping="0.2" actuatorfrcrange="-300 300"/>
+          <joint name="l_hip_roll" type="hinge" axis="1 0 0" range="-0.785398163397 0.785398163397" armature="0.05" damping="0.2" actuatorfrcrange="-300 300"/>
           <inertial pos="0 0 0" mass="0.05" fullinertia="3e-05 3e-05 3e-05 0 0 0"/>
           <body name="l_hip_pitch_link" pos="0 0 0">
             <joint name="l_hip_pitch" type="hinge" axis="0 1 0" range="-1.91986217719 0.610865238198" armature="0.05" damping="0.2" actuatorfrcrange="-300 300"/>
@@ -119,7 +119,7 @@
               <inertial pos="0 0 -0.15" mass="3.1" fullinertia="0.0287977083333 0.0287977083333 0.00468875 0 0 0"/>
               <geom type="capsule" size="0.055 0.14" pos="0 0 -0.17" rgba="0.82 0.83 0.86 1"/>
               <body name="l_ankle_roll_link" pos="0 0 -0.36">
-                <joint name="l_ankle_roll" type="hinge" axis="1 0 0" range="-0.523598775598 0.523598775598" armature="0.03" damping="0.1" actuatorfrcrange="-200 200"/>
+                <joint name="l_ankle_roll" type="hinge" axis="1 0 0" range="-0.698131700798 0.698131700798" armature="0.03" damping="0.1" actuatorfrcrange="-200 200"/>
                 <inertial pos="0 0 0" mass="0.06" fullinertia="2.5e-05 2.5e-05 2.5e-05 0 0 0"/>
                 <body name="l_ankle_pitch_link" pos="0 0 0">
                   <joint name="l_ankle_pitch" type="hinge" axis="0 1 0" range="-1.57079632679 0.698131700798" armature="0.03" damping="0.1" actuatorfrcrange="-200 200"/>
@@ -137,7 +137,7 @@
         <inertial pos="0 0 0" mass="0.7" fullinertia="0.0006475 0.0006475 0.000875 0 0 0"/>
         <geom type="sphere" size="0.05" pos="0 0 0" rgba="0.35 0.37 0.42 1"/>
         <body name="r_hip_roll_link" pos="0 0 -0.055">
-          <joint name="r_hip_roll" type="hinge" axis="1 0 0" range="-0.628318530718 0.628318530718" armature="0.05" damping="0.2" actuatorfrcrange="-300 300"/>
+          <joint name="r_hip_roll" type="hinge" axis="1 0 0" range="-0.785398163397 0.785398163397" armature="0.05" damping="0.2" actuatorfrcrange="-300 300"/>
           <inertial pos="0 0 0" mass="0.05" fullinertia="3e-05 3e-05 3e-05 0 0 0"/>
           <body name="r_hip_pitch_link" pos="0 0 0">
             <joint name="r_hip_pitch" type="hinge" axis="0 1 0" range="-1.91986217719 0.610865238198" armature="0.05" damping="0.2" actuatorfrcrange="-300 300"/>
@@ -148,7 +148,7 @@
               <inertial pos="0 0 -0.15" mass="3.1" fullinertia="0.0287977083333 0.0287977083333 0.00468875 0 0 0"/>
               <geom type="capsule" size="0.055 0.14" pos="0 0 -0.17" rgba="0.82 0.83 0.86 1"/>
               <body name="r_ankle_roll_link" pos="0 0 -0.36">
-                <joint name="r_ankle_roll" type="hinge" axis="1 0 0" range="-0.523598775598 0.523598775598" armature="0.03" damping="0.1" actuatorfrcrange="-200 200"/>
+                <joint name="r_ankle_roll" type="hinge" axis="1 0 0" range="-0.698131700798 0.698131700798" armature="0.03" damping="0.1" actuatorfrcrange="-200 200"/>
                 <inertial pos="0 0 0" mass="0.06" fullinertia="2.5e-05 2.5e-05 2.5e-05 0 0 0"/>
                 <body name="r_ankle_pitch_link" pos="0 0 0">
                   <joint name="r_ankle_pitch" type="hinge" axis="0 1 0" range="-1.57079632679 0.698131700798" armature="0.03" damping="0.1" actuatorfrcrange="-200 200"/>
