@@ -41,7 +41,8 @@ step evaluates the bracket regrouped per link (`_momentum_rate_bias`, an exact i
 
 Outputs (normalized by the `Scales`, weighted by Table I(c)): CoM position, CoM velocity, base rotation q,
 base angular velocity, angular momentum L = R L_b, per foot position, rotation error, velocity, angular
-velocity, then joint angles and velocities (all joints, hmpc order; leg entries weighted 0), and, in the stage
+velocity, then joint angles and velocities (all joints, hmpc order; leg entries weighted 0), how far each joint
+has entered the band `JOINT_LIMIT_MARGIN` inside its limits (reference 0; not in the paper), and, in the stage
 output only, foot forces, foot moments and joint accelerations. The terminal output is the stage output
 without those input entries (a prefix). The foot rotation error is the skew part ½ vee(M − Mᵀ) of
 M = R_refᵀ R_foot (sin of the angle times the axis, in the reference's axes; equal to Log(M) to second
@@ -91,7 +92,12 @@ TABLE_1C_WEIGHTS: dict[str, float] = {  # paper Table I(c), on normalized variab
     "angular_momentum": 5.0, "foot_position": 5.0, "foot_rotation": 5.0, "foot_velocity": 5.0,
     "foot_angular_velocity": 5.0, "foot_force": 200.0, "foot_moment": 200.0, "leg_joint_angle": 0.0,
     "leg_joint_velocity": 0.0, "other_joint_angle": 10.0, "other_joint_velocity": 10.0, "joint_acceleration": 100.0,
+    "joint_limit": 0.0,  # ours, not in the paper (no joint limits there): see `JOINT_LIMIT_MARGIN`
 }
+# The joint-limit output: by how much each joint angle enters the band of this width inside its limits [rad],
+# max(0, lo + m - θ) - max(0, θ - hi + m); weighted, it keeps the WB-MPC off its limits (a stretched knee
+# past 0 is a second IK branch the model would otherwise take, and the simulator's limit stops).
+JOINT_LIMIT_MARGIN = 0.03
 
 
 # ---------------------------------------------------------------------------------------------
@@ -286,7 +292,8 @@ def _y_fields(n: int, terminal: bool) -> list[Field]:
            Field("base_rotation", 3, "angle"), Field("base_angular_velocity", 3, "angular_velocity"),
            Field("angular_momentum", 3, "angular_momentum")]
     out += [Field(f"{name}_{side}", 3, scale) for name, scale in _FOOT_STATE for side in FEET]
-    out += [Field("joint_angle", n, "angle"), Field("joint_velocity", n, "angular_velocity")]
+    out += [Field("joint_angle", n, "angle"), Field("joint_velocity", n, "angular_velocity"),
+            Field("joint_limit", n, "angle")]
     if not terminal:
         out += [Field(f"{name}_{side}", 3, scale) for name, scale in _FOOT_INPUT for side in FEET]
         out.append(Field("joint_acceleration", n, "angular_acceleration"))
@@ -304,7 +311,7 @@ class Layout:
     x: p, v, q, omega, theta, dtheta.  u: ddtheta, f_left, eta_left, f_right, eta_right.
     p: R_bar, R_ref_left, R_ref_right (3x3 row-major each), contact (left, right: 1 stance, 0 swing).
     y: com_position, com_velocity, base_rotation, base_angular_velocity, angular_momentum,
-       foot_{position,rotation,velocity,angular_velocity}_{left,right}, joint_angle, joint_velocity,
+       foot_{position,rotation,velocity,angular_velocity}_{left,right}, joint_angle, joint_velocity, joint_limit,
        foot_force_{left,right}, foot_moment_{left,right}, joint_acceleration; foot_position etc. (6) name
        both feet. y is normalized: y = (physical value) / y_scale.
     """
@@ -321,6 +328,8 @@ class Layout:
     y_scale: np.ndarray
     leg_joints: np.ndarray  # bool (n,): the joints of the leg groups
     base_com: ca.Function  # (theta, dtheta) -> (c_b, ċ_b), base axes
+    joint_lower: np.ndarray  # (n,) rad, the joint limits moved inwards by JOINT_LIMIT_MARGIN
+    joint_upper: np.ndarray
 
     @property
     def nx(self) -> int:
@@ -340,7 +349,7 @@ class Layout:
 
     @property
     def ny_terminal(self) -> int:
-        return self.y_terminal["joint_velocity"].stop
+        return self.y_terminal["joint_limit"].stop
 
     def parameters(self, r_bar: np.ndarray, foot_rotations: Mapping[str, np.ndarray],
                    contact: np.ndarray | None = None) -> np.ndarray:
@@ -407,6 +416,7 @@ def make_layout(robot: Robot, kin: SymbolicKinematics, dt: float = 0.02, length:
         n_dof=n, dt=float(dt), scales=scales, gravity=GRAVITY.copy(), x=_slices(_x_fields(n)), u=_slices(_u_fields(n)),
         p=_slices(_P_FIELDS), y=_slices(y_fields), y_terminal=_slices(_y_fields(n, terminal=True)),
         y_scale=scales.vector(y_fields), leg_joints=legs, base_com=base_com,
+        joint_lower=robot.joint_limits[0] + JOINT_LIMIT_MARGIN, joint_upper=robot.joint_limits[1] - JOINT_LIMIT_MARGIN,
     )
 
 
@@ -497,7 +507,9 @@ def whole_body_expressions(kin: SymbolicKinematics, layout: Layout) -> WholeBody
     x_next = ca.vertcat(com + dt * vel, vel + dt * accel, q + dt * so3_left_jacobian_inverse_times(q, omega),
                         omega + dt * omega_dot, theta + dt * dtheta, dtheta + dt * ddtheta)
     raw = {"com_position": com, "com_velocity": vel, "base_rotation": q, "base_angular_velocity": omega,
-           "angular_momentum": momentum, "joint_angle": theta, "joint_velocity": dtheta, "joint_acceleration": ddtheta}
+           "angular_momentum": momentum, "joint_angle": theta, "joint_velocity": dtheta, "joint_acceleration": ddtheta,
+           "joint_limit": (ca.fmax(0, _const(layout.joint_lower) - theta)
+                           - ca.fmax(0, theta - _const(layout.joint_upper)))}
     for side, f in feet.items():
         r_ref = row_major_matrix(p[lp[f"R_ref_{side}"]])
         raw |= {f"foot_position_{side}": f.pos, f"foot_rotation_{side}": skew_part(ca.mtimes(r_ref.T, f.rot)),

@@ -134,7 +134,7 @@ def _vec(a) -> np.ndarray:
 
 def test_layout_sizes_and_weights(model):
     lay = model.layout
-    assert (lay.nx, lay.nu, lay.npar, lay.ny, lay.ny_terminal) == (76, 44, 29, 147, 103)
+    assert (lay.nx, lay.nu, lay.npar, lay.ny, lay.ny_terminal) == (76, 44, 29, 179, 135)
     assert lay.u["f_left"] == slice(32, 35) and lay.u["eta_right"] == slice(41, 44)
     assert lay.y["foot_force"] == slice(lay.y["foot_force_left"].start, lay.y["foot_force_right"].stop)
     stage, terminal = model.models()
@@ -247,6 +247,21 @@ def test_swing_foot_carries_no_wrench(robot, model, fns, samples):
             assert np.allclose(y[lay.y[f"foot_force_{side}"]], s.u[lay.u[f"f_{side}"]], rtol=1e-12)
 
 
+def test_joint_limit_output_is_the_incursion_into_the_band_inside_the_limits(robot, model, fns, samples):
+    lay, (lo, hi) = model.layout, robot.joint_limits
+    s = samples[0]
+    theta = np.clip(s.x[lay.x["theta"]], lo, hi)
+    theta[:3] = lo[:3] + [0.0, 0.01, 0.2]  # at the limit, inside the band, clear of it
+    theta[3:5] = hi[3:5] - [0.0, 0.02]
+    x = s.x.copy()
+    x[lay.x["theta"]] = theta
+    y = _vec(fns["y"](x, s.u, s.p)) * lay.y_scale
+    m = wb.JOINT_LIMIT_MARGIN
+    expected = np.maximum(0.0, lo + m - theta) - np.maximum(0.0, theta - hi + m)
+    assert np.allclose(y[lay.y["joint_limit"]], expected, atol=1e-12)
+    assert np.allclose(y[lay.y["joint_limit"]][:5], [m, m - 0.01, 0.0, -m, -(m - 0.02)], atol=1e-12)
+
+
 def test_rotation_helpers():
     """Exp(q⁺) R̄ = Exp(Δt ω) R + O(Δt²) (error / 4 when Δt halves); Exp and J_l⁻¹ across their series switch."""
     q, omega = np.array([0.4, -0.3, 0.5]), np.array([1.0, 2.0, -1.5])
@@ -270,6 +285,7 @@ def test_outputs_match_pinocchio(robot, model, fns, samples):
     """(6) The outputs (feet in particular) against pinocchio frame placements and velocities."""
     lay, pm = model.layout, robot.pin_model
     pd = pm.createData()
+    (lo, hi), m_lim = robot.joint_limits, wb.JOINT_LIMIT_MARGIN
     for s in samples:
         y = _vec(fns["y"](s.x, s.u, s.p)) * lay.y_scale
         assert np.allclose(_vec(fns["yN"](s.x, s.p)) * lay.y_scale[: lay.ny_terminal], y[: lay.ny_terminal])
@@ -279,7 +295,9 @@ def test_outputs_match_pinocchio(robot, model, fns, samples):
         expected = {"com_position": pin.centerOfMass(pm, pd, q, v), "com_velocity": pd.vcom[0],
                     "base_rotation": s.x[lay.x["q"]], "base_angular_velocity": s.state.omega,
                     "angular_momentum": pin_momentum(robot, q, v).angular, "joint_angle": s.state.theta,
-                    "joint_velocity": s.state.dtheta, "joint_acceleration": s.ddtheta}
+                    "joint_velocity": s.state.dtheta, "joint_acceleration": s.ddtheta,
+                    "joint_limit": (np.maximum(0.0, lo + m_lim - s.state.theta)
+                                    - np.maximum(0.0, s.state.theta - hi + m_lim))}
         for side in wb.FEET:
             fid = pm.getFrameId(robot.meta.feet[side].frame)
             twist = pin.getFrameVelocity(pm, pd, fid, pin.LOCAL_WORLD_ALIGNED)
@@ -320,7 +338,7 @@ def test_models_run_in_an_ocp(robot, model, samples):
     ocp = OCP([stage] * 2, terminal, s.x, params=[s.p] * 3)
     xs = ocp.rollout(np.tile(s.u, (2, 1)))
     assert xs.shape == (3, layout.nx) and np.all(np.isfinite(xs))
-    assert [len(r) for r in ocp.residuals(xs, np.tile(s.u, (2, 1)))] == [147, 147, 103]
+    assert [len(r) for r in ocp.residuals(xs, np.tile(s.u, (2, 1)))] == [179, 179, 135]
 
 
 def seconds_per_eval(fun: ca.Function, args: tuple, batch: int = 100) -> float:

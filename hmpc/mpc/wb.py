@@ -45,14 +45,14 @@ class WBMPCOptions:
     # joint angles (10) so much that our robot drifts and falls within 3 s: its normalization
     # differs from the paper's, which it does not give. Tuned on the built-in dance and the shared
     # sequences: the wrench weights stay; the CoM, base and feet weigh more (a swing foot that lags
-    # its cycloid lands late, hence foot position 300 and velocity 20); joint accelerations less; and
-    # the leg joints keep a small weight (3, the table's 0) towards the key poses' IK, which keeps the
-    # knees off full stretch, the singularity where a CoM the CD-MPC plans higher than the key poses
-    # otherwise drives them.
+    # its cycloid lands late, hence foot position 300 and velocity 20); joint accelerations less; the
+    # leg joints keep a small weight (1, the table's 0) towards the key poses' IK; and the joint-limit
+    # output (ours) weighs 2000: without it the knees ran past full stretch, into the model's second
+    # IK branch, which the simulator's limit stops, and the robot fell (boxstep, mikumiku_1a).
     weights: tuple[tuple[str, float], ...] = (
         ("com_position", 1000.0), ("com_velocity", 200.0), ("base_rotation", 100.0),
         ("base_angular_velocity", 20.0), ("foot_position", 300.0), ("foot_velocity", 20.0),
-        ("foot_rotation", 100.0), ("joint_acceleration", 1.0), ("leg_joint_angle", 3.0),
+        ("foot_rotation", 100.0), ("joint_acceleration", 1.0), ("leg_joint_angle", 1.0), ("joint_limit", 2000.0),
     )
 
 
