@@ -68,7 +68,7 @@ def _leg(side: str, sign: float, first_id: int) -> list[Link]:
     s = side[0]
     base = "pelvis"
     big = dict(armature=0.05, damping=0.2)
-    hip_r = (-45, 45)  # wide enough for the side steps of the shared mikumiku_1a (-38 deg at its key frame 8)
+    hip_r = (-45, 45)  # wide enough for the side steps of the shared Part 2 sequence (-38 deg at a key frame)
     knee = dict(armature=0.05, damping=0.2)
     sole_x = (SOLE[0] + SOLE[1]) / 2.0
     foot_geom = Geom(

@@ -48,7 +48,7 @@ class WBMPCOptions:
     # its cycloid lands late, hence foot position 300 and velocity 20); joint accelerations less; the
     # leg joints keep a weight (10, the table's 0) towards the key poses' IK; and the joint-limit
     # output (ours) weighs 2000: without it the knees ran past full stretch, into the model's second
-    # IK branch, which the simulator's limit stops, and the robot fell (boxstep, mikumiku_1a).
+    # IK branch, which the simulator's limit stops, and the robot fell (in the shared sequences).
     weights: tuple[tuple[str, float], ...] = (
         ("com_position", 1000.0), ("com_velocity", 200.0), ("base_rotation", 100.0),
         ("base_angular_velocity", 20.0), ("foot_position", 300.0), ("foot_velocity", 20.0),
