@@ -5,33 +5,76 @@
  * backward pass with regularization [_backward], quadratic model of the step [_model], nonlinear
  * rollout [_rollout], backtracking on the l1 merit [_line_search], the mu schedule and the stopping
  * test [solve]. Compile with -ffp-contract=off so that a*b+c is rounded as in the Python reference.
+ *
+ * Where the arithmetic goes and how it is kept short (the WB-MPC: nx 76, nu 44, nz = nx + nu 120, 147
+ * outputs; [A B] has about 500 nonzeros of 9120, R_z about 1100 of 17640):
+ * - the Jacobians come sparse from the generated functions, and every product with them runs over their
+ *   nonzeros: l_zz = R_z' R_z row by row of R_z (a column of r_zT; most have one nonzero, the others go four
+ *   at a time over the span of their columns), W = V_xx [A B] and Q = l_zz + [A B]' W over the columns of
+ *   [A B];
+ * - the value function is V_xx = Q_xx - G'G (- mu K'K) with G = L^-1 Q_ux (ddp.py's module docstring);
+ * - every dense product is a sum of scaled contiguous vectors (rows of G, columns of V_xx, ...), added four
+ *   at a time (`sub_rows`, `add_rows`): the compiler vectorizes them, and each entry is summed in the same
+ *   order as by one axpy after the other;
+ * - symmetric matrices (l_zz, Q, V_xx) are computed on their upper triangle; the lower one is filled only
+ *   where a whole matrix is read (V_xx).
+ * Matrices are column-major unless a name ends in r (row-major) or says otherwise.
  */
 #include "ddp.h"
 
 #include <math.h>
 #include <string.h>
 
+/* ------------------------------------------------------------------ sparsity patterns */
+
+/* A compressed-column pattern with explicit indices (a CasADi pattern, its dense shorthand expanded). */
+typedef struct {
+    int nrow, ncol, nnz;
+    int *colind; /* ncol + 1: the nonzeros of column j are colind[j] .. colind[j+1]-1 */
+    int *row;    /* nnz: their rows, increasing within a column */
+} pattern_t;
+
+static int sp_dense(hmpc_sparsity sp) { return sp[2] == 1; } /* colind[0] is 0 in the compressed form */
+
+static int sp_nnz(hmpc_sparsity sp) {
+    return sp_dense(sp) ? (int)(sp[0] * sp[1]) : (int)sp[2 + sp[1]];
+}
+
+/* Fill p (its arrays already laid out) from the CasADi pattern sp. */
+static void unpack_pattern(hmpc_sparsity sp, pattern_t *p) {
+    p->nrow = (int)sp[0], p->ncol = (int)sp[1], p->nnz = sp_nnz(sp);
+    for (int j = 0; j <= p->ncol; ++j) p->colind[j] = sp_dense(sp) ? j * p->nrow : (int)sp[2 + j];
+    for (int k = 0; k < p->nnz; ++k) p->row[k] = sp_dense(sp) ? k % p->nrow : (int)sp[3 + p->ncol + k];
+}
+
 /* ------------------------------------------------------------------ workspace */
 
+enum { GN_ROWS = 4 }; /* rows of a residual Jacobian that gauss_newton takes together */
+
 typedef struct {
+    /* the models' Jacobian patterns */
+    pattern_t *Fz;  /* per model: F_z = [A B], nx x nz */
+    pattern_t *rzT; /* per model: r_zT = R_z', nz x ny */
+    pattern_t rxT;  /* terminal: R_x', nx x ny */
+    int nnz_F;      /* largest nnz of the F_z patterns: the stride of AB */
     /* quadratic model of the iterate */
     double *d;    /* (N+1) x nx defects */
-    double *AB;   /* N x [nx x nz] [A_k B_k], column-major */
+    double *AB;   /* N x nnz_F: the nonzeros of [A_k B_k] */
     double *lz;   /* N x nz cost gradient (l_x, l_u) */
-    double *lzz;  /* N x [nz x nz] Gauss-Newton cost Hessian */
+    double *lzz;  /* N x [nz x nz] Gauss-Newton cost Hessian (its upper triangle) */
     double *lxN;  /* nx terminal gradient */
-    double *lxxN; /* nx x nx terminal Hessian */
+    double *lxxN; /* nx x nx terminal Hessian (whole) */
     double cost;
     /* policy */
     double *kff;  /* N x nu feedforward */
-    double *K;    /* N x [nu x nx] feedback, column-major (the rollout function's vec K) */
+    double *K;    /* N x [nu x nx] feedback, row-major (as the rollout function takes it, and the gains) */
     double stationarity;
     /* trial point of the line search */
     double *xt, *ut;
-    /* scratch of the backward pass */
-    double *Vx, *Vxx, *v, *P, *q, *Q, *L, *t, *M, *Vxxn, *ABr, *Kr;
-    /* scratch of the linearization and the model */
-    double *r, *Rz, *Rr, *dx, *dz, *dxn, *tz;
+    /* scratch of the backward pass: Q on its upper triangle, L (nu x nu) lower, G and Y nu x (nx+1) row-major */
+    double *Vx, *Vxx, *v, *W, *Wr, *q, *Q, *L, *G, *Y;
+    /* scratch of the linearization and the model: Rd is GN_ROWS x nz (gauss_newton) */
+    double *r, *rz, *Rd, *dx, *dz, *dxn;
     /* work of the generated functions */
     double *w;
     hmpc_int *iw;
@@ -46,13 +89,32 @@ static void *take(char *base, size_t *off, size_t bytes) {
     return p;
 }
 
+/* Lay out p's index arrays for the pattern sp (and fill them when base is set). */
+static void take_pattern(char *base, size_t *off, hmpc_sparsity sp, pattern_t *p) {
+    p->colind = take(base, off, sizeof(int) * (size_t)(sp[1] + 1));
+    p->row = take(base, off, sizeof(int) * (size_t)sp_nnz(sp) + sizeof(int));
+    if (base) unpack_pattern(sp, p);
+}
+
 /* Lay the workspace out over `base`; returns its size in bytes. */
 static size_t layout(const hmpc_ddp_problem *pb, char *base, work_t *wk) {
     const size_t N = (size_t)pb->N, nx = (size_t)pb->nx, nu = (size_t)pb->nu, nz = nx + nu;
-    const size_t ny = (size_t)pb->ny_max, D = sizeof(double);
-    size_t off = 0;
+    const size_t ny = (size_t)pb->ny_max, M = (size_t)pb->n_models, D = sizeof(double);
+    size_t off = 0, nnz_r = (size_t)sp_nnz(pb->term_sp_rxT);
+    wk->Fz = take(base, &off, M * sizeof(pattern_t));
+    wk->rzT = take(base, &off, M * sizeof(pattern_t));
+    wk->nnz_F = 0;
+    for (size_t m = 0; m < M; ++m) {
+        pattern_t scratch[2], *p = base ? wk->Fz + m : scratch, *q = base ? wk->rzT + m : scratch + 1;
+        take_pattern(base, &off, pb->models[m].sp_Fz, p);
+        take_pattern(base, &off, pb->models[m].sp_rzT, q);
+        const int nf = sp_nnz(pb->models[m].sp_Fz), nr = sp_nnz(pb->models[m].sp_rzT);
+        if (nf > wk->nnz_F) wk->nnz_F = nf;
+        if ((size_t)nr > nnz_r) nnz_r = (size_t)nr;
+    }
+    take_pattern(base, &off, pb->term_sp_rxT, &wk->rxT);
     wk->d = take(base, &off, (N + 1) * nx * D);
-    wk->AB = take(base, &off, N * nx * nz * D);
+    wk->AB = take(base, &off, N * (size_t)wk->nnz_F * D + D);
     wk->lz = take(base, &off, N * nz * D);
     wk->lzz = take(base, &off, N * nz * nz * D);
     wk->lxN = take(base, &off, nx * D);
@@ -64,22 +126,19 @@ static size_t layout(const hmpc_ddp_problem *pb, char *base, work_t *wk) {
     wk->Vx = take(base, &off, nx * D);
     wk->Vxx = take(base, &off, nx * nx * D);
     wk->v = take(base, &off, nx * D);
-    wk->P = take(base, &off, nx * nz * D);
+    wk->W = take(base, &off, nx * nz * D);
+    wk->Wr = take(base, &off, nx * nz * D);
     wk->q = take(base, &off, nz * D);
     wk->Q = take(base, &off, nz * nz * D);
     wk->L = take(base, &off, nu * nu * D);
-    wk->t = take(base, &off, nu * D);
-    wk->M = take(base, &off, nu * nx * D);
-    wk->Vxxn = take(base, &off, nx * nx * D);
-    wk->ABr = take(base, &off, nx * nz * D);
-    wk->Kr = take(base, &off, nu * nx * D);
+    wk->G = take(base, &off, nu * (nx + 1) * D);
+    wk->Y = take(base, &off, nu * (nx + 1) * D);
     wk->r = take(base, &off, ny * D);
-    wk->Rz = take(base, &off, ny * nz * D);
-    wk->Rr = take(base, &off, ny * nz * D);
+    wk->rz = take(base, &off, nnz_r * D + D);
+    wk->Rd = take(base, &off, GN_ROWS * nz * D);
     wk->dx = take(base, &off, nx * D);
     wk->dz = take(base, &off, nz * D);
     wk->dxn = take(base, &off, nx * D);
-    wk->tz = take(base, &off, nz * D);
     wk->w = take(base, &off, (size_t)pb->sz_w * D + D);
     wk->iw = take(base, &off, (size_t)pb->sz_iw * sizeof(hmpc_int) + sizeof(hmpc_int));
     wk->arg = take(base, &off, (size_t)pb->sz_arg * sizeof(double *) + sizeof(double *));
@@ -95,7 +154,7 @@ size_t hmpc_ddp_work_size(const hmpc_ddp_problem *pb) {
 /* ------------------------------------------------------------------ small dense linear algebra */
 
 /* a'b with four partial sums (independent chains the compiler can pipeline or vectorize; fixed order) */
-static double dot(int n, const double *a, const double *b) {
+static inline double dot(int n, const double *a, const double *b) {
     double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
     int i = 0;
     for (; i + 4 <= n; i += 4) {
@@ -119,60 +178,123 @@ static double max_abs(int n, const double *a) {
     return m;
 }
 
-/* y += c x (n entries): the kernel of the matrix products below, independent entries (vectorizes) */
+/* y += c x (n entries) */
 static void axpy(int n, double c, const double *restrict x, double *restrict y) {
     for (int i = 0; i < n; ++i) y[i] += c * x[i];
 }
 
-/* The rows of the column-major m x n matrix A, one after the other (Ar row-major m x n). */
-static void to_rows(int m, int n, const double *A, double *Ar) {
-    for (int j = 0; j < n; ++j)
-        for (int i = 0; i < m; ++i) Ar[i * n + j] = A[i + j * m];
+static void scale(int n, double c, double *x) {
+    for (int i = 0; i < n; ++i) x[i] *= c;
 }
 
-/* Copy the upper triangle of the n x n column-major G to its lower triangle. */
-static void mirror(int n, double *G) {
-    for (int j = 0; j < n; ++j)
-        for (int i = 0; i < j; ++i) G[j + i * n] = G[i + j * n];
-}
+static int min_int(int a, int b) { return a < b ? a : b; }
+static int max_int(int a, int b) { return a > b ? a : b; }
 
-/* G = J' J (n x n, exactly symmetric) for J given by its m rows Jr (row-major m x n): the upper triangle
-   accumulates row outer products, skipping the exact zeros of J (output Jacobians are often sparse). */
-static void gram_rows(int m, int n, const double *Jr, double *G) {
-    memset(G, 0, sizeof(double) * (size_t)n * n);
-    for (int t = 0; t < m; ++t) {
-        const double *row = Jr + (size_t)t * n;
-        for (int j = 0; j < n; ++j)
-            if (row[j] != 0.0) axpy(j + 1, row[j], row, G + (size_t)j * n);
+/* y -= sum_{k < m} (s c[k ldc]) X[k ldx + i] for i < n: m scaled rows of X (ldx apart) subtracted from y. Entry by
+   entry the same operations in the same order as m calls y -= (s c_k) x_k, but y is read and written once per
+   four rows. (Products with s = 1 are exact: s only carries mu.) */
+static void sub_rows(int n, int m, double s, const double *c, size_t ldc, const double *X, size_t ldx,
+                     double *restrict y) {
+    int k = 0;
+    for (; k + 4 <= m; k += 4) {
+        const double c0 = s * c[k * ldc], c1 = s * c[(k + 1) * ldc], c2 = s * c[(k + 2) * ldc];
+        const double c3 = s * c[(k + 3) * ldc];
+        const double *restrict x0 = X + k * ldx, *restrict x1 = x0 + ldx, *restrict x2 = x1 + ldx;
+        const double *restrict x3 = x2 + ldx;
+        for (int i = 0; i < n; ++i) y[i] = y[i] - c0 * x0[i] - c1 * x1[i] - c2 * x2[i] - c3 * x3[i];
     }
-    mirror(n, G);
+    for (; k < m; ++k) {
+        const double ck = s * c[k * ldc], *restrict x = X + k * ldx;
+        for (int i = 0; i < n; ++i) y[i] -= ck * x[i];
+    }
 }
 
-/* In place Cholesky A = L L' of the n x n matrix in L (row-major; only its lower triangle is read).
-   Returns 0, or 1 when A is not positive definite (a pivot <= 0 or NaN, as LAPACK's potrf). */
+/* y += sum_{k < m} c[k] X[idx[k] ldx + i] for i < n: the rows idx of X, scaled by c, added to y (the sums of m axpy
+   calls in the order of k, four rows a pass). */
+static void add_rows(int n, int m, const double *c, const int *idx, const double *X, size_t ldx,
+                     double *restrict y) {
+    int k = 0;
+    for (; k + 4 <= m; k += 4) {
+        const double c0 = c[k], c1 = c[k + 1], c2 = c[k + 2], c3 = c[k + 3];
+        const double *restrict x0 = X + idx[k] * ldx, *restrict x1 = X + idx[k + 1] * ldx;
+        const double *restrict x2 = X + idx[k + 2] * ldx, *restrict x3 = X + idx[k + 3] * ldx;
+        for (int i = 0; i < n; ++i) y[i] = y[i] + c0 * x0[i] + c1 * x1[i] + c2 * x2[i] + c3 * x3[i];
+    }
+    for (; k < m; ++k) axpy(n, c[k], X + idx[k] * ldx, y);
+}
+
+/* The rows of the column-major m x n matrix A, one after the other (Ar row-major m x n). */
+static void to_rows(int m, int n, const double *restrict A, double *restrict Ar) {
+    for (int i = 0; i < m; ++i)
+        for (int j = 0; j < n; ++j) Ar[(size_t)i * n + j] = A[i + (size_t)j * m];
+}
+
+/* Copy the upper triangle of the n x n column-major M to its lower triangle. */
+static void fill_lower(int n, double *M) {
+    for (int j = 0; j < n; ++j)
+        for (int i = j + 1; i < n; ++i) M[i + (size_t)j * n] = M[j + (size_t)i * n];
+}
+
+/* x'H x for the symmetric n x n H given by its upper triangle (column-major). */
+static double quad_upper(int n, const double *H, const double *x) {
+    double s = 0.0;
+    for (int j = 0; j < n; ++j) s += x[j] * (2.0 * dot(j, H + (size_t)j * n, x) + H[j + (size_t)j * n] * x[j]);
+    return s;
+}
+
+/* In place Cholesky A = L L' of the n x n matrix in L (column-major; only its lower triangle is read and written),
+   column by column (left-looking, as LAPACK's potf2): column j of A minus the columns k < j of L by L_jk, then
+   divided by its pivot sqrt(.). Returns 0, or 1 when A is not positive definite (a pivot <= 0 or NaN). */
 static int cholesky(int n, double *L) {
     for (int j = 0; j < n; ++j) {
-        double *Lj = L + j * n;
-        double s = Lj[j] - dot(j, Lj, Lj);
-        if (!(s > 0.0)) return 1;
-        Lj[j] = sqrt(s);
-        for (int i = j + 1; i < n; ++i) {
-            double *Li = L + i * n;
-            Li[j] = (Li[j] - dot(j, Li, Lj)) / Lj[j];
-        }
+        double *Lj = L + (size_t)j * n;
+        sub_rows(n - j, j, 1.0, L + j, (size_t)n, L + j, (size_t)n, Lj + j);
+        if (!(Lj[j] > 0.0)) return 1;
+        Lj[j] = sqrt(Lj[j]);
+        scale(n - j - 1, 1.0 / Lj[j], Lj + j + 1);
     }
     return 0;
 }
 
-/* x = -(L L')^{-1} b for the row-major Cholesky factor L (n x n). */
-static void chol_solve_neg(int n, const double *L, const double *b, double *x) {
-    for (int i = 0; i < n; ++i) x[i] = (b[i] - dot(i, L + i * n, x)) / L[i * n + i]; /* L y = b */
-    for (int i = n - 1; i >= 0; --i) {                                              /* L' x = y */
-        x[i] /= L[i * n + i];
-        const double *Li = L + i * n;
-        for (int j = 0; j < i; ++j) x[j] -= Li[j] * x[i];
+/* Gauss-Newton expansion g = R' r, H = R' R (n x n, its upper triangle) of the residual r with Jacobian R, given
+   as RT = R' (n x ny, pattern p, nonzeros v): row t of R (column t of RT) adds r_t times itself to g and its
+   outer product to H. A row with one nonzero adds its square to the diagonal; rows with more go GN_ROWS at a
+   time (consecutive ones, as the x, y, z of an output), spread out densely in D over the span of their
+   columns, and add D'D to the columns of H that they touch (sub_rows with s = -1). Each entry of H sums its
+   products in the order of t either way; the zeros of D only add exact zeros. */
+static void gauss_newton(const pattern_t *p, const double *v, const double *r, double *g, double *H, double *D) {
+    const int n = p->nrow;
+    const int *c = p->colind, *row = p->row;
+    memset(g, 0, sizeof(double) * (size_t)n);
+    for (int j = 0; j < n; ++j) memset(H + (size_t)j * n, 0, sizeof(double) * (size_t)(j + 1));
+    for (int t = 0, m; t < p->ncol; t += m) {
+        m = 1;
+        if (c[t + 1] - c[t] <= 1) {
+            if (c[t + 1] > c[t]) {
+                const int j = row[c[t]];
+                g[j] += v[c[t]] * r[t];
+                H[j + (size_t)j * n] += v[c[t]] * v[c[t]];
+            }
+            continue;
+        }
+        int lo = row[c[t]], hi = row[c[t + 1] - 1];
+        while (m < GN_ROWS && t + m < p->ncol && c[t + m + 1] - c[t + m] > 1) {
+            lo = min_int(lo, row[c[t + m]]), hi = max_int(hi, row[c[t + m + 1] - 1]);
+            ++m;
+        }
+        const int w = hi - lo + 1; /* D: m x w, row-major; row k is row t + k of R over the columns lo .. hi */
+        memset(D, 0, sizeof(double) * (size_t)m * w);
+        for (int k = 0; k < m; ++k)
+            for (int a = c[t + k]; a < c[t + k + 1]; ++a) {
+                D[k * w + row[a] - lo] = v[a];
+                g[row[a]] += v[a] * r[t + k];
+            }
+        for (int j = 0; j < w; ++j) {
+            int used = 0;
+            for (int k = 0; k < m; ++k) used |= D[k * w + j] != 0.0;
+            if (used) sub_rows(j + 1, m, -1.0, D + j, (size_t)w, D, (size_t)w, H + lo + (size_t)(lo + j) * n);
+        }
     }
-    for (int i = 0; i < n; ++i) x[i] = -x[i];
 }
 
 /* ------------------------------------------------------------------ calls of the generated functions */
@@ -192,109 +314,101 @@ static int expand(const hmpc_ddp_problem *pb, const double *x0, const double *pa
     double cost = 0.0;
     for (int i = 0; i < nx; ++i) wk->d[i] = xs[i] - x0[i]; /* d_0 = x_0 - x0 */
     for (int k = 0; k < N; ++k) {
-        const hmpc_ddp_model *m = pb->models + pb->stage_model[k];
+        const int m = pb->stage_model[k];
         const int ny = (int)(pb->y_offset[k + 1] - pb->y_offset[k]);
         const double *x = xs + (size_t)k * nx, *xn = x + nx;
-        double *dn = wk->d + (size_t)(k + 1) * nx, *AB = wk->AB + (size_t)k * nx * nz;
-        /* F -> d_{k+1}, [F_x F_u] -> AB_k, r, [r_x r_u] -> Rz (contiguous column-major blocks) */
+        double *dn = wk->d + (size_t)(k + 1) * nx;
+        /* F -> d_{k+1}, the nonzeros of [A B] -> AB_k, r, the nonzeros of R_z' -> rz */
         const double *in[5] = {x, us + (size_t)k * nu, params + pb->p_offset[k], refs + pb->y_offset[k],
                                weights + pb->y_offset[k]};
-        double *out[6] = {dn, AB, AB + (size_t)nx * nx, wk->r, wk->Rz, wk->Rz + (size_t)ny * nx};
-        if (call(m->lin, wk, 5, in, 6, out)) return -1;
+        double *out[4] = {dn, wk->AB + (size_t)k * wk->nnz_F, wk->r, wk->rz};
+        if (call(pb->models[m].lin, wk, 5, in, 4, out)) return -1;
         for (int i = 0; i < nx; ++i) dn[i] -= xn[i]; /* d_{k+1} = F_k - x_{k+1} */
         cost += 0.5 * dot(ny, wk->r, wk->r);
-        /* l_z = R_z' r, l_zz = R_z' R_z */
-        double *lz = wk->lz + (size_t)k * nz;
-        for (int j = 0; j < nz; ++j) lz[j] = dot(ny, wk->Rz + (size_t)j * ny, wk->r);
-        to_rows(ny, nz, wk->Rz, wk->Rr);
-        gram_rows(ny, nz, wk->Rr, wk->lzz + (size_t)k * nz * nz);
+        gauss_newton(wk->rzT + m, wk->rz, wk->r, wk->lz + (size_t)k * nz, wk->lzz + (size_t)k * nz * nz, wk->Rd);
     }
-    /* terminal: r_N, r_x -> l_x = r_x' r, l_xx = r_x' r_x */
+    /* terminal: r_N, R_x' -> l_x = R_x' r, l_xx = R_x' R_x (whole: the first V_xx) */
     const int ny = (int)(pb->y_offset[N + 1] - pb->y_offset[N]);
     const double *in[4] = {xs + (size_t)N * nx, params + pb->p_offset[N], refs + pb->y_offset[N],
                            weights + pb->y_offset[N]};
-    double *out[2] = {wk->r, wk->Rz};
+    double *out[2] = {wk->r, wk->rz};
     if (call(pb->term_lin, wk, 4, in, 2, out)) return -1;
-    for (int j = 0; j < nx; ++j) wk->lxN[j] = dot(ny, wk->Rz + (size_t)j * ny, wk->r);
-    to_rows(ny, nx, wk->Rz, wk->Rr);
-    gram_rows(ny, nx, wk->Rr, wk->lxxN);
+    gauss_newton(&wk->rxT, wk->rz, wk->r, wk->lxN, wk->lxxN, wk->Rd);
+    fill_lower(nx, wk->lxxN);
     wk->cost = cost + 0.5 * dot(ny, wk->r, wk->r);
     return 0;
 }
 
 /* Riccati recursion with the defects [_backward]. Returns 0, or 1 when Q_uu + mu I is not positive definite. */
 static int backward(const hmpc_ddp_problem *pb, work_t *wk, double mu) {
-    const int N = pb->N, nx = pb->nx, nu = pb->nu, nz = nx + nu;
-    double *Vx = wk->Vx, *Vxx = wk->Vxx, *v = wk->v, *P = wk->P, *q = wk->q, *Q = wk->Q;
-    double *L = wk->L, *t = wk->t, *M = wk->M, *Vn = wk->Vxxn, *ABr = wk->ABr, *Kr = wk->Kr;
+    const int N = pb->N, nx = pb->nx, nu = pb->nu, nz = nx + nu, m1 = nx + 1;
+    double *Vx = wk->Vx, *Vxx = wk->Vxx, *v = wk->v, *W = wk->W, *Wr = wk->Wr, *q = wk->q, *Q = wk->Q;
+    double *L = wk->L, *G = wk->G, *Y = wk->Y;
     double stationarity = 0.0;
     memcpy(Vx, wk->lxN, sizeof(double) * (size_t)nx);
     memcpy(Vxx, wk->lxxN, sizeof(double) * (size_t)nx * nx);
     for (int k = N - 1; k >= 0; --k) {
-        const double *AB = wk->AB + (size_t)k * nx * nz, *lz = wk->lz + (size_t)k * nz;
+        /* [A B]: the nonzeros of column j are AB[c[j] .. c[j+1]), in the rows row[c[j] ..] */
+        const int *c = wk->Fz[pb->stage_model[k]].colind, *row = wk->Fz[pb->stage_model[k]].row;
+        const double *AB = wk->AB + (size_t)k * wk->nnz_F, *lz = wk->lz + (size_t)k * nz;
         const double *lzz = wk->lzz + (size_t)k * nz * nz, *dn = wk->d + (size_t)(k + 1) * nx;
         double *kk = wk->kff + (size_t)k * nu, *Kk = wk->K + (size_t)k * nu * nx;
         /* v = V_x + V_xx d_{k+1}  (V_xx is exactly symmetric: column i is row i) */
         for (int i = 0; i < nx; ++i) v[i] = Vx[i] + dot(nx, Vxx + (size_t)i * nx, dn);
-        /* q = (Q_x, Q_u) = l_z + [A B]' v */
-        for (int j = 0; j < nz; ++j) q[j] = lz[j] + dot(nx, AB + (size_t)j * nx, v);
-        /* P = V_xx [A B] (column j of P: the columns of V_xx combined by column j of [A B]) */
+        /* q = (Q_x, Q_u) = l_z + [A B]' v;  W = V_xx [A B]: column j, the columns of V_xx by column j of [A B] */
         for (int j = 0; j < nz; ++j) {
-            double *Pj = P + (size_t)j * nx;
-            memset(Pj, 0, sizeof(double) * (size_t)nx);
-            for (int l = 0; l < nx; ++l)
-                if (AB[l + (size_t)j * nx] != 0.0) axpy(nx, AB[l + (size_t)j * nx], Vxx + (size_t)l * nx, Pj);
+            double s = 0.0, *Wj = W + (size_t)j * nx;
+            for (int a = c[j]; a < c[j + 1]; ++a) s += AB[a] * v[row[a]];
+            q[j] = lz[j] + s;
+            memset(Wj, 0, sizeof(double) * (size_t)nx);
+            add_rows(nx, c[j + 1] - c[j], AB + c[j], row + c[j], Vxx, (size_t)nx, Wj);
         }
-        /* Q = l_zz + [A B]' P, symmetric: its upper triangle from the rows of [A B], mirrored */
-        to_rows(nx, nz, AB, ABr);
-        for (int j = 0; j < nz; ++j) {
-            double *Qj = Q + (size_t)j * nz;
-            memset(Qj, 0, sizeof(double) * (size_t)(j + 1));
-            for (int l = 0; l < nx; ++l)
-                if (P[l + (size_t)j * nx] != 0.0) axpy(j + 1, P[l + (size_t)j * nx], ABr + (size_t)l * nz, Qj);
-            for (int i = 0; i <= j; ++i) Qj[i] = lzz[i + (size_t)j * nz] + Qj[i];
+        /* Q = l_zz + [A B]' W on its upper triangle: column i, rows l <= i, is l_zz's plus
+           sum_m [A B]_mi W_ml, the rows m of Wr = W' (entries 0 .. i) by column i of [A B] */
+        to_rows(nx, nz, W, Wr);
+        for (int i = 0; i < nz; ++i) {
+            double *Qi = Q + (size_t)i * nz;
+            memcpy(Qi, lzz + (size_t)i * nz, sizeof(double) * (size_t)(i + 1));
+            add_rows(i + 1, c[i + 1] - c[i], AB + c[i], row + c[i], Wr, (size_t)nz, Qi);
         }
-        mirror(nz, Q);
-        const double *Qx = q, *Qu = q + nx;
-        const double *Quu = Q + (size_t)nx * nz + nx; /* column b of Q_uu at Quu + b nz */
-        /* Cholesky of Q_uu + mu I */
-        for (int a = 0; a < nu; ++a)
-            for (int b = 0; b < nu; ++b) L[a * nu + b] = Quu[a + (size_t)b * nz] + (a == b ? mu : 0.0);
+        const double *Qu = q + nx;
+        /* Cholesky L L' = Q_uu + mu I (L column-major; its entry (a, b), a >= b, from Q's (nx + b, nx + a)) */
+        for (int b = 0; b < nu; ++b)
+            for (int a = b; a < nu; ++a) L[a + b * nu] = Q[(nx + b) + (size_t)(nx + a) * nz] + (a == b ? mu : 0.0);
         if (cholesky(nu, L)) return 1;
-        /* k = -(Q_uu + mu I)^{-1} Q_u;  column j of K = -(Q_uu + mu I)^{-1} Q_ux[:, j] (Q_ux[:, j] = Q[nx.., j]) */
-        chol_solve_neg(nu, L, Qu, kk);
-        for (int j = 0; j < nx; ++j) chol_solve_neg(nu, L, Q + (size_t)j * nz + nx, Kk + (size_t)j * nu);
+        /* rows of G: (g_a, G_a) = row a of L^-1 (Q_u, Q_ux), by forward substitution over whole rows;
+           row a of Q_ux is column nx + a of Q above its diagonal block */
+        for (int a = 0; a < nu; ++a) {
+            double *Ga = G + (size_t)a * m1;
+            Ga[0] = Qu[a];
+            memcpy(Ga + 1, Q + (size_t)(nx + a) * nz, sizeof(double) * (size_t)nx);
+            sub_rows(m1, a, 1.0, L + a, (size_t)nu, G, (size_t)m1, Ga); /* - sum_{b<a} L_ab G_b */
+            scale(m1, 1.0 / L[a + a * nu], Ga);
+        }
+        /* rows of Y = L'^-1 G by back substitution; (k, K) = -Y */
+        for (int a = nu - 1; a >= 0; --a) {
+            double *Ya = Y + (size_t)a * m1;
+            memcpy(Ya, G + (size_t)a * m1, sizeof(double) * (size_t)m1);
+            sub_rows(m1, nu - 1 - a, 1.0, L + a * nu + a + 1, 1, Ya + m1, (size_t)m1, Ya); /* - sum_{b>a} L_ba Y_b */
+            scale(m1, 1.0 / L[a + a * nu], Ya);
+            kk[a] = -Ya[0];
+            for (int j = 0; j < nx; ++j) Kk[(size_t)a * nx + j] = -Ya[1 + j];
+        }
         double s = max_abs(nu, Qu);
         if (s > stationarity) stationarity = s;
-        /* value of the policy under the unregularized Q (Tassa et al. 2012, eq. 11):
-           t = Q_uu k + Q_u,  M = Q_uu K + Q_ux */
-        for (int a = 0; a < nu; ++a) t[a] = 0.0;
-        for (int b = 0; b < nu; ++b) axpy(nu, kk[b], Quu + (size_t)b * nz, t);
-        for (int a = 0; a < nu; ++a) t[a] += Qu[a];
+        /* value of the policy under the unregularized Q: V_x = Q_x - G'g - mu K'k, V_xx = Q_xx - G'G - mu K'K
+           (K'k = Y'y and K'K = Y'Y for the rows (y_a, Y_a) of Y: the signs cancel); V_xx on its upper triangle,
+           column j: Q_xx's minus the rows of G (of Y) up to j, by their entry j */
+        memcpy(Vx, q, sizeof(double) * (size_t)nx);
+        sub_rows(nx, nu, 1.0, G, (size_t)m1, G + 1, (size_t)m1, Vx);
+        if (mu != 0.0) sub_rows(nx, nu, mu, Y, (size_t)m1, Y + 1, (size_t)m1, Vx);
         for (int j = 0; j < nx; ++j) {
-            double *Mj = M + (size_t)j * nu;
-            memset(Mj, 0, sizeof(double) * (size_t)nu);
-            for (int b = 0; b < nu; ++b)
-                if (Kk[b + (size_t)j * nu] != 0.0) axpy(nu, Kk[b + (size_t)j * nu], Quu + (size_t)b * nz, Mj);
-            for (int a = 0; a < nu; ++a) Mj[a] += Q[(nx + a) + (size_t)j * nz];
+            double *Vj = Vxx + (size_t)j * nx;
+            memcpy(Vj, Q + (size_t)j * nz, sizeof(double) * (size_t)(j + 1));
+            sub_rows(j + 1, nu, 1.0, G + 1 + j, (size_t)m1, G + 1, (size_t)m1, Vj);
+            if (mu != 0.0) sub_rows(j + 1, nu, mu, Y + 1 + j, (size_t)m1, Y + 1, (size_t)m1, Vj);
         }
-        /* V_x = Q_x + K' t + Q_ux' k */
-        for (int i = 0; i < nx; ++i)
-            Vx[i] = Qx[i] + dot(nu, Kk + (size_t)i * nu, t) + dot(nu, Q + (size_t)i * nz + nx, kk);
-        /* V_xx = Q_xx + K' M + Q_ux' K: symmetric in exact arithmetic, so its upper triangle, mirrored
-           (the reference symmetrizes the full matrix). Row a of K: Kr; row a of Q_ux = column nx+a of Q. */
-        to_rows(nu, nx, Kk, Kr);
-        for (int j = 0; j < nx; ++j) {
-            double *Vj = Vn + (size_t)j * nx;
-            memset(Vj, 0, sizeof(double) * (size_t)(j + 1));
-            for (int a = 0; a < nu; ++a) {
-                const double m_aj = M[a + (size_t)j * nu], k_aj = Kk[a + (size_t)j * nu];
-                if (m_aj != 0.0) axpy(j + 1, m_aj, Kr + (size_t)a * nx, Vj);
-                if (k_aj != 0.0) axpy(j + 1, k_aj, Q + (size_t)(nx + a) * nz, Vj);
-            }
-            for (int i = 0; i <= j; ++i) Vxx[i + (size_t)j * nx] = Q[i + (size_t)j * nz] + Vj[i];
-        }
-        mirror(nx, Vxx);
+        fill_lower(nx, Vxx);
     }
     wk->stationarity = stationarity;
     return 0;
@@ -303,33 +417,26 @@ static int backward(const hmpc_ddp_problem *pb, work_t *wk, double mu) {
 /* Slope g'dw and curvature dw'H dw of the cost along the linear rollout dw of the policy [_model]. */
 static void quadratic_model(const hmpc_ddp_problem *pb, work_t *wk, double *slope_out, double *curvature_out) {
     const int N = pb->N, nx = pb->nx, nu = pb->nu, nz = nx + nu;
-    double *dx = wk->dx, *dz = wk->dz, *dxn = wk->dxn, *tz = wk->tz;
+    double *dx = wk->dx, *dz = wk->dz, *dxn = wk->dxn;
     double slope = 0.0, curvature = 0.0;
     for (int i = 0; i < nx; ++i) dx[i] = -wk->d[i];
     for (int k = 0; k < N; ++k) {
-        const double *AB = wk->AB + (size_t)k * nx * nz, *lzz = wk->lzz + (size_t)k * nz * nz;
+        const pattern_t *F = wk->Fz + pb->stage_model[k];
+        const double *AB = wk->AB + (size_t)k * wk->nnz_F, *lzz = wk->lzz + (size_t)k * nz * nz;
         const double *kk = wk->kff + (size_t)k * nu, *Kk = wk->K + (size_t)k * nu * nx;
         /* dz = (dx, k + K dx) */
         memcpy(dz, dx, sizeof(double) * (size_t)nx);
-        for (int a = 0; a < nu; ++a) {
-            double s = 0.0;
-            for (int j = 0; j < nx; ++j) s += Kk[a + j * nu] * dx[j];
-            dz[nx + a] = kk[a] + s;
-        }
+        for (int a = 0; a < nu; ++a) dz[nx + a] = kk[a] + dot(nx, Kk + (size_t)a * nx, dx);
         slope += dot(nz, wk->lz + (size_t)k * nz, dz);
-        for (int j = 0; j < nz; ++j) tz[j] = dot(nz, dz, lzz + (size_t)j * nz); /* (dz' l_zz)_j */
-        curvature += dot(nz, tz, dz);
+        curvature += quad_upper(nz, lzz, dz);
         /* dx+ = [A B] dz + d_{k+1} */
-        for (int i = 0; i < nx; ++i) {
-            double s = 0.0;
-            for (int j = 0; j < nz; ++j) s += AB[i + j * nx] * dz[j];
-            dxn[i] = s + wk->d[(size_t)(k + 1) * nx + i];
-        }
-        memcpy(dx, dxn, sizeof(double) * (size_t)nx);
+        memset(dxn, 0, sizeof(double) * (size_t)nx);
+        for (int j = 0; j < nz; ++j)
+            for (int a = F->colind[j]; a < F->colind[j + 1]; ++a) dxn[F->row[a]] += AB[a] * dz[j];
+        for (int i = 0; i < nx; ++i) dx[i] = dxn[i] + wk->d[(size_t)(k + 1) * nx + i];
     }
-    for (int j = 0; j < nx; ++j) tz[j] = dot(nx, dx, wk->lxxN + (size_t)j * nx);
     *slope_out = slope + dot(nx, wk->lxN, dx);
-    *curvature_out = curvature + dot(nx, tz, dx);
+    *curvature_out = curvature + quad_upper(nx, wk->lxxN, dx);
 }
 
 /* Nonlinear rollout of step alpha into (xt, ut) [_rollout]; its cost in *cost. Returns 0 or -1. */
@@ -458,12 +565,7 @@ int hmpc_ddp_solve(const hmpc_ddp_problem *pb, const hmpc_ddp_options *opt, cons
         res->alphas[res->n_alphas++] = alpha;
         mu = lower_mu(opt, mu);
     }
-    /* gains: column-major K (nu x nx) of each stage -> row-major */
-    if (has_policy)
-        for (int k = 0; k < N; ++k)
-            for (int a = 0; a < nu; ++a)
-                for (int j = 0; j < nx; ++j)
-                    gains[((size_t)k * nu + a) * nx + j] = wk.K[(size_t)k * nu * nx + a + (size_t)j * nu];
+    if (has_policy) memcpy(gains, wk.K, sizeof(double) * (size_t)N * nu * nx);
     res->status = status;
     res->iterations = it;
     res->has_policy = has_policy;

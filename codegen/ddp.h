@@ -5,10 +5,12 @@
  * module docstring for the maths). The model functions are CasADi-generated C (hmpc.codegen), called
  * through the standard CasADi C API fn(arg, res, iw, w, mem); this file only needs their pointers.
  *
- * Storage: every matrix is dense column-major (CasADi's layout). Trajectories are row per stage:
- * xs (N+1) x nx, us N x nu, gains N x nu x nx (row-major per stage, numpy's (N, nu, nx) C order).
- * All memory is provided by the caller (hmpc_ddp_work_size bytes of workspace per concurrent solve);
- * nothing is global, so solves on different workspaces may run on different threads.
+ * Storage: matrices are column-major (CasADi's layout); the Jacobians of the model functions are sparse,
+ * in CasADi's compressed column format (their patterns are given with the models, see hmpc_ddp_model).
+ * Trajectories are row per stage: xs (N+1) x nx, us N x nu, gains N x nu x nx (row-major per stage,
+ * numpy's (N, nu, nx) C order). All memory is provided by the caller (hmpc_ddp_work_size bytes of
+ * workspace per concurrent solve); nothing is global, so solves on different workspaces may run on
+ * different threads.
  */
 #ifndef HMPC_DDP_H
 #define HMPC_DDP_H
@@ -25,19 +27,31 @@ typedef long long hmpc_int;
 /* The CasADi C API of one generated function. */
 typedef int (*hmpc_casadi_fn)(const double **arg, double **res, hmpc_int *iw, double *w, int mem);
 
-/* The generated functions of one stage model (hmpc.solvers.ddp._build_stage, outputs dense). */
+/*
+ * A sparsity pattern as CasADi's generated code stores it (fn_sparsity_out): nrow, ncol, then either
+ * colind[0..ncol] and row[0..nnz-1] (compressed columns, rows sorted), or the single entry 1 for a dense
+ * matrix.
+ */
+typedef const hmpc_int *hmpc_sparsity;
+
+/* The generated functions of one stage model (hmpc.solvers.ddp._build_stage) and their Jacobian patterns. */
 typedef struct {
-    hmpc_casadi_fn lin;  /* (x, u, p, ref, w) -> F, F_x, F_u, r, r_x, r_u */
-    hmpc_casadi_fn roll; /* (x^, x, u, k, vec K, d+, p, ref, w, alpha) -> x^+, u^, 1/2 |r(x^, u^)|^2 */
+    hmpc_casadi_fn lin;  /* (x, u, p, ref, w) -> F, F_z, r, r_zT: z = (x, u), F_z = [F_x F_u] (nx x nz) and
+                            r_zT = [r_x r_u]' (nz x ny) sparse, F and r dense */
+    hmpc_casadi_fn roll; /* (x^, x, u, k, K (nu x nx, row by row), d+, p, ref, w, alpha) -> x^+, u^,
+                            1/2 |r(x^, u^)|^2 */
+    hmpc_sparsity sp_Fz, sp_rzT; /* the patterns of lin's outputs F_z and r_zT */
 } hmpc_ddp_model;
 
 /* The structure of an OCP: sizes, models, which model each stage uses. Read only during a solve. */
 typedef struct {
     int N, nx, nu;
     int ny_max;                 /* largest output size of the stage models and the terminal */
+    int n_models;               /* entries of models */
     const hmpc_ddp_model *models;
     const int *stage_model;     /* N: index into models of each stage */
-    hmpc_casadi_fn term_lin;    /* (x, p, ref, w) -> r, r_x */
+    hmpc_casadi_fn term_lin;    /* (x, p, ref, w) -> r, r_xT (nx x ny, sparse) */
+    hmpc_sparsity term_sp_rxT;  /* the pattern of r_xT */
     hmpc_casadi_fn term_cost;   /* (x, p, ref, w) -> 1/2 |r|^2 */
     const hmpc_int *p_offset;   /* N+2: parameters of stage k (k = N: terminal) at params[p_offset[k]] */
     const hmpc_int *y_offset;   /* N+2: references and weights of stage k at refs/weights[y_offset[k]] */

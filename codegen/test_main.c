@@ -225,16 +225,17 @@ static int check_ddp(const char *prefix) {
     double *xs_ref = read_vector("xs", (N + 1) * nx), *us_ref = read_vector("us", N * nu);
     double *gains_ref = read_vector("gains", N * nu * nx);
 
-    hmpc_ddp_model model = {(hmpc_casadi_fn)lin->eval, (hmpc_casadi_fn)roll->eval};
+    hmpc_ddp_model model = {(hmpc_casadi_fn)lin->eval, (hmpc_casadi_fn)roll->eval, lin->sparsity_out(1),
+                            lin->sparsity_out(3)}; /* the patterns of F_z and r_zT */
     int *stage_model = alloc((size_t)N, sizeof(int));
     hmpc_int *p_offset = alloc((size_t)N + 2, sizeof(hmpc_int)), *y_offset = alloc((size_t)N + 2, sizeof(hmpc_int));
     for (long k = 0; k <= N + 1; ++k) {
         p_offset[k] = k <= N ? k * npar : N * npar + npar_N;
         y_offset[k] = k <= N ? k * ny : N * ny + ny_N;
     }
-    hmpc_ddp_problem pb = {(int)N, (int)nx, (int)nu, (int)(ny > ny_N ? ny : ny_N), &model, stage_model,
-                           (hmpc_casadi_fn)term_lin->eval, (hmpc_casadi_fn)term_cost->eval, p_offset, y_offset,
-                           0, 0, 0, 0};
+    hmpc_ddp_problem pb = {(int)N, (int)nx, (int)nu, (int)(ny > ny_N ? ny : ny_N), 1, &model, stage_model,
+                           (hmpc_casadi_fn)term_lin->eval, term_lin->sparsity_out(1),
+                           (hmpc_casadi_fn)term_cost->eval, p_offset, y_offset, 0, 0, 0, 0};
     max_work(lin, &pb), max_work(roll, &pb), max_work(term_lin, &pb), max_work(term_cost, &pb);
     int max_iter = (int)o[0];
     hmpc_ddp_options opt = {max_iter, o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8]};

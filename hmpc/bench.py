@@ -487,11 +487,11 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
             "solver_ms_mean": cd_solver_ms, "iterations_mean": cd_its_mean,
             "ms_per_iteration": cd_solver_ms / max(cd_its_mean, 1.0), **parts(cd_solver_ms, cd_its_mean, cd_parts),
             "window_and_ocp_ms": window_ms, "wall_ms_mean": float(np.mean(cd_wall)),
-            "wall_ms_max": float(np.max(cd_wall)), "solver_builds": len(sequences),
+            "wall_ms_max": float(np.max(cd_wall)), "contact_sequences": len(sequences),
+            "solver_builds": len(cd._solvers),
             "outside_solver_ms_total": float(np.sum(cd_wall) - np.sum(cd_ms)),
             "note": "solve_ms times the solver only; CentroidalMPC.solve also builds the window's references and "
-                    "OCP, and a new solver (CDDP: generated C source, hash, load) for every new sequence of "
-                    "contact modes in a window (wall_ms)",
+                    "OCP, and builds its solver (CDDP: generated C source, hash, load) once (wall_ms)",
         },
         "wb": {
             "solve_ms_mean": wb_total, "problem_ms_mean": wb_prob, "solver_ms_est": wb_total - wb_prob,
@@ -533,8 +533,8 @@ def _dominant(b: dict) -> str:
                 f"rest ~{d['line_search_and_rest_ms_est']:.1f} ms")
 
     return (f"CD-MPC: {cd['solver_ms_mean']:.1f} ms a solve = {cd['iterations_mean']:.1f} iterations x "
-            f"{cd['ms_per_iteration']:.2f} ms: {solver(cd)}; besides, {cd['solver_builds']} solver builds for new "
-            f"contact sequences (wall up to {cd['wall_ms_max']:.0f} ms a solve). "
+            f"{cd['ms_per_iteration']:.2f} ms: {solver(cd)}; besides, {cd['solver_builds']} solver build(s) for "
+            f"{cd['contact_sequences']} contact sequences (wall up to {cd['wall_ms_max']:.0f} ms a solve). "
             f"WB-MPC: {wb['solve_ms_mean']:.1f} ms a solve = {wb['problem_ms_mean']:.1f} ms problem building "
             f"(Python) + ~{wb['solver_ms_est']:.1f} ms C DDP: {solver(wb)}.")
 

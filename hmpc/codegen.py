@@ -24,8 +24,9 @@ import numpy as np
 
 DEFAULT_FLAGS = ("-O2", "-fPIC", "-shared", "-march=native")
 LARGE_SOURCE = 1_000_000  # bytes: above this gcc's -O2 takes minutes on long straight-line functions
-# ... so large sources compile at -O1 without the dominator passes, where gcc spends most of its -O1
-# time on them (the WB-MPC linearization: 134 s -> 50 s of CPU, and it runs faster, 161 -> 141 us)
+# ... so large sources compile at -O1 without the dominator passes, where gcc -O1 spends most of its time
+# on functions with many output tests (the WB-MPC linearization with dense Jacobians: 134 s -> 50 s of CPU;
+# with sparse ones, as now, about 18 s either way; -O2: more than 6 minutes). See codegen/Makefile.in.
 LARGE_SOURCE_LEVEL = ("-O1", "-fno-tree-dominator-opts")
 
 

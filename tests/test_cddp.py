@@ -140,6 +140,22 @@ def test_cddp_warm_start_by_shifting_takes_the_ddp_iterations(cache):
     assert iters[0] == iters[1]
 
 
+def test_stage_models_that_differ_only_in_bounds_share_their_generated_functions(cache):
+    """The CD-MPC's contact modes: one pair of dynamics and output Functions, other bounds. The DDP ignores
+    bounds, so the C solver generates one model for them, and one CDDP serves any sequence of them."""
+    base = pendulum(noise=0.2)
+    stage = base.stages[0]
+    boxed = StageModel(stage.dynamics, stage.output, stage.weights, u_bounds=(np.array([-1.0]), np.array([1.0])))
+    ocp = OCP([boxed if k % 4 == 1 else stage for k in range(base.N)], base.terminal, base.x0, params=base.params,
+              refs=base.refs)
+    cddp = CDDP(ocp, DDPOptions(tol=TIGHT), cache=cache)
+    assert cddp._problem.n_models == 1 and not cddp._stage_model.any()
+    assert_same(cddp.solve(), DDP(ocp, DDPOptions(tol=TIGHT)).solve())
+    assert_same(cddp.solve(), CDDP(base, DDPOptions(tol=TIGHT), cache=cache).solve(), tol=0.0)
+    ocp.stages = [boxed] * base.N  # another sequence of the same models, the same solver
+    assert_same(cddp.solve(), DDP(ocp, DDPOptions(tol=TIGHT)).solve())
+
+
 def test_cddp_verbose_log(cache, capsys):
     ocp = pendulum()
     sol = CDDP(ocp, DDPOptions(verbose=True), cache=cache).solve()

@@ -63,13 +63,14 @@ def test_tree_layout(cd_tree):
         api = f"int {f}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);"
         assert api in header
         assert f"const casadi_int* {f}_sparsity_in(casadi_int i);" in header and f"#define {f}_SZ_W" in header
-    assert "/* cd_linearization(x[25], u[25], p[122], ref[50], w[50]) -> (F[25], F_x[25x25]" in header
+    assert "/* cd_linearization(x[25], u[25], p[122], ref[50], w[50]) -> (F[25], F_z[25x50 sparse 223], r[50], " \
+        "r_zT[50x50 sparse 50])" in header
     assert "#define HMPC_CD_NX 25" in header and "#define casadi_int long long int" in header
     assert (out / "ddp.c").read_text() == (Path(__file__).parents[1] / "codegen" / "ddp.c").read_text()
     makefile = (out / "Makefile").read_text()
     assert "make -j2 test" in (out / "README.txt").read_text() and "\ntest: " in makefile
     assert not any("python" in ln.lower() for ln in makefile.splitlines() if not ln.startswith("#"))
-    # above 100 kB at OPT_LARGE, largest first (1.4 MB, 146 kB)
+    # above 100 kB at OPT_LARGE, largest first (510 kB, 146 kB)
     assert re.search(r"^LARGE_OBJS = cd_linearization\.o cd_rollout\.o$", makefile, re.M)
     assert "cd_dynamics.o" in re.search(r"^SMALL_OBJS = .*$", makefile, re.M).group(0)  # 86 kB
 
@@ -98,7 +99,7 @@ def _bump(reference: Path, prefix: str, last: bool, entry: int, rel: float) -> N
 
 
 @pytest.mark.parametrize("prefix, last, rel, failing", [
-    ("out 4", False, 1e-9, r"^FAIL cd_linearization +3 cases, max error .* > 1e-12 \(case 0, output r_x entry 7:"),
+    ("out 3", False, 1e-9, r"^FAIL cd_linearization +3 cases, max error .* > 1e-12 \(case 0, output r_zT entry 7:"),
     ("us", True, 1e-6, r"^FAIL ddp cd .* max error .* > 1e-8"),  # the DDP's result (the last "us" line)
 ], ids=["function", "ddp"])
 def test_a_wrong_reference_value_fails(built_cd_tree, tmp_path, prefix, last, rel, failing):

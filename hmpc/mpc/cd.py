@@ -29,6 +29,7 @@ from hmpc.rotations import matrix_to_rpy, quat_log, quat_to_matrix
 from hmpc.solvers import make_solver
 
 PAD_INTERVAL = 1.0  # s, spacing of the hold key frames after the last one
+BOUND_FREE_SOLVERS = ("ddp", "cddp")  # they ignore the models' bounds (hmpc.solvers.ddp)
 
 
 @dataclass(frozen=True)
@@ -174,9 +175,12 @@ class CentroidalMPC:
         return self._plan or plan
 
     def _solver_for(self, ocp: OCP):
-        """A solver per sequence of contact modes (the stage models of a window), built once and
-        given each new window's data."""
-        key = tuple(id(s) for s in ocp.stages)
+        """The solver of a window, built once and given each new window's data. The stage models of the
+        contact modes share their Functions (the contact flags are parameters) and differ only in their
+        bounds: a DDP, which ignores bounds, serves every window, so a dance builds one; a solver that
+        enforces bounds (ipopt, fatrop) is built per sequence of contact modes."""
+        bound_free = self.options.solver in BOUND_FREE_SOLVERS
+        key = ("all windows",) if bound_free else tuple(id(s) for s in ocp.stages)
         solver = self._solvers.get(key)
         if solver is None:
             solver = self._solvers[key] = make_solver(ocp, self.options.solver)

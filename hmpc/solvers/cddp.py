@@ -7,11 +7,15 @@ real because a whole solve runs in C.
 Build and cache (two shared libraries, both content-hashed, so a second process compiles nothing):
 
 - the model functions: for each distinct stage model, the very CasADi Functions the Python DDP uses
-  (`compiled(model).linearization` and `.rollout`, renamed per model, outputs densified) and the
+  (`compiled(model).linearization` and `.rollout`, renamed per model; the Jacobians sparse) and the
   terminal's `linearization` and `cost`, generated to C in one library by `hmpc.codegen.compile_functions`;
 - the solver: codegen/ddp.c, compiled on its own once per machine (key: its source, header, compiler,
-  flags), which receives the generated functions as C function pointers in a problem struct and calls
-  them through the CasADi C API.
+  flags), which receives the generated functions as C function pointers in a problem struct, with the
+  sparsity patterns of their Jacobians (the generated `*_sparsity_out`), and calls them through the
+  CasADi C API.
+
+Stage models that share their dynamics and output Functions (they differ only in bounds, which the DDP
+ignores, e.g. the CD-MPC's contact modes) share one pair of generated functions.
 
 Both are compiled with -ffp-contract=off so no fused multiply-add changes the rounding of the reference.
 Each thread has its own workspace, so one `CDDP` may be used by several threads at once. Models that
@@ -33,7 +37,7 @@ import numpy as np
 
 from hmpc.codegen import DEFAULT_FLAGS, _machine, cache_root, compile_functions, compiler
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
-from hmpc.solvers.ddp import DDPOptions, compiled, shift
+from hmpc.solvers.ddp import DDPOptions, compiled, model_key, shift
 from hmpc.timing import threads_speedup as measure
 
 FLAGS = (*DEFAULT_FLAGS, "-ffp-contract=off")  # generated model functions
@@ -47,13 +51,13 @@ _ptr = ct.c_void_p
 
 
 class _Model(ct.Structure):
-    _fields_ = [("lin", _fn), ("roll", _fn)]
+    _fields_ = [("lin", _fn), ("roll", _fn), ("sp_Fz", _ptr), ("sp_rzT", _ptr)]
 
 
 class _Problem(ct.Structure):
-    _fields_ = [("N", ct.c_int), ("nx", ct.c_int), ("nu", ct.c_int), ("ny_max", ct.c_int),
+    _fields_ = [("N", ct.c_int), ("nx", ct.c_int), ("nu", ct.c_int), ("ny_max", ct.c_int), ("n_models", ct.c_int),
                 ("models", ct.POINTER(_Model)), ("stage_model", ct.POINTER(ct.c_int)),
-                ("term_lin", _fn), ("term_cost", _fn),
+                ("term_lin", _fn), ("term_sp_rxT", _ptr), ("term_cost", _fn),
                 ("p_offset", ct.POINTER(ct.c_longlong)), ("y_offset", ct.POINTER(ct.c_longlong)),
                 ("sz_arg", ct.c_longlong), ("sz_res", ct.c_longlong), ("sz_iw", ct.c_longlong),
                 ("sz_w", ct.c_longlong)]
@@ -116,9 +120,9 @@ def solver_library(cache: Path | None = None) -> tuple[ct.CDLL, float]:
 
 
 def _renamed(f: ca.Function, name: str) -> ca.Function:
-    """f under another name (one library holds the functions of several models), with dense outputs."""
+    """f under another name (one library holds the functions of several models), with its sparsity."""
     sym = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
-    return ca.Function(name, sym, [ca.densify(o) for o in f.call(sym)], f.name_in(), f.name_out())
+    return ca.Function(name, sym, f.call(sym), f.name_in(), f.name_out())
 
 
 def _work_sizes(lib: ct.CDLL, name: str) -> tuple[int, ...]:
@@ -129,6 +133,13 @@ def _work_sizes(lib: ct.CDLL, name: str) -> tuple[int, ...]:
 
 def _address(lib: ct.CDLL, name: str) -> int:
     return ct.cast(getattr(lib, name), ct.c_void_p).value
+
+
+def _sparsity_out(lib: ct.CDLL, name: str, i: int) -> int:
+    """Address of the pattern of output i of the generated function `name` (CasADi's compressed format)."""
+    fn = getattr(lib, f"{name}_sparsity_out")
+    fn.restype, fn.argtypes = ct.c_void_p, [ct.c_longlong]
+    return fn(i)
 
 
 def _flat(values: list, sizes: list[int], what: str) -> np.ndarray:
@@ -162,8 +173,12 @@ class CDDP:
         if len(nus) != 1:
             raise ValueError("CDDP: every stage must have the same input size")
         self.nx, self.nu = ocp.nx, nus.pop()
-        models: list[StageModel] = list(dict.fromkeys(ocp.stages))  # distinct models, by first use
-        index = {m: i for i, m in enumerate(models)}
+        models: list[StageModel] = []  # one per pair of dynamics and output Functions, by first use
+        index: dict[tuple[int, int], int] = {}
+        for s in ocp.stages:
+            if model_key(s) not in index:
+                index[model_key(s)] = len(models)
+                models.append(s)
         fns = []
         for i, m in enumerate(models):
             c = compiled(m)
@@ -181,16 +196,18 @@ class CDDP:
         self._npar = [m.npar for m in everything]
         self._ny = [m.ny for m in everything]
         # arrays the problem struct points to: kept alive by this object
+        lib = self._models_lib
         self._c_models = (_Model * len(models))(*(
-            _Model(_address(self._models_lib, f"cddp_lin_{i}"), _address(self._models_lib, f"cddp_roll_{i}"))
+            _Model(_address(lib, f"cddp_lin_{i}"), _address(lib, f"cddp_roll_{i}"),
+                   _sparsity_out(lib, f"cddp_lin_{i}", 1), _sparsity_out(lib, f"cddp_lin_{i}", 3))
             for i in range(len(models))))
-        self._stage_model = np.array([index[s] for s in ocp.stages], dtype=np.intc)
+        self._stage_model = np.array([index[model_key(s)] for s in ocp.stages], dtype=np.intc)
         self._p_offset = np.concatenate([[0], np.cumsum(self._npar)]).astype(np.longlong)
         self._y_offset = np.concatenate([[0], np.cumsum(self._ny)]).astype(np.longlong)
         self._problem = _Problem(
-            ocp.N, self.nx, self.nu, max(self._ny), self._c_models,
+            ocp.N, self.nx, self.nu, max(self._ny), len(models), self._c_models,
             self._stage_model.ctypes.data_as(ct.POINTER(ct.c_int)),
-            _address(self._models_lib, "cddp_lin_N"), _address(self._models_lib, "cddp_cost_N"),
+            _address(lib, "cddp_lin_N"), _sparsity_out(lib, "cddp_lin_N", 1), _address(lib, "cddp_cost_N"),
             self._p_offset.ctypes.data_as(ct.POINTER(ct.c_longlong)),
             self._y_offset.ctypes.data_as(ct.POINTER(ct.c_longlong)),
             *(int(s) for s in sizes),

@@ -3,13 +3,17 @@
 Iterate (xs, us); states are decision variables, so the iterate may violate the dynamics. Its
 defects are d_0 = x_0 - x0 and d_{k+1} = F_k(x_k, u_k, p_k) - x_{k+1}. One iteration:
 
-1. Linearize (one mapped CasADi call per stage model): A_k = dF/dx, B_k = dF/du, and the weighted
-   residuals r_k with their Jacobians R_x, R_u. Gauss-Newton cost expansion: l_x = R_x' r,
-   l_u = R_u' r, l_xx = R_x' R_x, l_ux = R_u' R_x, l_uu = R_u' R_u (second derivatives of F and y
-   are dropped, so the expansion is convex).
+1. Linearize (one mapped CasADi call per stage model): [A_k B_k] = dF/dz (z = (x, u)), and the
+   weighted residuals r_k with their Jacobian R_z (sparse: most outputs are single components).
+   Gauss-Newton cost expansion: l_z = R_z' r, l_zz = R_z' R_z (second derivatives of F and y are
+   dropped, so the expansion is convex). Each Jacobian block is built by CasADi's `jacobian` or by
+   reverse sweeps, whichever has fewer instructions (`_jacobian`).
 2. Backward pass on the linear model dx_{k+1} = A dx + B du + d_{k+1}, dx_0 = -d_0 (the defects
    enter as V_x + V_xx d, as in Crocoddyl's FDDP / multiple-shooting iLQR). Levenberg-Marquardt
-   regularization mu on Q_uu gives the policy du = k + K dx.
+   regularization mu on Q_uu gives the policy du = k + K dx; the value function is that of the policy
+   under the unregularized Q (Tassa et al. 2012, eq. 11), in the form that the Cholesky factor
+   L L' = Q_uu + mu I gives: with g = L^-1 Q_u and G = L^-1 Q_ux (so k = -L'^-1 g, K = -L'^-1 G),
+   V_x = Q_x - G'g - mu K'k and V_xx = Q_xx - G'G - mu K'K (eq. 11 expanded: exactly equal).
 3. Stop when max |defect| <= tol and max_k |Q_u,k|_inf <= tol (stationarity: with the defects
    closed Q_u,k is the gradient of the cost w.r.t. u_k along the dynamics).
 4. Forward pass: the nonlinear rollout x^_0 = x_0 - a d_0, u^_k = u_k + a k_k + K_k (x^_k - x_k),
@@ -66,20 +70,23 @@ class DDPOptions:
 
 @dataclass(frozen=True)
 class _StageFunctions:
-    """The CasADi functions of one stage model; `rollout` is one forward-pass stage (see `_rollout`)."""
+    """The CasADi functions of one stage model; `rollout` is one forward-pass stage (see `_rollout`).
 
-    linearization: ca.Function  # (x, u, p, ref, w) -> F, F_x, F_u, r, r_x, r_u
-    rollout: ca.Function  # (x^, x, u, k, vec(K), d+, p, ref, w, alpha) -> x^+, u^, 1/2 |r(x^, u^)|^2
+    Outputs are dense but for the Jacobians: F_z = [F_x F_u] (nx x nz) and r_zT = R_z' (nz x ny, column t
+    the gradient of r_t) keep CasADi's sparsity, without its structural zeros."""
+
+    linearization: ca.Function  # (x, u, p, ref, w) -> F, F_z, r, r_zT
+    rollout: ca.Function  # (x^, x, u, k, K row by row, d+, p, ref, w, alpha) -> x^+, u^, 1/2 |r(x^, u^)|^2
     maps: dict = field(default_factory=dict)  # (kind, n) -> map / mapaccum of the above over n stages
 
 
 @dataclass(frozen=True)
 class _TerminalFunctions:
-    linearization: ca.Function  # (x, p, ref, w) -> r, r_x
+    linearization: ca.Function  # (x, p, ref, w) -> r, r_xT (= R_x', sparse)
     cost: ca.Function  # (x, p, ref, w) -> 1/2 |r|^2
 
 
-_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # model -> its compiled functions
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # model -> its compiled functions (`compiled`)
 
 
 def _symbols(sym: type, model: StageModel | TerminalModel) -> tuple:
@@ -88,38 +95,76 @@ def _symbols(sym: type, model: StageModel | TerminalModel) -> tuple:
     return tuple(sym.sym(name, n) for name, n in zip("xupry", (model.nx, nu, model.npar, model.ny, model.ny)))
 
 
+def _jacobian(e, wrt: list, inputs: list):
+    """de/d(wrt...) (horizontally stacked, sparse, no structural zeros), by CasADi's `jacobian` per block or,
+    for SX, by one reverse sweep per entry of e, whichever makes the function of (e, de) shorter (in
+    instructions: the CD-MPC step has 25 outputs and 50 inputs, and reverse sweeps halve its Jacobian)."""
+    fwd = ca.horzcat(*(ca.jacobian(e, v) for v in wrt))
+    if not isinstance(e, ca.SX):
+        return fwd
+    fwd, rev = ca.sparsify(fwd), ca.sparsify(ca.jtimes(e, ca.vertcat(*wrt), ca.SX.eye(e.numel()), True).T)
+    return min((fwd, rev), key=lambda jac: ca.Function("ddp_jacobian", inputs, [e, jac]).n_instructions())
+
+
+def _options(sym: type) -> dict:
+    """Function options: SX functions merge their common subexpressions (the same values, fewer operations)."""
+    return {"cse": True} if sym is ca.SX else {}
+
+
 def _build_stage(model: StageModel, sym: type) -> _StageFunctions:
     x, u, p, ref, w = _symbols(sym, model)
     xn = model.dynamics(x, u, p)
     r = w * (model.output(x, u, p) - ref)
-    jac = [ca.densify(ca.jacobian(e, v)) for e, v in ((xn, x), (xn, u), (r, x), (r, u))]
-    lin = ca.Function("ddp_lin", [x, u, p, ref, w], [xn, jac[0], jac[1], r, jac[2], jac[3]])
+    inputs, opts = [x, u, p, ref, w], _options(sym)
+    lin = ca.Function("ddp_lin", inputs,
+                      [ca.densify(xn), _jacobian(xn, [x, u], inputs), ca.densify(r), _jacobian(r, [x, u], inputs).T],
+                      ["x", "u", "p", "ref", "w"], ["F", "F_z", "r", "r_zT"], opts)
     xt, k, d, alpha = sym.sym("xt", model.nx), sym.sym("k", model.nu), sym.sym("d", model.nx), sym.sym("alpha")
     K = sym.sym("K", model.nu * model.nx)
-    ut = u + alpha * k + ca.mtimes(ca.reshape(K, model.nu, model.nx), xt - x)
+    ut = u + alpha * k + ca.mtimes(ca.reshape(K, model.nx, model.nu).T, xt - x)  # K: its rows one after the other
     rt = w * (model.output(xt, ut, p) - ref)
     xt_next = model.dynamics(xt, ut, p) - (1 - alpha) * d
-    roll = ca.Function("ddp_roll", [xt, x, u, k, K, d, p, ref, w, alpha], [xt_next, ut, 0.5 * ca.sumsqr(rt)])
+    roll = ca.Function("ddp_roll", [xt, x, u, k, K, d, p, ref, w, alpha],
+                       [ca.densify(v) for v in (xt_next, ut, 0.5 * ca.sumsqr(rt))],
+                       ["x_hat", "x", "u", "k", "K", "d_next", "p", "ref", "w", "alpha"],
+                       ["x_hat_next", "u_hat", "cost"], opts)
     return _StageFunctions(lin, roll)
 
 
 def _build_terminal(model: TerminalModel, sym: type) -> _TerminalFunctions:
     x, _, p, ref, w = _symbols(sym, model)
     r = w * (model.output(x, p) - ref)
+    inputs, names, opts = [x, p, ref, w], ["x", "p", "ref", "w"], _options(sym)
     return _TerminalFunctions(
-        linearization=ca.Function("ddp_lin_N", [x, p, ref, w], [r, ca.densify(ca.jacobian(r, x))]),
-        cost=ca.Function("ddp_cost_N", [x, p, ref, w], [0.5 * ca.sumsqr(r)]),
+        linearization=ca.Function("ddp_lin_N", inputs, [ca.densify(r), _jacobian(r, [x], inputs).T], names,
+                                  ["r", "r_xT"], opts),
+        cost=ca.Function("ddp_cost_N", inputs, [ca.densify(0.5 * ca.sumsqr(r))], names, ["cost"], opts),
     )
 
 
+def model_key(stage: StageModel) -> tuple[int, int]:
+    """What the DDP's functions of a stage model depend on: its dynamics and output Functions (not its bounds,
+    which the DDP ignores); stages with one key share their functions and their mapped calls."""
+    return id(stage.dynamics), id(stage.output)
+
+
+def _functions_key(model: StageModel | TerminalModel) -> tuple:
+    return model_key(model) if isinstance(model, StageModel) else (id(model.output),)
+
+
 def compiled(model: StageModel | TerminalModel) -> _StageFunctions | _TerminalFunctions:
-    """The DDP functions of a model, built once per model object (SX where the model expands, else MX)."""
+    """The DDP functions of a model (SX where the model expands, else MX), built once for all the models that
+    share its Functions (`model_key`)."""
     if model not in _CACHE:
-        build = _build_stage if isinstance(model, StageModel) else _build_terminal
-        try:
-            _CACHE[model] = build(model, ca.SX)
-        except (RuntimeError, NotImplementedError):  # a model that does not expand to SX (e.g. an integrator)
-            _CACHE[model] = build(model, ca.MX)
+        key = _functions_key(model)  # the Functions of a cached model are alive: their ids are theirs
+        twin = next((f for m, f in list(_CACHE.items()) if type(m) is type(model) and _functions_key(m) == key), None)
+        if twin is None:
+            build = _build_stage if isinstance(model, StageModel) else _build_terminal
+            try:
+                twin = build(model, ca.SX)
+            except (RuntimeError, NotImplementedError):  # a model that does not expand to SX (e.g. an integrator)
+                twin = build(model, ca.MX)
+        _CACHE[model] = twin
     return _CACHE[model]
 
 
@@ -133,10 +178,10 @@ def _mapped(fns: _StageFunctions, kind: str, n: int, mode: str) -> ca.Function:
 
 
 def _segments(stages: list[StageModel]) -> list[tuple[_StageFunctions, int, int]]:
-    """Runs [start, stop) of consecutive stages sharing one model, with that model's functions."""
+    """Runs [start, stop) of consecutive stages sharing one `model_key`, with that model's functions."""
     out: list[tuple[_StageFunctions, int, int]] = []
     for k, s in enumerate(stages):
-        if out and stages[out[-1][1]] is s:
+        if out and model_key(stages[out[-1][1]]) == model_key(s):
             out[-1] = (out[-1][0], out[-1][1], k + 1)
         else:
             out.append((compiled(s), k, k + 1))
@@ -144,14 +189,14 @@ def _segments(stages: list[StageModel]) -> list[tuple[_StageFunctions, int, int]
 
 
 def _cols(a) -> np.ndarray:
-    """Stack per-stage vectors (or matrices, flattened column-major) as the columns of one matrix."""
+    """Stack per-stage vectors as the columns of one matrix."""
     a = np.asarray(a, dtype=float)
-    return a.transpose(0, *range(a.ndim - 1, 0, -1)).reshape(len(a), -1).T
+    return a.reshape(len(a), -1).T
 
 
 def _unstack(m: ca.DM, n: int) -> np.ndarray:
-    """The (n, rows, cols) stack of a mapped output horzcat(M_0, ..., M_{n-1})."""
-    a = np.asarray(m)
+    """The dense (n, rows, cols) stack of a mapped output horzcat(M_0, ..., M_{n-1}) (M_i sparse or dense)."""
+    a = m.full()
     return a.reshape(a.shape[0], n, -1).transpose(1, 0, 2)
 
 
@@ -196,10 +241,10 @@ class DDP:
             raise ValueError("DDP: every stage must have the same input size")
         self.nx, self.nu = ocp.nx, nus.pop()
         self._segments = _segments(ocp.stages)  # runs of consecutive stages with one model, for the rollout
-        groups: dict[StageModel, list[int]] = {}  # all stages of each model, for the linearization
+        groups: dict[tuple[int, int], list[int]] = {}  # all stages of each model_key, for the linearization
         for k, s in enumerate(ocp.stages):
-            groups.setdefault(s, []).append(k)
-        self._groups = [(compiled(m), np.array(idx)) for m, idx in groups.items()]
+            groups.setdefault(model_key(s), []).append(k)
+        self._groups = [(compiled(ocp.stages[idx[0]]), np.array(idx)) for idx in groups.values()]
         self._terminal = compiled(ocp.terminal)
 
     # -------------------------------------------------------- evaluation
@@ -228,14 +273,13 @@ class DDP:
             f = _mapped(fns, "linearization", len(idx), self.options.parallelization)
             out = f(xs[idx].T, us[idx].T, *self._data(idx))
             d[idx + 1] = np.asarray(out[0]).T - xs[idx + 1]
-            AB[idx] = np.concatenate([_unstack(out[1], len(idx)), _unstack(out[2], len(idx))], axis=2)
-            r, rz = np.asarray(out[3]).T, np.concatenate([_unstack(out[4], len(idx)), _unstack(out[5], len(idx))], 2)
+            AB[idx] = _unstack(out[1], len(idx))
+            r, rz_t = np.asarray(out[2]).T, _unstack(out[3], len(idx))  # rz_t: (n, nz, ny), R_z'
             cost += 0.5 * float(np.sum(r * r))
-            rz_t = rz.transpose(0, 2, 1)
-            lz[idx], lzz[idx] = (rz_t @ r[..., None])[..., 0], rz_t @ rz  # matmul: BLAS, unlike einsum
-        r, rx = (np.asarray(v) for v in self._terminal.linearization(*self._terminal_args(xs[N])))
-        r = r.ravel()
-        return _Expansion(d, AB, cost + 0.5 * float(r @ r), lz, lzz, rx.T @ r, rx.T @ rx)
+            lz[idx], lzz[idx] = (rz_t @ r[..., None])[..., 0], rz_t @ rz_t.transpose(0, 2, 1)  # matmul: BLAS
+        r, rx_t = self._terminal.linearization(*self._terminal_args(xs[N]))
+        r, rx_t = np.asarray(r).ravel(), rx_t.full()
+        return _Expansion(d, AB, cost + 0.5 * float(r @ r), lz, lzz, rx_t @ r, rx_t @ rx_t.T)
 
     # -------------------------------------------------------- the algorithm
 
@@ -255,12 +299,15 @@ class DDP:
                 Linv = np.linalg.inv(np.linalg.cholesky(Quu + mu * eye))
             except np.linalg.LinAlgError:
                 return None
-            sol = -Linv.T @ (Linv @ np.column_stack([Qu, Qux]))
+            G = Linv @ np.column_stack([Qu, Qux])  # (g, G) = L^-1 (Q_u, Q_ux)
+            sol = -Linv.T @ G
             k_ff[k], K[k] = kk, Kk = sol[:, 0], sol[:, 1:]
             stationarity = max(stationarity, float(np.abs(Qu).max()))
-            # value of the policy under the unregularized Q (Tassa et al. 2012, eq. 11)
-            Vx = Qx + Kk.T @ (Quu @ kk + Qu) + Qux.T @ kk
-            Vxx = Qxx + Kk.T @ (Quu @ Kk + Qux) + Qux.T @ Kk
+            # value of the policy under the unregularized Q (Tassa et al. 2012, eq. 11: V_x = Q_x + K'(Q_uu k + Q_u)
+            # + Q_ux' k, V_xx = Q_xx + K'(Q_uu K + Q_ux) + Q_ux' K), with Q_uu = L L' - mu I: see the module docstring
+            g, Gx = G[:, 0], G[:, 1:]
+            Vx = Qx - Gx.T @ g - mu * (Kk.T @ kk)
+            Vxx = Qxx - Gx.T @ Gx - mu * (Kk.T @ Kk)
             Vxx = 0.5 * (Vxx + Vxx.T)
         return _Policy(k_ff, K, stationarity)
 
@@ -283,7 +330,7 @@ class DDP:
         xt[0] = xs[0] - alpha * e.d[0]
         cost = 0.0
         for fns, a, b in self._segments:
-            policy = [pol.k[a:b].T, _cols(pol.K[a:b]), e.d[a + 1 : b + 1].T]
+            policy = [pol.k[a:b].T, pol.K[a:b].reshape(b - a, -1).T, e.d[a + 1 : b + 1].T]
             out = _mapped(fns, "rollout", b - a, "")(
                 xt[a], xs[a:b].T, us[a:b].T, *policy, *self._data(range(a, b)), alpha
             )
