@@ -60,7 +60,12 @@ def quat_to_matrix(quat) -> ca.SX:
 
 def _axis_rotation(axis: np.ndarray, angle) -> ca.SX:
     """Rotation by `angle` about the numeric unit `axis`; sparse for principal axes."""
-    c, s = ca.cos(angle), ca.sin(angle)
+    return axis_rotation_cs(axis, ca.cos(angle), ca.sin(angle))
+
+
+def axis_rotation_cs(axis: np.ndarray, c, s) -> ca.SX:
+    """Rotation about the numeric unit `axis` by the angle of cosine `c` and sine `s` (symbolic);
+    sparse for principal axes."""
     k = int(np.flatnonzero(np.abs(axis) > 0.5)[0]) if np.sum(np.abs(axis) > 1e-15) == 1 else -1
     if k >= 0:
         s = s * float(np.sign(axis[k]))

@@ -39,7 +39,7 @@ import numpy as np
 from hmpc.choreography import Choreography
 from hmpc.codegen import BatchFunction
 from hmpc.errors import InputError
-from hmpc.kinematics import SymbolicKinematics
+from hmpc.kinematics import SymbolicKinematics, axis_rotation_cs
 from hmpc.kinematics import quat_to_matrix as quat_to_matrix_sx
 from hmpc.leg_ik import LegIK
 from hmpc.robot import Robot
@@ -322,20 +322,6 @@ class ReferenceMotion:
 
 
 # ---- base-frame centroidal quantities: a composite-body recursion in CasADi SX ---------------------
-def _turn(axis: np.ndarray, cos, sin) -> ca.SX:
-    """Rotation by the angle of cosine `cos` and sine `sin` about the numeric unit axis (sparse
-    for principal axes)."""
-    k = int(np.flatnonzero(np.abs(axis) > 0.5)[0]) if np.sum(np.abs(axis) > 1e-15) == 1 else -1
-    if k >= 0:
-        sin = sin * float(np.sign(axis[k]))
-        i, j = (k + 1) % 3, (k + 2) % 3
-        r = ca.SX.eye(3)
-        r[i, i], r[j, j], r[i, j], r[j, i] = cos, cos, -sin, sin
-        return r
-    skew = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    return ca.SX.eye(3) + sin * ca.DM(skew) + (1 - cos) * ca.DM(skew @ skew)
-
-
 def _point_inertia(mass: float, r: np.ndarray) -> np.ndarray:
     """Inertia [kg m^2] of a point mass [kg] at r [m] about the origin."""
     return mass * (r @ r * np.eye(3) - np.outer(r, r))
@@ -386,7 +372,7 @@ def _base_frame_centroidal(kin: SymbolicKinematics, tan_half: ca.SX, dtheta: ca.
         axis = ca.DM(b.axis)
         p_j = lin[j] + dtheta[q] * ca.cross(axis, moment[j])
         k_j = ang[j] + dtheta[q] * ca.mtimes(inertia[j], axis)
-        rot = _turn(b.axis, cos[q], sin[q])
+        rot = axis_rotation_cs(b.axis, cos[q], sin[q])
         if not np.array_equal(b.rot, np.eye(3)):
             rot = ca.mtimes(ca.DM(b.rot), rot)
         h, p = ca.mtimes(rot, moment[j]), ca.mtimes(rot, p_j)

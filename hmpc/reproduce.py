@@ -146,7 +146,9 @@ def readme(study: dict) -> str:
             f"{_fmt(cd / ref if ref else None, 2)} (paper: attenuated) | {'yes' if ref and wb < ref else 'no'} |")
     lines += ["", "Figures per part: `<part>/footsteps.png`, `<part>/com_zmp.png` (Fig. 8), "
               "`<part>/angular_momentum.png` (Fig. 9), `<part>/joint_tracking.png`, `<part>/solve_times.png`, "
-              "`<part>/strip.png` (Fig. 1).", "",
+              "`<part>/strip.png` (Fig. 1). Each part's `log.npz` (every signal at 1 kHz, tens of MB) is written "
+              "by the run but not committed; `hmpc plot results/<part>` redraws the figures from it after a rerun.",
+              "",
               "## Computation time (paper Table II)", "",
               "In the closed loop (every solve of the runs above, problem building included for WB-MPC):", "",
               "| MPC | iterations | ours mean / max [ms] | paper mean / max [ms] |", "|---|---|---|---|"]
