@@ -28,7 +28,7 @@ the ground: its sole at z = 0 and level, within 1e-6.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +36,7 @@ import yaml
 
 from hmpc.errors import InputError
 from hmpc.robot_meta import SIDES
-from hmpc.rotations import matrix_to_quat, quat_to_matrix, rotation_error, rpy_to_matrix
+from hmpc.rotations import matrix_to_quat, quat_multiply, quat_to_matrix, rotation_error, rpy_to_matrix
 
 FORMAT = "hmpc-choreography"
 VERSION = 1
@@ -338,10 +338,41 @@ def _load_parts(path: Path, raw: dict, robot) -> Choreography:
     return concatenate(loaded, float(gap), name=str(raw.get("name") or path.stem), source=path)
 
 
+def placed_after(prev: Choreography, part: Choreography) -> Choreography:
+    """`part` moved rigidly in the ground plane (a turn about the vertical and a horizontal shift) so
+    that its first key frame's base stands where `prev`'s last one does: a part continues from where
+    the dancer is, as a dancer would, instead of sliding the feet back to its own origin."""
+    yaw = float(_yaw(prev.base_quat[-1]) - _yaw(part.base_quat[0]))
+    c, s = math.cos(yaw), math.sin(yaw)
+    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    turn_q = np.array([math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)])
+    origin, target = part.base_pos[0] * [1, 1, 0], prev.base_pos[-1] * [1, 1, 0]
+
+    def place(p: np.ndarray) -> np.ndarray:
+        return (p - origin) @ turn.T + target
+
+    def rotate(q: np.ndarray) -> np.ndarray:
+        return quat_multiply(turn_q, q)
+
+    return replace(part, base_pos=place(part.base_pos), base_quat=rotate(part.base_quat),
+                   foot_pos=place(part.foot_pos), foot_quat=rotate(part.foot_quat))
+
+
+def _yaw(quat: np.ndarray) -> float:
+    """Heading [rad] of a rotation: the angle of its x axis in the ground plane."""
+    r = quat_to_matrix(quat)
+    return math.atan2(r[1, 0], r[0, 0])
+
+
 def concatenate(parts: list[Choreography], gap: float, name: str, source: Path | None = None) -> Choreography:
-    """Play choreographies one after the other, `gap` seconds between them."""
+    """Play choreographies one after the other, `gap` seconds between them, each part placed where
+    the previous one ends (`placed_after`)."""
     if len({tuple(p.joint_names) for p in parts}) != 1:
         raise ValueError("parts set different joints")
+    placed = parts[:1]
+    for p in parts[1:]:
+        placed.append(placed_after(placed[-1], p))
+    parts = placed
     shifted, t_end = [], None
     for p in parts:
         offset = 0.0 if t_end is None else t_end + gap - p.times[0]

@@ -9,7 +9,7 @@ from conftest import REPO
 
 from hmpc import choreography
 from hmpc.reference import ReferenceMotion
-from hmpc.rotations import quat_to_matrix
+from hmpc.rotations import quat_multiply, quat_to_matrix
 
 
 @pytest.fixture(scope="module")
@@ -43,8 +43,9 @@ def test_choreo_info_of_the_builtin_dance():
 def test_moves(dance):
     yaw = np.array([np.arctan2(r[1, 0], r[0, 0]) for r in quat_to_matrix(dance.base_quat)])
     assert yaw.max() - yaw.min() >= 0.5  # a turn
-    lateral = np.abs(np.diff(dance.foot_pos[..., 1], axis=0)).max()
-    assert lateral >= 0.09  # side steps of 10 cm
+    # side steps of 10 cm: the sideways move of a foot from one contact key frame to its next
+    lateral = max(np.abs(np.diff(dance.foot_pos[dance.contact[:, i], i, 1])).max() for i in range(2))
+    assert lateral >= 0.09
     j = dance.joint_names.index("torso_yaw")
     assert np.ptp(dance.joints[:, j]) >= 0.6  # torso twists
 
@@ -59,3 +60,24 @@ def test_every_key_pose_is_valid_with_nearly_stretched_knees(robot, dance):
         assert np.all(knee >= 0.1) and np.median(knee) <= 0.45
     # feet in contact lie flat on the ground (the loader checks it; make sure it is not vacuous)
     assert dance.contact.sum() >= dance.n_keyframes
+
+
+def test_parts_continue_from_where_the_previous_part_ends(robot):
+    """The built-in dance's second part starts where the first ends (side steps moved the dancer):
+    no foot slides during the gap, so both stay in stance and the join adds no lift-off."""
+    from hmpc.choreography import placed_after
+
+    dance, part1, part2 = (choreography.load(n, robot) for n in ("dance", "part1", "part2"))
+    k = part1.n_keyframes
+    assert np.allclose(dance.foot_pos[k], dance.foot_pos[k - 1], atol=1e-12)
+    assert dance.stance()[k - 1].all()
+    assert len(dance.lift_offs()) == len(part1.lift_offs()) + len(part2.lift_offs())
+    # a part turned and moved away is placed back onto the end of the previous one
+    yaw = 0.7
+    turned = choreography.Choreography(
+        **{**vars(part2), "base_pos": part2.base_pos + [1.0, -2.0, 0.0], "foot_pos": part2.foot_pos + [1.0, -2.0, 0.0],
+           "base_quat": quat_multiply([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)], part2.base_quat),
+           "foot_quat": quat_multiply([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)], part2.foot_quat)})
+    placed = placed_after(part1, turned)
+    assert np.allclose(placed.base_pos[0, :2], part1.base_pos[-1, :2], atol=1e-12)
+    assert np.allclose(quat_to_matrix(placed.base_quat[0]), quat_to_matrix(part1.base_quat[-1]), atol=1e-12)
