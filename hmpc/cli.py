@@ -26,7 +26,9 @@ EXAMPLES = {
     "bench mpc": "hmpc bench mpc --json\n  hmpc bench mpc --seconds 5 --out runs/bench",
     "codegen": "hmpc codegen --out build/c_tree --json\n  cd build/c_tree && make -j2 test",
     "dance": "hmpc dance --duration 5 --out runs/first\n"
-             "  hmpc dance ../shared/reference/choreonoid/motion/boxstep.pseq --out runs/boxstep --json",
+             "  hmpc dance ../shared/reference/choreonoid/motion/boxstep.pseq --out runs/boxstep --json\n"
+             "  hmpc dance part1 --video --out runs/part1\n"
+             "  hmpc dance --mode realtime --speed 0.2 --duration 6 --out runs/realtime",
     "reproduce": "hmpc reproduce\n  hmpc reproduce --seconds 2 --instances 1 --out runs/quick_study",
     "plot": "hmpc plot runs/dance\n  hmpc plot runs/dance --video",
     "choreo info": "hmpc choreo info --json\n  hmpc choreo info ../shared/reference/choreonoid/motion/boxstep.pseq",
@@ -377,7 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command(sub, "dance", "dance", _dance,
                 "Dance a choreography in MuJoCo under the hybrid MPC (CD-MPC + staggered WB-MPC + inverse "
-                "dynamics); writes OUT/summary.json and OUT/log.npz.")
+                "dynamics); writes OUT/summary.json, OUT/log.npz, the figures and timing.md / timing.csv.")
     _add_choreo_args(p)
     p.add_argument("--out", default="runs/dance", metavar="DIR", help="run folder (default runs/dance)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="seconds to dance (default: all)")
