@@ -128,13 +128,15 @@ def timing_table(log: Mapping[str, np.ndarray], deadline_ms: float = DEADLINE_MS
     return rows
 
 
-def draw_run(run_dir: Path, robot: str | Path | None = None, deadline_ms: float = DEADLINE_MS) -> list[Path]:
+def draw_run(run_dir: Path, robot: str | Path | None = None, deadline_ms: float | None = None) -> list[Path]:
     """Draw the figures and write the timing table of a run folder (see the module docstring);
     returns the paths written. `robot` (a ROBOT argument) overrides the summary's robot name,
-    which gives the sole rectangles."""
+    which gives the sole rectangles; `deadline_ms` the summary's deadline (else DEADLINE_MS)."""
     run_dir = Path(run_dir)
     log = load_log(run_dir / "log.npz")
     summary = _load_summary(run_dir / "summary.json")
+    if deadline_ms is None:
+        deadline_ms = float(summary.get("deadline_ms") or DEADLINE_MS)
     soles = _soles(robot if robot is not None else summary.get("robot"), run_dir / "summary.json")
     title = _run_title(run_dir, log, summary)
     figures = {
