@@ -682,19 +682,18 @@ class _Chain:
     def forward(self, rot: Mat, pos: Vec, theta, xp: _Ops) -> tuple[Mat, Vec, list[Vec], list[Vec]]:
         """From the world pose of P and the angles theta (6) [rad]: the world sole pose (rotation,
         position [m]), the joint origins [m] and the joint axes in the world."""
-        origins, axes = [], []
-        for k, axis in enumerate(self.axes):
-            pos = _add(pos, xp.mv(rot, self.trans[k]))
-            rot = _mm(rot, self.rots[k], xp)
-            origins.append(pos)
-            axes.append(xp.mv(rot, axis.w))
-            c, s = xp.cos_sin(theta[k])
-            rot = tuple(xp.rotate(axis, c, -s, row) for row in rot)  # row exp(K theta) = (exp(-K theta) row^T)^T
+        rot, pos, origins, axes = self._walk(rot, pos, theta, xp)
         return _mm(rot, self.sole_rot, xp), _add(pos, xp.mv(rot, self.sole_trans)), origins, axes
 
     def joint_axes(self, rot: Mat, pos: Vec, theta, xp: _Ops) -> tuple[Vec, list[Vec], list[Vec]]:
         """As `forward` but without the sole rotation: the world sole position [m], joint origins [m]
-        and joint axes, a principal axis's turn changing two columns only (`_turn_columns`)."""
+        and joint axes."""
+        rot, pos, origins, axes = self._walk(rot, pos, theta, xp)
+        return _add(pos, xp.mv(rot, self.sole_trans)), origins, axes
+
+    def _walk(self, rot: Mat, pos: Vec, theta, xp: _Ops) -> tuple[Mat, Vec, list[Vec], list[Vec]]:
+        """Down the chain from P: the last link's rotation and origin, the joint origins and axes (world);
+        a principal axis's turn changes two columns only (`_turn_columns`)."""
         origins, axes = [], []
         for k, axis in enumerate(self.axes):
             pos = _add(pos, xp.mv(rot, self.trans[k]))
@@ -702,7 +701,7 @@ class _Chain:
             origins.append(pos)
             axes.append(xp.mv(rot, axis.w))
             rot = _turn_columns(rot, axis, *xp.cos_sin(theta[k]), xp)
-        return _add(pos, xp.mv(rot, self.sole_trans)), origins, axes
+        return rot, pos, origins, axes
 
     def evaluator(self, rot: Mat, pos: Vec, target_rot: Mat, target_pos: Vec) -> Evaluate:
         """`Evaluate` of sole targets from poses of P (world, components (m,)), with the world
