@@ -101,8 +101,7 @@ def dance(robot: Robot, choreo, out: Path, duration: float | None = None, option
         }
         log_path = out / "log.npz"
         np.savez_compressed(log_path, **arrays)
-        summary = _summary(arrays, ctrl, robot, choreo, fell, reason, interrupted, wall)
-        summary["mode"] = mode
+        summary = _summary(arrays, ctrl, robot, choreo, mode, fell, reason, interrupted, wall)
         if pacer is not None:
             summary["realtime"] = {"speed": speed, "late_cycles": pacer.late_cycles, "max_lag_s": pacer.max_lag,
                                    "skipped_turns": driver.skipped_turns}
@@ -120,7 +119,7 @@ def _record(rec: RunRecorder, t: float, state, cmd, ctrl: HybridController, sim:
                ctrl.plan)
 
 
-def _summary(arrays: dict, ctrl: HybridController, robot: Robot, choreo, fell: bool, reason: str,
+def _summary(arrays: dict, ctrl: HybridController, robot: Robot, choreo, mode: str, fell: bool, reason: str,
              interrupted: bool, wall: float) -> dict:
     t = arrays.get("t", np.zeros(0))
     sim_time = float(t[-1] - t[0] + 0.001) if len(t) else 0.0
@@ -141,7 +140,7 @@ def _summary(arrays: dict, ctrl: HybridController, robot: Robot, choreo, fell: b
     in_support = zmp_inside_support(arrays, robot) if "zmp" in arrays else None
     return {
         "choreography": choreo.name, "robot": robot.name,
-        "robot_meta": str(robot.meta.path) if robot.meta.path else None, "mode": "sim",
+        "robot_meta": str(robot.meta.path) if robot.meta.path else None, "mode": mode,
         "fell": fell, "fall": reason, "interrupted": interrupted,
         "sim_time": sim_time, "wall_time": wall, "rtf": sim_time / wall if wall > 0 else None,
         "com_rms_err": float(np.sqrt(np.mean(np.sum(com_err**2, axis=1)))) if len(com_err) else None,
