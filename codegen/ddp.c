@@ -462,10 +462,11 @@ static int rollout(const hmpc_ddp_problem *pb, const double *params, const doubl
     return 0;
 }
 
-/* Backtracking on the l1 merit [_line_search]: 1 with the step in (xt, ut), 0 if none, -1 on failure. */
+/* Backtracking on the l1 merit [_line_search]: 1 with the step in (xt, ut) and its cost, 0 if none, -1 on
+ * failure. */
 static int line_search(const hmpc_ddp_problem *pb, const hmpc_ddp_options *o, const double *params,
                        const double *refs, const double *weights, const double *xs, const double *us, work_t *wk,
-                       double *nu_merit, double *alpha_out) {
+                       double *nu_merit, double *alpha_out, double *cost_out) {
     double slope, curvature, infeas = 0.0;
     quadratic_model(pb, wk, &slope, &curvature);
     for (size_t i = 0; i < (size_t)(pb->N + 1) * pb->nx; ++i) infeas += fabs(wk->d[i]);
@@ -482,7 +483,7 @@ static int line_search(const hmpc_ddp_problem *pb, const hmpc_ddp_options *o, co
         const double actual = cost + *nu_merit * (1.0 - alpha) * infeas - phi0;
         /* at round-off level the merit cannot tell a step apart: take it */
         if (fabs(predicted) <= noise || (predicted < 0.0 && actual <= o->accept_ratio * predicted)) {
-            *alpha_out = alpha;
+            *alpha_out = alpha, *cost_out = cost;
             return 1;
         }
     }
@@ -546,7 +547,8 @@ int hmpc_ddp_solve(const hmpc_ddp_problem *pb, const hmpc_ddp_options *opt, cons
         if (it >= opt->max_iter) break;
         ++it;
         /* 4. forward pass: line search on the merit */
-        const int step = line_search(pb, opt, params, refs, weights, xs, us, &wk, &nu_merit, &alpha);
+        double step_cost;
+        const int step = line_search(pb, opt, params, refs, weights, xs, us, &wk, &nu_merit, &alpha, &step_cost);
         if (step < 0) {
             status = HMPC_DDP_EVAL_FAILED;
             break;
@@ -564,6 +566,10 @@ int hmpc_ddp_solve(const hmpc_ddp_problem *pb, const hmpc_ddp_options *opt, cons
         fresh = 0;
         res->alphas[res->n_alphas++] = alpha;
         mu = lower_mu(opt, mu);
+        if (it >= opt->max_iter && !opt->final_expansion) { /* the step's policy stands; no expansion at it */
+            wk.cost = step_cost, max_defect = (1.0 - alpha) * max_defect, wk.stationarity = NAN;
+            break;
+        }
     }
     if (has_policy) memcpy(gains, wk.K, sizeof(double) * (size_t)N * nu * nx);
     res->status = status;

@@ -62,6 +62,7 @@ typedef struct {
 typedef struct {
     int max_iter;
     double tol, mu0, mu_min, mu_max, mu_factor, alpha_min, accept_ratio, merit_rho;
+    int final_expansion; /* 0: a solve that ends on max_iter keeps the last backward pass's gains */
 } hmpc_ddp_options;
 
 enum {

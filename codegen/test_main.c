@@ -11,7 +11,7 @@
  *   ddp PREFIX N NX NU NPAR NY NPAR_N NY_N   a solve with PREFIX_linearization, _rollout, _terminal_linearization
  *                                           and _terminal_cost; then the keyed vectors options (max_iter, tol,
  *                                           mu0, mu_min, mu_max, mu_factor, alpha_min, accept_ratio,
- *                                           merit_rho: hmpc_ddp_options), x0, params,
+ *                                           merit_rho, final_expansion: hmpc_ddp_options), x0, params,
  *                                           refs, weights, xs, us (the initial guess), then "result STATUS
  *                                           ITERATIONS COST MAX_DEFECT" and the keyed xs, us, gains (N x nu x
  *                                           nx, row-major per stage) of the result
@@ -214,7 +214,7 @@ static int check_ddp(const char *prefix) {
         nnz(lin->sparsity_in(3)) != ny || nnz(term_lin->sparsity_in(1)) != npar_N ||
         nnz(term_lin->sparsity_in(2)) != ny_N)
         bad_file("the sizes of a ddp block do not match its functions");
-    double *o = read_vector("options", 9);
+    double *o = read_vector("options", 10);
     double *x0 = read_vector("x0", nx);
     double *params = read_vector("params", N * npar + npar_N);
     double *refs = read_vector("refs", N * ny + ny_N), *weights = read_vector("weights", N * ny + ny_N);
@@ -238,7 +238,7 @@ static int check_ddp(const char *prefix) {
                            (hmpc_casadi_fn)term_cost->eval, p_offset, y_offset, 0, 0, 0, 0};
     max_work(lin, &pb), max_work(roll, &pb), max_work(term_lin, &pb), max_work(term_cost, &pb);
     int max_iter = (int)o[0];
-    hmpc_ddp_options opt = {max_iter, o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8]};
+    hmpc_ddp_options opt = {max_iter, o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], (int)o[9]};
     double *gains = alloc((size_t)(N * nu * nx), sizeof(double));
     double *alphas = alloc((size_t)max_iter + 1, sizeof(double));
     hmpc_ddp_result result;

@@ -53,7 +53,7 @@ from hmpc.ocp import OCP, Solution
 from hmpc.reference import ReferenceMotion, ReferenceTable
 from hmpc.robot import Robot, RobotState
 from hmpc.rotations import quat_exp, quat_multiply
-from hmpc.solvers import SOLVERS, make_solver
+from hmpc.solvers import SOLVERS, DDPOptions, make_solver
 from hmpc.timing import threads_speedup
 
 GAP_TOL = 1e-4  # accepted relative cost gap between back-ends
@@ -407,7 +407,7 @@ def solver_parts_ms(ocp: OCP, xs: np.ndarray, us: np.ndarray, tol: float = 1e-10
 
 
 def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, out: Path | None = None,
-              wb_period: float = 0.02, seed: int = SEED, thread_solves: int = 10) -> dict:
+              wb_period: float = 0.02, seed: int = SEED, thread_solves: int = 40) -> dict:
     """CD-MPC (15 intervals, 20 iterations) at every key frame and WB-MPC (10 steps, 2 iterations) every
     `wb_period` over the first `seconds` of the dance (default: all), warm-started along it; see the module
     docstring. Times as the controller records them (`CDPlan.solve_ms`: the solver; `WBSolution.solve_ms`:
@@ -463,7 +463,7 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
     window_ms = _best_ms(lambda: cdm.cd_mpc_ocp(cd.models, cd.window_reference(plan.k0)), repeat=5)
 
     def make_wb_solve():
-        s = make_solver(problem.ocp, "cddp")
+        s = make_solver(problem.ocp, "cddp", DDPOptions(final_expansion=wb_opt.final_expansion))
         return lambda: s.solve(xs, us, max_iter=wb_opt.iterations, tol=1e-10)
 
     def make_wb_mpc_solve():
@@ -473,9 +473,10 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
     speed = threads_speedup(make_wb_solve, thread_solves)
     speed_mpc = threads_speedup(make_wb_mpc_solve, thread_solves)
 
-    def parts(solver_ms: float, iterations: float, p: dict) -> dict:
-        n = iterations + 1  # linearizations and backward passes of a solve: one per iteration and the last test
-        lin, algebra = n * p["linearization_ms"], n * p["algebra_ms"]
+    def parts(solver_ms: float, expansions: float, p: dict) -> dict:
+        """The solver's time split; `expansions`: linearizations and backward passes a solve (one per iteration,
+        and one at the last iterate unless DDPOptions.final_expansion is off)."""
+        lin, algebra = expansions * p["linearization_ms"], expansions * p["algebra_ms"]
         return {"linearization_ms": p["linearization_ms"], "algebra_ms": p["algebra_ms"],
                 "rollout_ms": p["rollout_ms"], "linearizations_ms_est": lin, "algebra_ms_est": algebra,
                 "line_search_and_rest_ms_est": solver_ms - lin - algebra}
@@ -485,7 +486,7 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
     breakdown = {
         "cd": {
             "solver_ms_mean": cd_solver_ms, "iterations_mean": cd_its_mean,
-            "ms_per_iteration": cd_solver_ms / max(cd_its_mean, 1.0), **parts(cd_solver_ms, cd_its_mean, cd_parts),
+            "ms_per_iteration": cd_solver_ms / max(cd_its_mean, 1.0), **parts(cd_solver_ms, cd_its_mean + 1, cd_parts),
             "window_and_ocp_ms": window_ms, "wall_ms_mean": float(np.mean(cd_wall)),
             "wall_ms_max": float(np.max(cd_wall)), "contact_sequences": len(sequences),
             "solver_builds": len(cd._solvers),
@@ -495,7 +496,7 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
         },
         "wb": {
             "solve_ms_mean": wb_total, "problem_ms_mean": wb_prob, "solver_ms_est": wb_total - wb_prob,
-            **parts(wb_total - wb_prob, float(np.mean(wb_its)), wb_parts),
+            **parts(wb_total - wb_prob, float(np.mean(wb_its)) + wb_opt.final_expansion, wb_parts),
             "note": "solve_ms (as the controller records it) = problem building in Python (problem_ms) + the C DDP",
         },
     }

@@ -430,7 +430,8 @@ def _ddp_reference(fam: Family, seed: int) -> list[str]:
     sol = DDP(ocp, DDP_OPTIONS).solve(xs0, us0)
     gains = np.zeros((n, st.nu, st.nx)) if sol.gains is None else sol.gains  # (not compared without a policy)
     o = DDP_OPTIONS
-    opts = [o.max_iter, o.tol, o.mu0, o.mu_min, o.mu_max, o.mu_factor, o.alpha_min, o.accept_ratio, o.merit_rho]
+    opts = [o.max_iter, o.tol, o.mu0, o.mu_min, o.mu_max, o.mu_factor, o.alpha_min, o.accept_ratio, o.merit_rho,
+            int(o.final_expansion)]
     return [
         f"ddp {fam.name} {n} {st.nx} {st.nu} {st.npar} {st.ny} {te.npar} {te.ny}",
         _vector("options", opts), _vector("x0", x0), _vector("params", np.concatenate(params)),

@@ -77,8 +77,9 @@ def assert_same(a: Solution, b: Solution, tol: float = SAME) -> None:
         assert a.gains.shape == b.gains.shape and np.abs(a.gains - b.gains).max() <= tol
     assert abs(a.cost - b.cost) <= tol * max(1.0, abs(b.cost))
     assert abs(a.max_defect - b.max_defect) <= tol
-    if a.info["stationarity"] is not None:
-        assert abs(a.info["stationarity"] - b.info["stationarity"]) <= tol
+    if a.info["stationarity"] is not None:  # NaN when not evaluated (DDPOptions.final_expansion)
+        sa, sb = a.info["stationarity"], b.info["stationarity"]
+        assert abs(sa - sb) <= tol or (np.isnan(sa) and np.isnan(sb))
 
 
 # ---------------------------------------------------------------- the same iterates as the Python DDP
@@ -203,3 +204,23 @@ def test_two_threads_give_the_sequential_results(cache):
         assert len(got) == len(expected)
         for a, b in zip(got, expected):
             assert_same(a, b, tol=0.0)  # bit for bit: a solve is deterministic whatever runs beside it
+
+
+@pytest.mark.parametrize("name", ["unicycle", "far_unicycle", "pendulum_mixed_models"])
+def test_without_final_expansion_a_solve_keeps_the_last_backward_pass(name, cache):
+    """final_expansion=False: the iterate of the full solve, the gains of one iteration fewer, the cost and
+    defects of the iterate (from the rollout), in C as in Python."""
+    ocp = PROBLEMS[name]()
+    init = guess(name, ocp, "infeasible")
+    full = DDP(ocp, DDPOptions(tol=TIGHT))
+    lean = DDPOptions(tol=TIGHT, final_expansion=False)
+    for max_iter in (1, 2, 3):
+        a = DDP(ocp, lean).solve(*init, max_iter=max_iter)
+        b = CDDP(ocp, lean, cache=cache).solve(*init, max_iter=max_iter)
+        assert_same(b, a)
+        assert np.isnan(a.info["stationarity"]) and np.isnan(b.info["stationarity"])
+        ref, before = full.solve(*init, max_iter=max_iter), full.solve(*init, max_iter=max_iter - 1)
+        assert np.abs(a.xs - ref.xs).max() == 0.0 and np.abs(a.us - ref.us).max() == 0.0
+        assert np.abs(a.gains - before.gains).max() == 0.0
+        assert a.cost == pytest.approx(ref.cost, rel=1e-12)
+        assert a.max_defect == pytest.approx(ref.max_defect, rel=1e-9, abs=1e-14)

@@ -31,7 +31,7 @@ from hmpc.reference import ReferenceMotion
 from hmpc.robot import RobotState
 from hmpc.robot_meta import SIDES
 from hmpc.rotations import matrix_to_quat, quat_exp, quat_multiply, quat_to_matrix, rpy_to_matrix, slerp
-from hmpc.solvers import make_solver
+from hmpc.solvers import DDPOptions, make_solver
 
 
 @dataclass(frozen=True)
@@ -40,6 +40,9 @@ class WBMPCOptions:
     dt: float = 0.02  # s per step
     iterations: int = 2  # per solve
     solver: str = "cddp"
+    # The DDP back-ends apply the gains of their last backward pass and skip the expansion at the final
+    # iterate (DDPOptions.final_expansion): 2 linearizations a solve instead of 3.
+    final_expansion: bool = False
     # Overrides of the paper's Table I(c) weights (on our normalized variables). With the table's
     # values the contact wrenches (200) dominate the CoM (5) and the joint accelerations (100) the
     # joint angles (10) so much that our robot drifts and falls within 3 s: its normalization
@@ -207,7 +210,8 @@ class WholeBodyMPC:
         """Solve the problem starting at t0 [s] from `state`; solves on different `thread`s may overlap."""
         opt = self.options
         if thread not in self._solvers:  # built (compiled, or loaded from the cache) outside the timed solve
-            self._solvers[thread] = make_solver(self.problem(t0, state, plan).ocp, opt.solver)
+            options = DDPOptions(final_expansion=opt.final_expansion) if opt.solver in ("ddp", "cddp") else None
+            self._solvers[thread] = make_solver(self.problem(t0, state, plan).ocp, opt.solver, options)
         solver = self._solvers[thread]
         start = time.perf_counter()
         problem = self.problem(t0, state, plan)

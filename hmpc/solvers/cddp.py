@@ -65,7 +65,8 @@ class _Problem(ct.Structure):
 
 class _Options(ct.Structure):
     _fields_ = [("max_iter", ct.c_int), *((n, ct.c_double) for n in (
-        "tol", "mu0", "mu_min", "mu_max", "mu_factor", "alpha_min", "accept_ratio", "merit_rho"))]
+        "tol", "mu0", "mu_min", "mu_max", "mu_factor", "alpha_min", "accept_ratio", "merit_rho")),
+                ("final_expansion", ct.c_int)]
 
 
 class _Result(ct.Structure):
@@ -242,7 +243,7 @@ class CDDP:
         if work is None:
             work = self._local.work = np.empty(-(-self.work_bytes // 8))
         opts = _Options(max_iter, tol, o.mu0, o.mu_min, o.mu_max, o.mu_factor, o.alpha_min, o.accept_ratio,
-                        o.merit_rho)
+                        o.merit_rho, int(o.final_expansion))
         res = _Result(alphas=alphas.ctypes.data, log=log.ctypes.data)
         buffers = (a.ctypes.data for a in (x0, params, refs, weights, xs, us, gains))
         status = self._lib.hmpc_ddp_solve(  # ctypes releases the GIL for the whole solve

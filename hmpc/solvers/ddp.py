@@ -15,7 +15,8 @@ defects are d_0 = x_0 - x0 and d_{k+1} = F_k(x_k, u_k, p_k) - x_{k+1}. One itera
    L L' = Q_uu + mu I gives: with g = L^-1 Q_u and G = L^-1 Q_ux (so k = -L'^-1 g, K = -L'^-1 G),
    V_x = Q_x - G'g - mu K'k and V_xx = Q_xx - G'G - mu K'K (eq. 11 expanded: exactly equal).
 3. Stop when max |defect| <= tol and max_k |Q_u,k|_inf <= tol (stationarity: with the defects
-   closed Q_u,k is the gradient of the cost w.r.t. u_k along the dynamics).
+   closed Q_u,k is the gradient of the cost w.r.t. u_k along the dynamics). A solve that reaches its
+   iteration count stops after the last step, without expanding there, if `final_expansion` is off.
 4. Forward pass: the nonlinear rollout x^_0 = x_0 - a d_0, u^_k = u_k + a k_k + K_k (x^_k - x_k),
    x^_{k+1} = F_k(x^_k, u^_k) - (1 - a) d_{k+1}: a step a scales every defect by (1 - a) and the
    full step closes them (one accumulated CasADi call per run of stages). Backtracking
@@ -61,6 +62,12 @@ class DDPOptions:
     alpha_min: float = 2.0**-10
     accept_ratio: float = 0.1
     merit_rho: float = 0.5  # the penalty nu keeps this fraction of the feasibility decrease
+    # When a solve ends on its iteration count: True linearizes the last iterate and runs its backward
+    # pass (its cost, defects, stationarity and gains); False returns the gains of the last backward pass,
+    # which define the same affine policy around the accepted step, with the cost of its rollout and its
+    # defects (1 - alpha) d (stationarity not evaluated: NaN), as Crocoddyl's solvers do. False saves one
+    # linearization and backward pass per solve: a third of a 2-iteration WB-MPC solve.
+    final_expansion: bool = True
     parallelization: str = "serial"  # Function.map mode for the linearization ("serial" | "openmp" | "thread")
     verbose: bool = False
 
@@ -342,7 +349,7 @@ class DDP:
     def _line_search(
         self, xs: np.ndarray, us: np.ndarray, e: _Expansion, pol: _Policy, nu_merit: float
     ) -> tuple | None:
-        """Backtracking on the l1 merit; (xs, us, alpha, nu) of the accepted step, or None."""
+        """Backtracking on the l1 merit; (xs, us, alpha, nu, cost) of the accepted step, or None."""
         o = self.options
         slope, curvature = self._model(e, pol)
         infeas = float(np.sum(np.abs(e.d)))
@@ -357,7 +364,7 @@ class DDP:
             actual = cost + nu_merit * (1.0 - alpha) * infeas - phi0
             # at round-off level the merit cannot tell a step apart: take it (a Newton step near the optimum)
             if abs(predicted) <= noise or (predicted < 0.0 and actual <= o.accept_ratio * predicted):
-                return xt, ut, alpha, nu_merit
+                return xt, ut, alpha, nu_merit, cost
             alpha *= 0.5
         return None
 
@@ -408,9 +415,12 @@ class DDP:
                     status = "line_search_failed"
                     break
                 continue
-            xs, us, alpha, nu_merit = step
+            xs, us, alpha, nu_merit, cost = step
             alphas.append(alpha)
             mu = self._lower_mu(mu)
+            if it >= max_iter and not o.final_expansion:  # the step's policy stands; no expansion at it
+                e.cost, max_defect, pol.stationarity = cost, (1.0 - alpha) * max_defect, float("nan")
+                break
         info = {"status": status, "mu": mu, "merit_nu": nu_merit, "alphas": alphas}
         info["stationarity"] = None if pol is None else pol.stationarity
         return Solution(
