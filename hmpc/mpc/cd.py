@@ -2,7 +2,9 @@
 
 Each solve looks `horizon` key frames ahead from the key frame the dance has reached,
 with the closed-form centroidal model of formulations.centroidal. It is triggered at
-every key frame switch and is a feed-forward filter: it starts from its own previous
+every key frame switch, on its own schedule (the time its latest plan gives the key frame,
+which timing adaptation shifts from the choreography's), so that the time of a new plan's
+first key frame is the time it is solved; it is a feed-forward filter: it starts from its own previous
 plan (the state that plan predicted for the new window's first key frame), never from
 the robot's measured state. Past the last key frame the schedule is padded with key
 frames that hold the final pose (one per second), so every window has the same length.
@@ -59,6 +61,10 @@ class CDPlan:
     def times(self) -> np.ndarray:
         """Planned key-frame times [s] (the CD-MPC may shift them: timing adaptation)."""
         return self.xs[:, cdm.X["t"].start]
+
+    def key_time(self, k: int) -> float:
+        """The planned time [s] of key frame k (k0 <= k <= k0 + N): when the controller switches to it."""
+        return float(self.times[k - self.k0])
 
     def interval(self, t: np.ndarray) -> np.ndarray:
         """Index of the planned interval holding each time (clamped to the window)."""
@@ -186,6 +192,16 @@ class CentroidalMPC:
             solver = self._solvers[key] = make_solver(ocp, self.options.solver)
         solver.ocp = ocp
         return solver
+
+    def reference_time(self, plan: CDPlan, t) -> tuple[np.ndarray, np.ndarray]:
+        """The choreography's time [s] at times t [s] (n,) of `plan`, whose key frames the CD-MPC may have shifted
+        (timing adaptation): each planned interval maps linearly onto its key interval; and the rate
+        d(choreography time)/dt by which the reference's velocities are scaled there."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        k = plan.interval(t)
+        times, keys = plan.times, self.key_times[plan.k0:plan.k0 + len(plan.times)]
+        rate = (keys[k + 1] - keys[k]) / (times[k + 1] - times[k])
+        return keys[k] + rate * np.clip(t - times[k], 0.0, times[k + 1] - times[k]), rate
 
     def wrenches(self, plan: CDPlan, t) -> tuple[np.ndarray, np.ndarray]:
         """Contact force [N] and moment [N m] per foot at times t, eq. (3) with the robot mass."""

@@ -89,7 +89,7 @@ class HybridController:
 
     def update(self, t: float, state: RobotState) -> None:
         """Run the solves due at time t [s] (simulation mode) and release the finished ones."""
-        while self._next_key < len(self.key_times) - 1 and t >= self.key_times[self._next_key] - 1e-12:
+        while self._next_key < len(self.key_times) - 1 and t >= self.switch_time(self._next_key) - 1e-12:
             self._solve_cd(self._next_key, t)
             self._next_key += 1
         if self.applied is None:  # start-up: one solve applied at once
@@ -104,6 +104,14 @@ class HybridController:
             self.pending.append(_Pending(self._next_wb + self.options.delay, sol, thread))
             self._next_wb += self.options.update_period
         self._release(t)
+
+    def switch_time(self, k: int) -> float:
+        """When the CD-MPC is triggered for key frame k [s]: at its time in the latest plan (the CD-MPC's own
+        schedule, which timing adaptation shifts from the choreography's), at the choreography's before any."""
+        plan = self.plan
+        if plan is None or not plan.k0 < k <= plan.k0 + len(plan.us):
+            return float(self.key_times[k])
+        return plan.key_time(k)
 
     def _solve_cd(self, k: int, t: float) -> None:
         plan = self.cd.solve(k)

@@ -118,7 +118,7 @@ class RealtimeController:
             if worker.error is not None:
                 raise RuntimeError(f"{worker.thread.name} failed: {worker.error}") from worker.error
         with self._lock:
-            while self._next_key < len(ctrl.key_times) - 1 and t >= ctrl.key_times[self._next_key] - 1e-12:
+            while self._next_key < len(ctrl.key_times) - 1 and t >= ctrl.switch_time(self._next_key) - 1e-12:
                 self._key_queue.append(self._next_key)
                 self._next_key += 1
             first = self._key_queue.pop(0) if ctrl.plan is None else None

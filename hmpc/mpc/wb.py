@@ -9,8 +9,9 @@ Each solve starts from the measured robot state and tracks:
   omega = I^-1 (L_cd - R L_hat), with I and L_hat of the reference motion;
 * the feet along cycloids between the CD-MPC footsteps (zero velocity at both ends);
 * the contact wrenches of eq. (3) with the CD-MPC stiffness, offset and moment;
-* the joint angles and velocities of the interpolated key poses (weight 0 on the legs,
-  which follow the feet), and zero joint accelerations.
+* the joint angles and velocities of the interpolated key poses on the CD-MPC's schedule
+  (`CentroidalMPC.reference_time`: a key interval that the CD-MPC stretched is danced slower),
+  and zero joint accelerations.
 
 The result is a `WBSolution`: the planned trajectory with its feedback gains, applied
 as u = u* + K (x - x*) until a newer solution replaces it.
@@ -157,18 +158,19 @@ class WholeBodyMPC:
         lay, n = self.layout, self.options.horizon
         r_bar = state.rot
         t = self.stage_times(t0)
-        wb, cen = self.reference.table().at(t)
+        t_ref, rate = self.cd.reference_time(plan, t)  # the key poses on the CD-MPC's schedule
+        wb, cen = self.reference.table().at(t_ref)
         p, v, L = plan.centroidal(t)
         force, moment = self.cd.wrenches(plan, t)
         base_quat = self.base_rotation(plan, t)
         base_rot = quat_to_matrix(base_quat)
-        l_hat_world = np.einsum("nij,nj->ni", base_rot, cen.L_hat)
+        l_hat_world = np.einsum("nij,nj->ni", base_rot, rate[:, None] * cen.L_hat)
         omega = np.linalg.solve(cen.inertia, (L - l_hat_world)[..., None])[..., 0]
         feet = self.feet(plan, t)
         values = {
             "com_position": p, "com_velocity": v, "angular_momentum": L,
             "base_rotation": Layout.tangent(base_rot, r_bar), "base_angular_velocity": omega,
-            "joint_angle": wb.theta, "joint_velocity": wb.dtheta,
+            "joint_angle": wb.theta, "joint_velocity": rate[:, None] * wb.dtheta,
         }
         for i, side in enumerate(SIDES):
             pos, vel, _, ang = feet[side]
