@@ -375,8 +375,7 @@ class Layout:
     @staticmethod
     def tangent(rot: np.ndarray, r_bar: np.ndarray) -> np.ndarray:
         """q with Exp(q) R̄ = rot (the shorter way round) [rad]."""
-        dq = rotations.quat_multiply(rotations.matrix_to_quat(rot), rotations.matrix_to_quat(np.asarray(r_bar).T))
-        return rotations.quat_log(dq)
+        return rotations.quat_log(rotations.matrix_to_quat(np.asarray(rot) @ np.asarray(r_bar).T))
 
     def pack_state(self, s: RobotState, r_bar: np.ndarray) -> np.ndarray:
         """x of an hmpc RobotState relative to R̄ (3x3)."""

@@ -62,6 +62,31 @@ def test_cd_mpc_lowers_the_angular_momentum(robot):
     assert np.linalg.norm(L_cd, axis=1).max() < 0.5 * np.linalg.norm(L_ref, axis=1).max()
 
 
+def test_key_frames_switch_on_the_cd_mpc_schedule(reference):
+    """Each CD-MPC solve is triggered when the previous plan reaches the key frame (not at the choreography's
+    time, which timing adaptation moves away from), so every plan covers the time it is solved at; the WB-MPC's
+    reference time runs through the key times of the plan with the rate of each stretched interval."""
+    ctrl = HybridController(reference, HybridOptions())
+    state = ctrl.initial_state()
+    plans, shifts = [], []
+    for i in range(int(1e3 * reference.choreo.times[5])):
+        ctrl.update(i * 0.001, state)
+        if not plans or ctrl.plan is not plans[-1]:
+            plans.append(ctrl.plan)
+            shifts.append(i * 0.001 - ctrl.plan.times[0])
+    assert len(plans) >= 4
+    assert all(-1e-12 <= s < 0.001 + 1e-12 for s in shifts)  # solved within the control cycle of its first key
+    assert max(abs(p.times[0] - reference.choreo.times[p.k0]) for p in plans) > 0.01  # the schedule did move
+    cd, plan = ctrl.cd, plans[-1]
+    t_ref, rate = cd.reference_time(plan, plan.times[:4])
+    assert t_ref == pytest.approx(reference.choreo.times[plan.k0:plan.k0 + 4], abs=1e-12)
+    mid = 0.5 * (plan.times[1] + plan.times[2])
+    t_mid, r_mid = cd.reference_time(plan, [mid])
+    keys = reference.choreo.times[plan.k0 + 1:plan.k0 + 3]
+    assert t_mid[0] == pytest.approx(keys.mean(), abs=1e-12)
+    assert r_mid[0] == pytest.approx((keys[1] - keys[0]) / (plan.times[2] - plan.times[1]), rel=1e-12)
+
+
 def test_schedule_staggers_and_applies_the_newest(reference):
     ctrl = HybridController(reference, HybridOptions())
     state = ctrl.initial_state()

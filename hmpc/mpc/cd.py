@@ -41,6 +41,11 @@ class CDMPCOptions:
     n_substeps: int = 10  # base-rotation sub-steps per interval
     solver: str = "cddp"
     tol: float = 1e-8
+    # Overrides of the paper's Table I(b) weights (on our normalized variables): the base rotation weighs 5
+    # (the table's 10). With 10 the CD-MPC turned the base after the key poses so closely (2.8 deg median,
+    # 6.4 max in mikumiku_intro) that its angular momentum peaked at 53 % of the reference's; with 5 it
+    # peaks at 40 % there (2.3 of 31.5 kg m²/s in the built-in dance) and the base keeps within 4.4 / 10 deg.
+    weights: tuple[tuple[str, float], ...] = (("base_rotation", 5.0),)
 
 
 @dataclass
@@ -84,11 +89,12 @@ class CDPlan:
         rpy = np.stack([self.xs[:, cdm.X[f"{s}_rpy"]] for s in SIDES], 1)
         return pos, rpy
 
-    def wrenches(self, t) -> tuple[np.ndarray, np.ndarray]:
-        """Contact force (n, 2, 3) [N] and moment (n, 2, 3) [N m] of eq. (3) at times t [s]."""
+    def wrenches(self, t, com: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Contact force (n, 2, 3) [N] and moment (n, 2, 3) [N m] of eq. (3) at times t [s] (`com`: the CoM
+        there, if the caller has evaluated `centroidal` already)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         k = self.interval(t)
-        p, _, _ = self.centroidal(t)
+        p = self.centroidal(t)[0] if com is None else com
         pos, _ = self.footsteps()
         force, moment = np.zeros((len(t), 2, 3)), np.zeros((len(t), 2, 3))
         for i, side in enumerate(SIDES):
@@ -106,7 +112,7 @@ class CentroidalMPC:
         self.reference = reference
         self.options = opt = options or CDMPCOptions()
         self.mass = reference.robot.mass
-        self.models = cdm.cd_mpc_models(self.mass, n_substeps=opt.n_substeps)
+        self.models = cdm.cd_mpc_models(self.mass, n_substeps=opt.n_substeps, weights=dict(opt.weights))
         c = reference.choreo
         pad = c.times[-1] + PAD_INTERVAL * np.arange(1, opt.horizon + 1)
         self.key_times = np.concatenate([c.times, pad])
@@ -203,7 +209,7 @@ class CentroidalMPC:
         rate = (keys[k + 1] - keys[k]) / (times[k + 1] - times[k])
         return keys[k] + rate * np.clip(t - times[k], 0.0, times[k + 1] - times[k]), rate
 
-    def wrenches(self, plan: CDPlan, t) -> tuple[np.ndarray, np.ndarray]:
+    def wrenches(self, plan: CDPlan, t, com: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Contact force [N] and moment [N m] per foot at times t, eq. (3) with the robot mass."""
-        force, moment = plan.wrenches(t)
+        force, moment = plan.wrenches(t, com)
         return self.mass * force, moment

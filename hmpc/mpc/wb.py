@@ -31,7 +31,7 @@ from hmpc.ocp import OCP
 from hmpc.reference import ReferenceMotion
 from hmpc.robot import RobotState
 from hmpc.robot_meta import SIDES
-from hmpc.rotations import matrix_to_quat, quat_exp, quat_multiply, quat_to_matrix, rpy_to_matrix, slerp
+from hmpc.rotations import matrix_to_quat, quat_exp, quat_log, quat_multiply, quat_to_matrix, rpy_to_matrix, slerp
 from hmpc.solvers import DDPOptions, make_solver
 
 
@@ -52,9 +52,12 @@ class WBMPCOptions:
     # its cycloid lands late, hence foot position 300 and velocity 20); joint accelerations less; the
     # leg joints keep a weight (10, the table's 0) towards the key poses' IK; and the joint-limit
     # output (ours) weighs 2000: without it the knees ran past full stretch, into the model's second
-    # IK branch, which the simulator's limit stops, and the robot fell (in the shared sequences).
+    # IK branch, which the simulator's limit stops, and the robot fell (in the shared sequences). The angular
+    # momentum weighs as much as the CoM position, as in the table (1000): with the table's 5 against our CoM
+    # weight the WB-MPC balanced boxstep's deep knee bends with 8.7 kg m²/s, where the reference has 3.2 and
+    # the CD-MPC plans 0.9 (with 2000 it has too little left to balance and the built-in dance fell at 33 s).
     weights: tuple[tuple[str, float], ...] = (
-        ("com_position", 1000.0), ("com_velocity", 200.0), ("base_rotation", 100.0),
+        ("com_position", 1000.0), ("com_velocity", 200.0), ("angular_momentum", 1000.0), ("base_rotation", 100.0),
         ("base_angular_velocity", 20.0), ("foot_position", 300.0), ("foot_velocity", 20.0),
         ("foot_rotation", 100.0), ("joint_acceleration", 1.0), ("leg_joint_angle", 10.0), ("joint_limit", 2000.0),
     )
@@ -161,7 +164,7 @@ class WholeBodyMPC:
         t_ref, rate = self.cd.reference_time(plan, t)  # the key poses on the CD-MPC's schedule
         wb, cen = self.reference.table().at(t_ref)
         p, v, L = plan.centroidal(t)
-        force, moment = self.cd.wrenches(plan, t)
+        force, moment = self.cd.wrenches(plan, t, com=p)
         base_quat = self.base_rotation(plan, t)
         base_rot = quat_to_matrix(base_quat)
         l_hat_world = np.einsum("nij,nj->ni", base_rot, rate[:, None] * cen.L_hat)
@@ -202,8 +205,8 @@ class WholeBodyMPC:
         xs = (1.0 - a)[:, None] * warm.xs[k] + a[:, None] * warm.xs[k + 1]
         us = warm.us[k[:-1]].copy()
         q = lay.x["q"]
-        rots = quat_to_matrix(quat_multiply(quat_exp(xs[:, q]), matrix_to_quat(warm.r_bar)))
-        xs[:, q] = Layout.tangent(rots, problem.r_bar)
+        # Exp(q_new) R̄_new = Exp(q) R̄_warm: q_new = Log(Exp(q) R̄_warm R̄_new')
+        xs[:, q] = quat_log(quat_multiply(quat_exp(xs[:, q]), matrix_to_quat(warm.r_bar @ problem.r_bar.T)))
         xs[0] = ocp.x0
         return xs, us
 
