@@ -126,8 +126,9 @@ class RealtimeController:
             ctrl._solve_cd(first, t)
         if self._key_queue:
             self.cd_worker.offer(_Job(t, state))
-        if ctrl.applied is None:
+        if ctrl.applied is None:  # start-up, before the clock starts: every thread's solver ready
             ctrl.applied = ctrl._solve_wb(t, state, thread=0)
+            ctrl.wb.prepare_threads(range(opt.n_threads), ctrl.wb.problem(t, state, ctrl.plan).ocp)
             self._next_wb = t + opt.update_period
         while t >= self._next_wb - 1e-12:
             worker = self.wb_workers[self._turn % opt.n_threads]

@@ -210,13 +210,26 @@ class WholeBodyMPC:
         xs[0] = ocp.x0
         return xs, us
 
+    def prepare_threads(self, threads, ocp: OCP) -> None:
+        """Build the solvers of `threads` for problems shaped like `ocp`: the first is compiled (or loaded from
+        the cache), the others share it (`for_thread`) where the back-end can."""
+        opt = self.options
+        for thread in threads:
+            if thread in self._solvers:
+                continue
+            first = next(iter(self._solvers.values()), None)
+            if first is not None and hasattr(first, "for_thread"):
+                self._solvers[thread] = first.for_thread()
+            else:
+                options = DDPOptions(final_expansion=opt.final_expansion) if opt.solver in ("ddp", "cddp") else None
+                self._solvers[thread] = make_solver(ocp, opt.solver, options)
+
     def solve(self, t0: float, state: RobotState, plan: CDPlan, warm: WBSolution | None = None,
               thread: int = 0) -> WBSolution:
         """Solve the problem starting at t0 [s] from `state`; solves on different `thread`s may overlap."""
         opt = self.options
-        if thread not in self._solvers:  # built (compiled, or loaded from the cache) outside the timed solve
-            options = DDPOptions(final_expansion=opt.final_expansion) if opt.solver in ("ddp", "cddp") else None
-            self._solvers[thread] = make_solver(self.problem(t0, state, plan).ocp, opt.solver, options)
+        if thread not in self._solvers:  # built outside the timed solve
+            self.prepare_threads([thread], self.problem(t0, state, plan).ocp)
         solver = self._solvers[thread]
         start = time.perf_counter()
         problem = self.problem(t0, state, plan)

@@ -24,6 +24,7 @@ CasADi cannot generate C for (e.g. integrators) are not supported; box bounds ar
 
 from __future__ import annotations
 
+import copy
 import ctypes as ct
 import hashlib
 import os
@@ -215,6 +216,13 @@ class CDDP:
         )
         self.work_bytes = int(self._lib.hmpc_ddp_work_size(ct.byref(self._problem)))
         self._local = threading.local()  # one workspace per thread, reused (no page faults per solve)
+
+    def for_thread(self) -> CDDP:
+        """A solver of OCPs with this one's stage models for another thread, built at no cost: it shares the
+        loaded libraries and the problem description (read-only in a solve) and has its own OCP and workspace."""
+        twin = copy.copy(self)
+        twin._local = threading.local()
+        return twin
 
     def _initial_guess(self, xs_init, us_init) -> tuple[np.ndarray, np.ndarray]:
         N = self.ocp.N

@@ -38,6 +38,7 @@ mu_max the solve stops unconverged. Box bounds of the models are not enforced by
 
 from __future__ import annotations
 
+import copy
 import time
 import weakref
 from collections.abc import Sequence
@@ -374,6 +375,10 @@ class DDP:
     def _lower_mu(self, mu: float) -> float:
         mu /= self.options.mu_factor
         return mu if mu >= self.options.mu_min else 0.0
+
+    def for_thread(self) -> DDP:
+        """A solver of OCPs with this one's stage models for another thread (it shares the compiled functions)."""
+        return copy.copy(self)
 
     def _initial_guess(self, xs_init, us_init) -> tuple[np.ndarray, np.ndarray]:
         N = self.ocp.N
