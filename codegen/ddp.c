@@ -540,7 +540,7 @@ int hmpc_ddp_solve(const hmpc_ddp_problem *pb, const hmpc_ddp_options *opt, cons
             row[0] = it, row[1] = wk.cost, row[2] = max_defect, row[3] = wk.stationarity, row[4] = mu;
         }
         /* 3. stopping test */
-        if (max_defect <= opt->tol && wk.stationarity <= opt->tol) {
+        if (max_defect <= opt->tol && wk.stationarity <= opt->tol * fmax(1.0, fabs(wk.cost))) {
             status = HMPC_DDP_CONVERGED;
             break;
         }

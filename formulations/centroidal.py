@@ -182,7 +182,7 @@ def rpy_matrix(rpy: Expr) -> Expr:
                       ca.horzcat(-sp, cp * sr, cp * cr))
 
 
-def _solve3(A: Expr, b: Expr) -> Expr:
+def solve3(A: Expr, b: Expr) -> Expr:
     """A⁻¹ b for a 3x3 A by its adjugate (rows c2×c3, c3×c1, c1×c2 of the columns c_i)."""
     c1, c2, c3 = A[:, 0], A[:, 1], A[:, 2]
     r1, r2, r3 = ca.cross(c2, c3), ca.cross(c3, c1), ca.cross(c1, c2)
@@ -203,7 +203,7 @@ def base_rotation_substeps(R0: Expr, interval: CentroidalInterval, tau: Expr, in
     rots = [as_casadi(R0)]
     for j, (inertia, local) in enumerate(zip(inertias, local_momenta)):
         L = interval.at(j * delta).L
-        omega = _solve3(as_casadi(inertia), L - ca.mtimes(rots[-1], as_casadi(local)))
+        omega = solve3(as_casadi(inertia), L - ca.mtimes(rots[-1], as_casadi(local)))
         rots.append(ca.mtimes(rotation_exp(omega * delta), rots[-1]))
     return rots
 

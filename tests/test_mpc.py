@@ -10,8 +10,11 @@ from hmpc import choreography
 from hmpc.dance import dance
 from hmpc.mpc.cd import CentroidalMPC
 from hmpc.mpc.hybrid import HybridController, HybridOptions
+from hmpc.mpc.wb import WholeBodyMPC
 from hmpc.reference import ReferenceMotion
+from hmpc.robot import RobotState
 from hmpc.robot_meta import SIDES
+from hmpc.rotations import matrix_to_quat, quat_exp, quat_log, quat_multiply, quat_to_matrix, rpy_to_matrix, slerp
 
 
 @pytest.fixture(scope="module")
@@ -85,6 +88,60 @@ def test_key_frames_switch_on_the_cd_mpc_schedule(reference):
     keys = reference.choreo.times[plan.k0 + 1:plan.k0 + 3]
     assert t_mid[0] == pytest.approx(keys.mean(), abs=1e-12)
     assert r_mid[0] == pytest.approx((keys[1] - keys[0]) / (plan.times[2] - plan.times[1]), rel=1e-12)
+
+
+def _targets_by_numpy(wb: WholeBodyMPC, plan, t: np.ndarray, r_bar: np.ndarray) -> dict[str, np.ndarray]:
+    """The WB-MPC's targets computed independently: the plan's closed form and wrenches, quaternion slerp of the
+    base, matrices from quaternions, cycloids and roll-pitch-yaw in numpy."""
+    cd = wb.cd
+    k, times = plan.interval(t), plan.times
+    tau = times[k + 1] - times[k]
+    s = np.clip((t - times[k]) / tau, 0.0, 1.0)
+    p, v, L = plan.centroidal(t)
+    force, moment = cd.wrenches(plan, t)
+    q = quat_exp(plan.xs[:, X["base_rot"]])
+    base = quat_to_matrix(slerp(q[k], q[k + 1], s)[0])
+    t_ref, rate = cd.reference_time(plan, t)
+    _, cen = wb.reference.table().at(t_ref)
+    omega = np.linalg.solve(cen.inertia, (L - np.einsum("nij,nj->ni", base, rate[:, None] * cen.L_hat))[..., None])
+    tangent = quat_log(quat_multiply(matrix_to_quat(base), matrix_to_quat(r_bar.T)))
+    out = {"com_position": p, "com_velocity": v, "angular_momentum": L, "base_rotation": tangent,
+           "base_angular_velocity": omega[..., 0]}
+    arc, darc = s - np.sin(2 * np.pi * s) / (2 * np.pi), (1.0 - np.cos(2 * np.pi * s)) / tau
+    pos, rpy = plan.footsteps()
+    for i, side in enumerate(SIDES):
+        swing = ~plan.contact[k, i][:, None]
+        dp, dr = swing * (pos[k + 1, i] - pos[k, i]), swing * (rpy[k + 1, i] - rpy[k, i])
+        out |= {f"foot_force_{side}": force[:, i], f"foot_moment_{side}": moment[:, i],
+                f"foot_position_{side}": pos[k, i] + arc[:, None] * dp, f"foot_velocity_{side}": darc[:, None] * dp,
+                f"foot_angular_velocity_{side}": darc[:, None] * dr,
+                f"foot_rotation_{side}": rpy_to_matrix(rpy[k, i] + arc[:, None] * dr).reshape(-1, 9)}
+    return out
+
+
+def test_wb_mpc_targets_match_a_numpy_evaluation(reference):
+    """`stage_targets` (one SX function over the stage times) against the same targets in numpy, on a plan whose
+    key frames have moved, at stage times across its key frames with a foot in swing, for a tilted R̄."""
+    cd = CentroidalMPC(reference)
+    plan = [cd.solve(k) for k in range(6)][-1]
+    wb = WholeBodyMPC(reference, cd)
+    state = reference.robot.nominal_state()
+    state = RobotState(state.pos, matrix_to_quat(rpy_to_matrix(np.array([0.1, -0.2, 0.7]))), state.theta)
+    t0 = plan.times[1] - 0.07
+    problem = wb.problem(t0, state, plan)
+    t = wb.stage_times(t0)
+    assert plan.interval(t).min() < plan.interval(t).max()  # the horizon crosses a key frame
+    assert not problem.contact[1:].all()  # into a swing
+    expected = _targets_by_numpy(wb, plan, t, state.rot)
+    lay, n = wb.layout, wb.options.horizon
+    refs = np.array(problem.ocp.refs[:n])
+    for name, value in expected.items():
+        if name.startswith("foot_rotation"):
+            got = np.array(problem.ocp.params)[:, lay.p[f"R_ref_{name.removeprefix('foot_rotation_')}"]]
+            assert got == pytest.approx(value, abs=1e-12), name
+        else:
+            got = refs[:, lay.y[name]] * lay.y_scale[lay.y[name]]
+            assert got == pytest.approx(value[:n], rel=1e-10, abs=1e-10), name
 
 
 def test_schedule_staggers_and_applies_the_newest(reference):

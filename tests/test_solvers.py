@@ -194,7 +194,7 @@ def test_ddp_solution_is_self_consistent(problem):
     assert sol.cost == pytest.approx(ocp.cost(sol.xs, sol.us), rel=1e-12)
     assert sol.max_defect == pytest.approx(np.abs(ocp.defects(sol.xs, sol.us)).max(), abs=1e-14)
     assert sol.gains.shape == (ocp.N, ocp.stages[0].nu, ocp.nx)
-    assert sol.info["stationarity"] <= TIGHT
+    assert sol.info["stationarity"] <= TIGHT * max(1.0, sol.cost)  # the stopping test (relative to the cost)
 
 
 def test_gauss_newton_ipopt_matches_exact_hessian():

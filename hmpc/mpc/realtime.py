@@ -11,8 +11,9 @@ while the control loop goes on:
   than `delay` (of simulation time: wall time x speed, see `Pacer`);
 * every control cycle applies the newest finished WB-MPC solution (by start time).
 
-Each WB-MPC thread has its own solver, and the C DDP releases the GIL, so solves overlap on
-the machine's cores. The caller paces the control loop to the wall clock (`Pacer`);
+Each WB-MPC thread has its own solver (sharing one compiled library, all made at start-up,
+before the clock starts), and the C DDP releases the GIL, so solves overlap on the machine's
+cores. The caller paces the control loop to the wall clock (`Pacer`);
 nothing here is deterministic, which is what simulation mode is for.
 """
 

@@ -21,17 +21,24 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import cached_property
 
+import casadi as ca
 import numpy as np
 
+from formulations.centroidal import NU as CD_NU
+from formulations.centroidal import NX as CD_NX
+from formulations.centroidal import U as CD_U
 from formulations.centroidal import X as CD_X
-from formulations.whole_body import Layout, wb_mpc_models
+from formulations.centroidal import rpy_matrix, solve3
+from formulations.common import Field, layout_slices, rotation_exp, rotation_log
+from formulations.whole_body import wb_mpc_models
 from hmpc.mpc.cd import CDPlan, CentroidalMPC
 from hmpc.ocp import OCP
 from hmpc.reference import ReferenceMotion
 from hmpc.robot import RobotState
 from hmpc.robot_meta import SIDES
-from hmpc.rotations import matrix_to_quat, quat_exp, quat_log, quat_multiply, quat_to_matrix, rpy_to_matrix, slerp
+from hmpc.rotations import matrix_to_quat, quat_exp, quat_log, quat_multiply
 from hmpc.solvers import DDPOptions, make_solver
 
 
@@ -110,10 +117,52 @@ class WBProblem:
     contact: np.ndarray  # (N + 1, 2) bool, the CD-MPC's stance at each stage time
 
 
-def cycloid(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Cycloid time law c(s) = s - sin(2 pi s)/(2 pi) on [0, 1] and its derivative dc/ds."""
-    s = np.clip(s, 0.0, 1.0)
-    return s - np.sin(2 * np.pi * s) / (2 * np.pi), 1.0 - np.cos(2 * np.pi * s)
+# One stage time's column of `stage_targets`: its inputs (the CD-MPC's interval, then the reference there and R̄)
+# and its outputs (targets in SI units, world frame; sole rotations row-major), by name.
+TARGET_IN = layout_slices([Field(n, k, "") for n, k in (
+    ("x_start", CD_NX), ("x_end", CD_NX), ("u", CD_NU), ("contact", 2), ("elapsed", 1), ("inertia", 9),
+    ("l_hat", 3), ("rate", 1), ("r_bar", 9))])
+TARGET_OUT = layout_slices([Field(n, k, "") for n, k in (
+    ("com_position", 3), ("com_velocity", 3), ("angular_momentum", 3), ("base_angular_velocity", 3),
+    ("base_rotation", 3), *((f"{q}_{side}", k) for q, k in (("foot_force", 3), ("foot_moment", 3),
+                                                             ("foot_position", 3), ("foot_velocity", 3),
+                                                             ("foot_angular_velocity", 3), ("foot_rotation", 9))
+                            for side in SIDES))])
+
+
+def stage_targets(evaluate: ca.Function, mass: float) -> ca.Function:
+    """The WB-MPC's targets at one stage time from the CD-MPC plan's interval holding it (`TARGET_IN` ->
+    `TARGET_OUT`, one column each): the closed form (p, v, L), the wrenches of eq. (3) masked by contact, the base
+    rotation slerped between the interval's key frames as q = Log(R R̄') and omega = I^-1 (L - R rate L_hat), and
+    the swing feet along cycloids c(s) = s - sin(2 pi s) / (2 pi) of the interval's fraction s from one footstep to
+    the next (zero velocity at both ends). `evaluate` is `CentroidalMPC.evaluate`; `CDPlan.wrenches` is eq. (3)
+    in numpy (the run logs' CD-MPC ZMP), and tests/test_mpc.py checks every target against numpy."""
+    col = ca.SX.sym("in", TARGET_IN["r_bar"].stop)
+    x0, x1, u, c = (col[TARGET_IN[k]] for k in ("x_start", "x_end", "u", "contact"))
+    elapsed, rate = col[TARGET_IN["elapsed"]], col[TARGET_IN["rate"]]
+    tau = x1[CD_X["t"]] - x0[CD_X["t"]]
+    s = ca.fmin(ca.fmax(elapsed / tau, 0.0), 1.0)
+    arc, darc = s - ca.sin(2 * np.pi * s) / (2 * np.pi), (1.0 - ca.cos(2 * np.pi * s)) / tau
+    p, v, L = evaluate(x0, u, c, ca.fmax(elapsed, 0.0))
+    r0 = rotation_exp(x0[CD_X["base_rot"]])
+    rot = ca.mtimes(rotation_exp(s * rotation_log(ca.mtimes(rotation_exp(x1[CD_X["base_rot"]]), r0.T))), r0)
+    r_bar_t = ca.reshape(col[TARGET_IN["r_bar"]], 3, 3)  # R̄ row-major, read column-major: R̄'
+    l_hat = ca.mtimes(rot, rate * col[TARGET_IN["l_hat"]])
+    out = {"com_position": p, "com_velocity": v, "angular_momentum": L,
+           "base_rotation": rotation_log(ca.mtimes(rot, r_bar_t)),
+           "base_angular_velocity": solve3(ca.reshape(col[TARGET_IN["inertia"]], 3, 3), L - l_hat)}
+    for i, side in enumerate(SIDES):
+        lam = u[CD_U[f"{side}_lambda"]] * c[i]
+        contact_point = x0[CD_X[f"{side}_pos"]] + ca.vertcat(u[CD_U[f"{side}_r"]], 0.0)
+        swing = 1.0 - c[i]
+        dp = swing * (x1[CD_X[f"{side}_pos"]] - x0[CD_X[f"{side}_pos"]])
+        dr = swing * (x1[CD_X[f"{side}_rpy"]] - x0[CD_X[f"{side}_rpy"]])
+        out |= {f"foot_force_{side}": mass * lam**2 * (p - contact_point),
+                f"foot_moment_{side}": c[i] * u[CD_U[f"{side}_eta"]],
+                f"foot_position_{side}": x0[CD_X[f"{side}_pos"]] + arc * dp, f"foot_velocity_{side}": darc * dp,
+                f"foot_angular_velocity_{side}": darc * dr,
+                f"foot_rotation_{side}": ca.reshape(rpy_matrix(x0[CD_X[f"{side}_rpy"]] + arc * dr).T, 9, 1)}
+    return ca.Function("wb_stage_targets", [col], [ca.vertcat(*(out[k] for k in TARGET_OUT))])
 
 
 class WholeBodyMPC:
@@ -131,62 +180,35 @@ class WholeBodyMPC:
     def stage_times(self, t0: float) -> np.ndarray:
         return t0 + self.options.dt * np.arange(self.options.horizon + 1)
 
-    def feet(self, plan: CDPlan, t: np.ndarray):
-        """Sole positions, velocities, rotations and angular velocities along cycloids between footsteps."""
-        k = plan.interval(t)
-        times = plan.times
-        tau = times[k + 1] - times[k]
-        s = (t - times[k]) / tau
-        c, dc = cycloid(s)
-        pos, rpy = plan.footsteps()
-        out = {}
-        for i, side in enumerate(SIDES):
-            dp, dr = pos[k + 1, i] - pos[k, i], rpy[k + 1, i] - rpy[k, i]
-            stance = plan.contact[k, i][:, None]
-            dp, dr = np.where(stance, 0.0, dp), np.where(stance, 0.0, dr)
-            out[side] = (pos[k, i] + c[:, None] * dp, (dc / tau)[:, None] * dp,
-                         rpy_to_matrix(rpy[k, i] + c[:, None] * dr), (dc / tau)[:, None] * dr)
-        return out
-
-    def base_rotation(self, plan: CDPlan, t: np.ndarray) -> np.ndarray:
-        """The CD-MPC's base rotation (quaternions (n, 4)) at times t, slerped between its key frames."""
-        k = plan.interval(t)
-        times = plan.times
-        s = np.clip((t - times[k]) / (times[k + 1] - times[k]), 0.0, 1.0)
-        q = quat_exp(plan.xs[:, CD_X["base_rot"]])
-        quat, _ = slerp(q[k], q[k + 1], s)
-        return quat
+    @cached_property
+    def _targets(self) -> ca.Function:
+        """`stage_targets` mapped over the horizon's stage times (an SX Function: CasADi's virtual machine)."""
+        return stage_targets(self.cd.evaluate, self.mass).map(self.options.horizon + 1)
 
     def problem(self, t0: float, state: RobotState, plan: CDPlan) -> WBProblem:
+        """The OCP of the solve starting at t0 [s] from `state`, tracking `plan` (see the module docstring)."""
         lay, n = self.layout, self.options.horizon
         r_bar = state.rot
         t = self.stage_times(t0)
         t_ref, rate = self.cd.reference_time(plan, t)  # the key poses on the CD-MPC's schedule
         wb, cen = self.reference.table().at(t_ref)
-        p, v, L = plan.centroidal(t)
-        force, moment = self.cd.wrenches(plan, t, com=p)
-        base_quat = self.base_rotation(plan, t)
-        base_rot = quat_to_matrix(base_quat)
-        l_hat_world = np.einsum("nij,nj->ni", base_rot, rate[:, None] * cen.L_hat)
-        omega = np.linalg.solve(cen.inertia, (L - l_hat_world)[..., None])[..., 0]
-        feet = self.feet(plan, t)
-        values = {
-            "com_position": p, "com_velocity": v, "angular_momentum": L,
-            "base_rotation": Layout.tangent(base_rot, r_bar), "base_angular_velocity": omega,
-            "joint_angle": wb.theta, "joint_velocity": rate[:, None] * wb.dtheta,
-        }
-        for i, side in enumerate(SIDES):
-            pos, vel, _, ang = feet[side]
-            values |= {f"foot_position_{side}": pos, f"foot_velocity_{side}": vel,
-                       f"foot_angular_velocity_{side}": ang,
-                       f"foot_force_{side}": force[:, i], f"foot_moment_{side}": moment[:, i]}
+        k = plan.interval(t)
+        contact = plan.contact[k].astype(bool)
+        columns = np.concatenate([plan.xs[k], plan.xs[k + 1], plan.us[k], contact, (t - plan.times[k])[:, None],
+                                  cen.inertia.reshape(-1, 9), cen.L_hat, rate[:, None],
+                                  np.broadcast_to(r_bar.ravel(), (n + 1, 9))], 1)
+        out = np.asarray(self._targets(columns.T)).T
+        values = {name: out[:, TARGET_OUT[name]] for name in TARGET_OUT if not name.startswith("foot_rotation")}
+        values |= {"joint_angle": wb.theta, "joint_velocity": rate[:, None] * wb.dtheta}
         stage_refs = lay.reference(values)  # every stage time; the terminal keeps the prefix it has
         refs = [*stage_refs[:n], stage_refs[n, :lay.ny_terminal].copy()]
-        contact = plan.contact[plan.interval(t)].astype(bool)
-        params = list(lay.parameters(r_bar, {side: feet[side][2] for side in SIDES}, contact))
+        feet = {side: out[:, TARGET_OUT[f"foot_rotation_{side}"]].reshape(-1, 3, 3) for side in SIDES}
+        params = list(lay.parameters(r_bar, feet, contact))
         x0 = lay.pack_state(state, r_bar)
         ocp = OCP([self.stage_model] * n, self.terminal_model, x0, params, refs)
-        return WBProblem(ocp, r_bar, force[:n], moment[:n], contact)
+        force = np.stack([out[:n, TARGET_OUT[f"foot_force_{side}"]] for side in SIDES], 1)
+        moment = np.stack([out[:n, TARGET_OUT[f"foot_moment_{side}"]] for side in SIDES], 1)
+        return WBProblem(ocp, r_bar, force, moment, contact)
 
     # ---- solving ----------------------------------------------------------------------
     def initial_guess(self, problem: WBProblem, t0: float, warm: WBSolution | None):

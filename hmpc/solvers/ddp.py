@@ -14,9 +14,12 @@ defects are d_0 = x_0 - x0 and d_{k+1} = F_k(x_k, u_k, p_k) - x_{k+1}. One itera
    under the unregularized Q (Tassa et al. 2012, eq. 11), in the form that the Cholesky factor
    L L' = Q_uu + mu I gives: with g = L^-1 Q_u and G = L^-1 Q_ux (so k = -L'^-1 g, K = -L'^-1 G),
    V_x = Q_x - G'g - mu K'k and V_xx = Q_xx - G'G - mu K'K (eq. 11 expanded: exactly equal).
-3. Stop when max |defect| <= tol and max_k |Q_u,k|_inf <= tol (stationarity: with the defects
-   closed Q_u,k is the gradient of the cost w.r.t. u_k along the dynamics). A solve that reaches its
-   iteration count stops after the last step, without expanding there, if `final_expansion` is off.
+3. Stop when max |defect| <= tol and max_k |Q_u,k|_inf <= tol max(1, cost) (stationarity: with the
+   defects closed Q_u,k is the gradient of the cost w.r.t. u_k along the dynamics; relative to the cost,
+   whose round-off bounds how far a gradient can be resolved: on a WB-MPC problem with cost 3.8e4,
+   Gauss-Newton steps at round-off level of the cost leave |Q_u| cycling between 1e-7 and 4e-6).
+   A solve that reaches its iteration count stops after the last step, without expanding there,
+   if `final_expansion` is off.
 4. Forward pass: the nonlinear rollout x^_0 = x_0 - a d_0, u^_k = u_k + a k_k + K_k (x^_k - x_k),
    x^_{k+1} = F_k(x^_k, u^_k) - (1 - a) d_{k+1}: a step a scales every defect by (1 - a) and the
    full step closes them (one accumulated CasADi call per run of stages). Backtracking
@@ -407,7 +410,7 @@ class DDP:
                 break
             if o.verbose:
                 print(f"ddp {it:3d} cost {e.cost:.10e} defect {max_defect:.2e} Qu {pol.stationarity:.2e} mu {mu:.1e}")
-            if max_defect <= tol and pol.stationarity <= tol:
+            if max_defect <= tol and pol.stationarity <= tol * max(1.0, abs(e.cost)):
                 status = "converged"
                 break
             if it >= max_iter:
