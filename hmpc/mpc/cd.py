@@ -42,9 +42,9 @@ class CDMPCOptions:
     solver: str = "cddp"
     tol: float = 1e-8
     # Overrides of the paper's Table I(b) weights (on our normalized variables): the base rotation weighs 5
-    # (the table's 10). With 10 the CD-MPC turned the base after the key poses so closely (2.8 deg median,
-    # 6.4 max in mikumiku_intro) that its angular momentum peaked at 53 % of the reference's; with 5 it
-    # peaks at 40 % there (2.3 of 31.5 kg m²/s in the built-in dance) and the base keeps within 4.4 / 10 deg.
+    # (the table's 10). With 10 the CD-MPC turned the base after the key poses so closely (in the shared
+    # Part-1 sequence 2.8 deg from them at the median, 6.4 at most) that its angular momentum peaked at 53 %
+    # of the reference's; with 5 it peaks at 40 % there, the base 4.4 / 10 deg from the key poses.
     weights: tuple[tuple[str, float], ...] = (("base_rotation", 5.0),)
 
 
