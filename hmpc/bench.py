@@ -429,7 +429,7 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
     next_key, plan, warm, last = 0, None, None, None
     for t in times[0] + wb_period * np.arange(int(np.floor((end - times[0]) / wb_period + 1e-9)) + 1):
         t = float(t)
-        while next_key < choreo.n_keyframes - 1 and t >= (plan.key_time(next_key) if plan else times[0]) - 1e-12:
+        while next_key < choreo.n_keyframes - 1 and t >= cd.switch_time(plan, next_key) - 1e-12:
             t0 = time.perf_counter()
             plan = cd.solve(next_key)
             cd_wall.append(1e3 * (time.perf_counter() - t0))

@@ -89,12 +89,11 @@ class CDPlan:
         rpy = np.stack([self.xs[:, cdm.X[f"{s}_rpy"]] for s in SIDES], 1)
         return pos, rpy
 
-    def wrenches(self, t, com: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Contact force (n, 2, 3) [N] and moment (n, 2, 3) [N m] of eq. (3) at times t [s] (`com`: the CoM
-        there, if the caller has evaluated `centroidal` already)."""
+    def wrenches(self, t) -> tuple[np.ndarray, np.ndarray]:
+        """Contact force (n, 2, 3) [N] and moment (n, 2, 3) [N m] of eq. (3) at times t [s]."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         k = self.interval(t)
-        p = self.centroidal(t)[0] if com is None else com
+        p, _, _ = self.centroidal(t)
         pos, _ = self.footsteps()
         force, moment = np.zeros((len(t), 2, 3)), np.zeros((len(t), 2, 3))
         for i, side in enumerate(SIDES):
@@ -199,6 +198,13 @@ class CentroidalMPC:
         solver.ocp = ocp
         return solver
 
+    def switch_time(self, plan: CDPlan | None, k: int) -> float:
+        """When the CD-MPC is triggered for key frame k [s]: at its time in `plan`, the latest (the CD-MPC's own
+        schedule, which timing adaptation shifts from the choreography's); at the choreography's without one."""
+        if plan is None or not plan.k0 < k <= plan.k0 + len(plan.us):
+            return float(self.key_times[k])
+        return plan.key_time(k)
+
     def reference_time(self, plan: CDPlan, t) -> tuple[np.ndarray, np.ndarray]:
         """The choreography's time [s] at times t [s] (n,) of `plan`, whose key frames the CD-MPC may have shifted
         (timing adaptation): each planned interval maps linearly onto its key interval; and the rate
@@ -209,7 +215,7 @@ class CentroidalMPC:
         rate = (keys[k + 1] - keys[k]) / (times[k + 1] - times[k])
         return keys[k] + rate * np.clip(t - times[k], 0.0, times[k + 1] - times[k]), rate
 
-    def wrenches(self, plan: CDPlan, t, com: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def wrenches(self, plan: CDPlan, t) -> tuple[np.ndarray, np.ndarray]:
         """Contact force [N] and moment [N m] per foot at times t, eq. (3) with the robot mass."""
-        force, moment = plan.wrenches(t, com)
+        force, moment = plan.wrenches(t)
         return self.mass * force, moment

@@ -106,12 +106,8 @@ class HybridController:
         self._release(t)
 
     def switch_time(self, k: int) -> float:
-        """When the CD-MPC is triggered for key frame k [s]: at its time in the latest plan (the CD-MPC's own
-        schedule, which timing adaptation shifts from the choreography's), at the choreography's before any."""
-        plan = self.plan
-        if plan is None or not plan.k0 < k <= plan.k0 + len(plan.us):
-            return float(self.key_times[k])
-        return plan.key_time(k)
+        """When the CD-MPC is triggered for key frame k [s] (`CentroidalMPC.switch_time` of the latest plan)."""
+        return self.cd.switch_time(self.plan, k)
 
     def _solve_cd(self, k: int, t: float) -> None:
         plan = self.cd.solve(k)
