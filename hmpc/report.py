@@ -105,8 +105,9 @@ def load_log(path: Path) -> dict[str, np.ndarray]:
 def timing_table(log: Mapping[str, np.ndarray], deadline_ms: float = DEADLINE_MS) -> list[dict]:
     """Table II, one row per MPC (CD-MPC, WB-MPC): `solves`, `iterations_median`, `mean_ms`,
     `median_ms`, `max_ms`, `ms_per_iteration` (total time over total iterations), `failures`
-    (solve_ok false) and, for WB-MPC, `over_deadline_share` (fraction of solves longer than
-    deadline_ms). Times are wall-clock ms. Statistics of an MPC without solves are None."""
+    (solve_ok false: for CD-MPC, not converged within its iterations; for WB-MPC, non-finite)
+    and, for WB-MPC, `over_deadline_share` (fraction of solves longer than deadline_ms).
+    Times are wall-clock ms. Statistics of an MPC without solves are None."""
     kind = np.asarray(log["solve_kind"]).astype(str)
     ok = np.asarray(log["solve_ok"], dtype=bool)
     rows = []
@@ -392,7 +393,7 @@ def _rms(err: np.ndarray) -> np.ndarray:
 COLUMNS = (  # key, Markdown header, format
     ("mpc", "MPC", "{}"), ("solves", "solves", "{}"), ("iterations_median", "iterations (median)", "{:g}"),
     ("mean_ms", "mean [ms]", "{:.2f}"), ("median_ms", "median [ms]", "{:.2f}"), ("max_ms", "max [ms]", "{:.2f}"),
-    ("ms_per_iteration", "per iteration [ms]", "{:.2f}"), ("failures", "failures", "{}"),
+    ("ms_per_iteration", "per iteration [ms]", "{:.2f}"), ("failures", "not ok", "{}"),
     ("over_deadline_share", "over deadline", "{:.1%}"),
 )
 
@@ -413,5 +414,7 @@ def _write_markdown(rows: Sequence[Mapping], path: Path, caption: str) -> Path:
              "| " + " | ".join(head for _, head, _ in COLUMNS) + " |",
              "|" + "|".join("---" if key == "mpc" else "---:" for key, _, _ in COLUMNS) + "|"]
     lines += ["| " + " | ".join(cell(row[key], fmt) for key, _, fmt in COLUMNS) + " |" for row in rows]
+    lines += ["", "not ok: a CD-MPC solve that stopped on its iteration count before the tolerance (its plan is "
+              "applied); a WB-MPC solve that returned non-finite values (the previous solution is kept)."]
     path.write_text("\n".join(lines) + "\n")
     return path

@@ -91,8 +91,8 @@ def check_outputs(folder: Path, paths: list[Path]) -> None:
         rows = list(csv.DictReader(f))
     assert [r["mpc"] for r in rows] == ["CD-MPC", "WB-MPC"]
     md = (folder / "timing.md").read_text().splitlines()
-    assert md[0].startswith("Table II") and md[1] == "" and len(md) == 6
-    assert all(line.startswith("| ") and line.endswith(" |") for line in md[2:3] + md[4:])
+    assert md[0].startswith("Table II") and md[1] == "" and len(md) == 8 and md[-1].startswith("not ok:")
+    assert all(line.startswith("| ") and line.endswith(" |") for line in md[2:3] + md[4:6])
 
 
 def test_draw_run_writes_every_figure_and_table(tmp_path: Path) -> None:
