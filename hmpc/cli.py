@@ -165,6 +165,10 @@ def _choreo_import(args: argparse.Namespace) -> tuple[dict, str]:
     return info, "\n".join(lines + [f"  note: {n}" for n in choreo.notes])
 
 
+def _metres(value: float | None) -> str:
+    return "–" if value is None else f"{value:.4f} m"
+
+
 def _dance(args: argparse.Namespace) -> tuple[dict, str]:
     from hmpc import choreography
     from hmpc.dance import dance
@@ -186,7 +190,8 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
     lines = [
         f"{choreo.name} on {robot.name}: {status}",
         f"  sim time {s['sim_time']:.3f} s, wall {s['wall_time']:.1f} s, real-time factor {s['rtf']:.3f}",
-        f"  CoM tracking RMS {s['com_rms_err']:.4f} m, ZMP in support {100 * (s['zmp_in_support'] or 0):.1f} %",
+        f"  CoM tracking RMS {_metres(s['com_rms_err'])} ({_metres(s['com_rms_err_cd'])} from the CD-MPC's plan), "
+        f"ZMP in support {100 * (s['zmp_in_support'] or 0):.1f} %",
         f"  |L| peak: reference {s['L_peak']['reference']:.2f}, CD-MPC {s['L_peak']['cd']:.2f}, "
         f"WB-MPC {s['L_peak']['wb']:.2f}, measured {s['L_peak']['measured']:.2f} kg m^2/s",
     ]

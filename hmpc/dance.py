@@ -13,7 +13,9 @@ The run writes into its folder:
   contact — and every solve (kind, start time, solve time, iterations, success). Written
   also when the run is interrupted or the robot falls, with what was logged so far.
 * ``summary.json``: the figures of DESIGN §10 (fell, sim_time, wall_time, rtf,
-  com_rms_err, L_peak, timing, n_cd_solves, n_wb_solves, deadline_misses, ...).
+  com_rms_err, L_peak, timing, n_cd_solves, n_wb_solves, deadline_misses, ...), and
+  com_rms_err_cd: the CoM's RMS distance from the CD-MPC's plan (com_rms_err, from the
+  choreography's, includes the key frames' shifts by timing adaptation).
 """
 
 from __future__ import annotations
@@ -136,14 +138,20 @@ def _summary(arrays: dict, ctrl: HybridController, robot: Robot, choreo, mode: s
     def peak(name: str) -> float | None:
         return float(np.linalg.norm(arrays[name], axis=1).max()) if name in arrays and len(arrays[name]) else None
 
-    com_err = arrays["com"] - arrays["ref_com"] if "com" in arrays else np.zeros((0, 3))
+    def rms(a: str, b: str) -> float | None:
+        """RMS distance [m] between two CoM signals."""
+        if a not in arrays or not len(arrays[a]):
+            return None
+        return float(np.sqrt(np.mean(np.sum((arrays[a] - arrays[b]) ** 2, axis=1))))
+
     in_support = zmp_inside_support(arrays, robot) if "zmp" in arrays else None
     return {
         "choreography": choreo.name, "robot": robot.name,
         "robot_meta": str(robot.meta.path) if robot.meta.path else None, "mode": mode,
         "fell": fell, "fall": reason, "interrupted": interrupted,
         "sim_time": sim_time, "wall_time": wall, "rtf": sim_time / wall if wall > 0 else None,
-        "com_rms_err": float(np.sqrt(np.mean(np.sum(com_err**2, axis=1)))) if len(com_err) else None,
+        # against the choreography's clock (which the CD-MPC's timing adaptation shifts), and against the CD-MPC
+        "com_rms_err": rms("com", "ref_com"), "com_rms_err_cd": rms("com", "cd_com"),
         "zmp_in_support": in_support,
         "L_peak": {"reference": peak("ref_L"), "cd": peak("cd_L"), "wb": peak("wb_L"), "measured": peak("L")},
         "timing": {"cd": timing("cd"), "wb": timing("wb")},

@@ -172,6 +172,9 @@ def test_dances_the_first_seconds_of_the_builtin_dance(tmp_path, robot):
     s = result.summary
     assert not s["fell"], s["fall"]
     assert s["com_rms_err"] < 0.05 and s["zmp_in_support"] > 0.9
+    log = np.load(result.log_path)
+    assert s["com_rms_err_cd"] == pytest.approx(np.sqrt(np.mean(np.sum((log["com"] - log["cd_com"]) ** 2, 1))))
+    assert s["com_rms_err_cd"] < 0.05
 
 
 @pytest.mark.slow
