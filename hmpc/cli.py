@@ -169,6 +169,10 @@ def _metres(value: float | None) -> str:
     return "–" if value is None else f"{value:.4f} m"
 
 
+def _ratio(value: float | None) -> str:
+    return "–" if value is None else f"{value:.3f}"
+
+
 def _dance(args: argparse.Namespace) -> tuple[dict, str]:
     from hmpc import choreography
     from hmpc.dance import dance
@@ -189,7 +193,8 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
     status = s["fall"] if s["fell"] else ("interrupted" if s["interrupted"] else "danced to the end")
     lines = [
         f"{choreo.name} on {robot.name}: {status}",
-        f"  sim time {s['sim_time']:.3f} s, wall {s['wall_time']:.1f} s, real-time factor {s['rtf']:.3f}",
+        f"  sim time {s['sim_time']:.3f} s, wall {s['wall_time']:.1f} s, real-time factor {_ratio(s['rtf'])} "
+        f"(after a start-up of {s['startup_s']:.1f} s)",
         f"  CoM tracking RMS {_metres(s['com_rms_err'])} ({_metres(s['com_rms_err_cd'])} from the CD-MPC's plan), "
         f"ZMP in support {100 * (s['zmp_in_support'] or 0):.1f} %",
         f"  |L| peak: reference {s['L_peak']['reference']:.2f}, CD-MPC {s['L_peak']['cd']:.2f}, "

@@ -13,7 +13,9 @@ The run writes into its folder:
   contact — and every solve (kind, start time, solve time, iterations, success). Written
   also when the run is interrupted or the robot falls, with what was logged so far.
 * ``summary.json``: the figures of DESIGN §10 (fell, sim_time, wall_time, rtf,
-  com_rms_err, L_peak, timing, n_cd_solves, n_wb_solves, deadline_misses, ...), and
+  com_rms_err, L_peak, timing, n_cd_solves, n_wb_solves, deadline_misses, ...); wall_time
+  and rtf time the control loop, startup_s the start-up before it (building the solvers,
+  compiling their generated C on a machine's first run, the first solves); and
   com_rms_err_cd: the CoM's RMS distance from the CD-MPC's plan (com_rms_err, from the
   choreography's, includes the key frames' shifts by timing adaptation).
 """
@@ -67,6 +69,7 @@ def dance(robot: Robot, choreo, out: Path, duration: float | None = None, option
     pacer = None
     rec, fell, reason, interrupted = RunRecorder(), False, "", False
     wall0 = time.perf_counter()
+    loop0 = None  # when start-up ended: the first cycle's update builds the solvers (a first run compiles them)
     bar = _Progress(n_cycles, enabled=progress)
     try:
         for i in range(n_cycles):
@@ -76,6 +79,9 @@ def dance(robot: Robot, choreo, out: Path, duration: float | None = None, option
                 pacer.wait(t)
             state = sim.state()
             driver.update(t, state)
+            if loop0 is None:
+                loop0 = time.perf_counter()
+                bar.restart()
             cmd = driver.command(t, state)
             _record(rec, t, state, cmd, ctrl, sim)
             sim.step(cmd.tau)
@@ -90,7 +96,8 @@ def dance(robot: Robot, choreo, out: Path, duration: float | None = None, option
         if driver is not ctrl:
             driver.close()
         bar.close()
-        wall = time.perf_counter() - wall0
+        end = time.perf_counter()
+        startup, wall = ((loop0 or end) - wall0), (end - loop0 if loop0 is not None else 0.0)
         raw = rec.arrays()
         arrays = raw | derive_signals(raw, rec.plans, deriver, ctrl.cd, ctrl.wb.layout, table)
         records = ctrl.records
@@ -103,7 +110,7 @@ def dance(robot: Robot, choreo, out: Path, duration: float | None = None, option
         }
         log_path = out / "log.npz"
         np.savez_compressed(log_path, **arrays)
-        summary = _summary(arrays, ctrl, robot, choreo, mode, fell, reason, interrupted, wall)
+        summary = _summary(arrays, ctrl, robot, choreo, mode, fell, reason, interrupted, wall, startup)
         if pacer is not None:
             summary["realtime"] = {"speed": speed, "late_cycles": pacer.late_cycles, "max_lag_s": pacer.max_lag,
                                    "skipped_turns": driver.skipped_turns}
@@ -122,7 +129,7 @@ def _record(rec: RunRecorder, t: float, state, cmd, ctrl: HybridController, sim:
 
 
 def _summary(arrays: dict, ctrl: HybridController, robot: Robot, choreo, mode: str, fell: bool, reason: str,
-             interrupted: bool, wall: float) -> dict:
+             interrupted: bool, wall: float, startup: float) -> dict:
     t = arrays.get("t", np.zeros(0))
     sim_time = float(t[-1] - t[0] + 0.001) if len(t) else 0.0
     kinds = arrays["solve_kind"]
@@ -149,7 +156,9 @@ def _summary(arrays: dict, ctrl: HybridController, robot: Robot, choreo, mode: s
         "choreography": choreo.name, "robot": robot.name,
         "robot_meta": str(robot.meta.path) if robot.meta.path else None, "mode": mode,
         "fell": fell, "fall": reason, "interrupted": interrupted,
-        "sim_time": sim_time, "wall_time": wall, "rtf": sim_time / wall if wall > 0 else None,
+        # wall_time: the control loop after start-up (startup_s: building the solvers, compiling them on a
+        # machine's first run, and the first solves)
+        "sim_time": sim_time, "wall_time": wall, "rtf": sim_time / wall if wall > 0 else None, "startup_s": startup,
         # against the choreography's clock (which the CD-MPC's timing adaptation shifts), and against the CD-MPC
         "com_rms_err": rms("com", "ref_com"), "com_rms_err_cd": rms("com", "cd_com"),
         "zmp_in_support": in_support,
@@ -168,6 +177,13 @@ class _Progress:
     def __init__(self, total: int, enabled: bool):
         self.total, self.enabled, self.last = total, enabled, -1
         self.tty = sys.stderr.isatty()
+        self.start = time.perf_counter()
+        if enabled:
+            print("  starting: building the solvers (a first run on a machine compiles them, a few minutes)",
+                  file=sys.stderr, flush=True)
+
+    def restart(self) -> None:
+        """Measure the rate from now (start-up over)."""
         self.start = time.perf_counter()
 
     def update(self, done: int) -> None:

@@ -175,6 +175,8 @@ def test_dances_the_first_seconds_of_the_builtin_dance(tmp_path, robot):
     log = np.load(result.log_path)
     assert s["com_rms_err_cd"] == pytest.approx(np.sqrt(np.mean(np.sum((log["com"] - log["cd_com"]) ** 2, 1))))
     assert s["com_rms_err_cd"] < 0.05
+    # the loop's wall time leaves out the start-up (solvers built, first solves)
+    assert s["startup_s"] > 0 and s["rtf"] == pytest.approx(s["sim_time"] / s["wall_time"])
 
 
 @pytest.mark.slow
@@ -191,7 +193,8 @@ def test_realtime_mode_solves_on_threads_against_the_wall_clock(tmp_path, robot)
     result = dance(robot, choreo, tmp_path / "rt", duration=0.1, progress=False, mode="realtime")
     s, log = result.summary, np.load(result.log_path)
     assert s["mode"] == "realtime" and not s["fell"]
-    assert s["realtime"]["speed"] == 1.0 and s["wall_time"] >= 0.1  # never ahead of the clock
+    # never ahead of the clock: cycles 1 to 99 are paced (cycle 0 is the start-up, its solve applied at once)
+    assert s["realtime"]["speed"] == 1.0 and s["wall_time"] >= 0.098
     wb = log["solve_kind"] == "wb"
     # every 4 ms a thread takes its turn or the turn is skipped (counted as a deadline miss)
     assert wb.sum() + s["realtime"]["skipped_turns"] >= 0.1 / 0.004
