@@ -528,10 +528,12 @@ def _dominant(b: dict) -> str:
     cd, wb = b["cd"], b["wb"]
 
     def solver(d: dict) -> str:
+        rest = d["line_search_and_rest_ms_est"]  # what the separately timed parts leave: can come out below 0
+        rest_text = f"~{rest:.1f} ms" if rest >= 0.05 else "within the estimates' error"
         return (f"model Jacobians ~{d['linearizations_ms_est']:.1f} ms ({d['linearization_ms']:.2f} ms a horizon), "
                 f"dense algebra (Gauss-Newton products, Riccati) ~{d['algebra_ms_est']:.1f} ms "
                 f"({d['algebra_ms']:.2f} ms an iteration), line search (rollout {d['rollout_ms']:.2f} ms) and the "
-                f"rest ~{d['line_search_and_rest_ms_est']:.1f} ms")
+                f"rest {rest_text}")
 
     return (f"CD-MPC: {cd['solver_ms_mean']:.1f} ms a solve = {cd['iterations_mean']:.1f} iterations x "
             f"{cd['ms_per_iteration']:.2f} ms: {solver(cd)}; besides, {cd['solver_builds']} solver build(s) for "

@@ -296,13 +296,15 @@ def resolve_choreography(spec: str | Path | None) -> Path:
     """The file of a CHOREO argument: a built-in name, a project YAML or a Choreonoid .pseq."""
     text = BUILTIN_DANCE if spec is None else str(spec)
     path = Path(text)
-    if path.suffix in (".yaml", ".yml", ".pseq") or path.exists():
+    if spec is not None and (path.suffix in (".yaml", ".yml", ".pseq") or path.is_file()):
         if not path.is_file():
             raise InputError(path, "no such choreography file")
         return path
     builtin = choreography_dir() / f"{text}.yaml"
-    if builtin.is_file():
+    if builtin.is_file():  # a built-in name, also where a folder of that name is in the working directory
         return builtin
+    if path.is_dir():
+        raise InputError(path, "a folder, not a choreography file")
     raise InputError(None, f"unknown choreography {text!r} (built-in: {', '.join(builtin_choreographies())}; "
                            "or give a .yaml or .pseq file)")
 

@@ -264,6 +264,16 @@ def test_unknown_choreography_name():
     assert_bad_input(hmpc("choreo", "info", "no_such_dance"), "unknown choreography")
 
 
+def test_a_folder_named_like_a_builtin_does_not_shadow_it(tmp_path, monkeypatch):
+    (tmp_path / "dance").mkdir()  # e.g. the output folder of an earlier run
+    (tmp_path / "steps").mkdir()
+    monkeypatch.chdir(tmp_path)
+    builtin = choreography.choreography_dir() / "dance.yaml"
+    assert choreography.resolve_choreography("dance") == builtin == choreography.resolve_choreography(None)
+    with pytest.raises(InputError, match="a folder, not a choreography file"):
+        choreography.resolve_choreography("steps")
+
+
 def test_documented_example_loads(tmp_path, robot):
     from conftest import REPO
 
