@@ -173,6 +173,15 @@ def _ratio(value: float | None) -> str:
     return "–" if value is None else f"{value:.3f}"
 
 
+def _pace_line(rt: dict, cycles: int) -> str:
+    """How well a realtime run kept to the wall clock (`Pacer`'s counts)."""
+    line = (f"  realtime at speed {rt['speed']:g}: at most {1e3 * rt['max_lag_s']:.0f} ms (simulation time) behind "
+            f"the clock, {rt['late_cycles']} of {cycles} cycles late by over 1 ms of wall time")
+    if rt["max_lag_s"] > 0.1:
+        line += "; this machine did not keep pace at this speed (a lower --speed does)"
+    return line
+
+
 def _dance(args: argparse.Namespace) -> tuple[dict, str]:
     from hmpc import choreography
     from hmpc.dance import dance
@@ -205,6 +214,10 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
         if t["mean_ms"] is not None:
             lines.append(f"  {kind.upper()}-MPC solve: mean {t['mean_ms']:.1f} ms, max {t['max_ms']:.1f} ms "
                          f"({s[f'n_{kind}_solves']} solves)")
+    lines.append(f"  deadline misses: {s['deadline_misses']} of {s['n_wb_solves']} WB-MPC solves "
+                 f"(deadline {s['deadline_ms']:.0f} ms), solve failures: {s['solve_failures']}")
+    if "realtime" in s:
+        lines.append(_pace_line(s["realtime"], round(s["sim_time"] * 1000)))
     lines.append(f"  wrote {result.summary_path} and {result.log_path}")
     s = dict(s, files=[str(result.summary_path), str(result.log_path)])
     _studies(args, robot, out, s, lines)

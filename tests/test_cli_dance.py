@@ -43,3 +43,13 @@ def test_watch_without_a_display_is_bad_input(tmp_path, monkeypatch):
     run = tmp_path / "run"
     assert hmpc("dance", "part1", "--duration", "0.02", "--out", run, "--quiet", "--no-figures").code == 0
     assert_bad_input(hmpc("plot", run, "--watch"), "display")
+
+
+def test_dance_reports_deadlines_and_how_a_realtime_run_kept_pace(tmp_path):
+    run = tmp_path / "rt"
+    res = hmpc("dance", "part1", "--duration", "0.04", "--mode", "realtime", "--speed", "0.5", "--out", run,
+               "--quiet", "--no-figures")
+    assert res.code == 0, res.stderr
+    s = json.loads((run / "summary.json").read_text())
+    assert f"deadline misses: {s['deadline_misses']} of {s['n_wb_solves']} WB-MPC solves" in res.stdout
+    assert f"realtime at speed 0.5: at most {1e3 * s['realtime']['max_lag_s']:.0f} ms" in res.stdout
