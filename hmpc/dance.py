@@ -179,7 +179,7 @@ class _Progress:
         self.tty = sys.stderr.isatty()
         self.start = time.perf_counter()
         if enabled:
-            print("  starting: building the solvers (a first run on a machine compiles them, a few minutes)",
+            print("  starting: building the solvers (the first run on a machine also compiles them)",
                   file=sys.stderr, flush=True)
 
     def restart(self) -> None:
