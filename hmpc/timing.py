@@ -7,9 +7,10 @@ import time
 from collections.abc import Callable
 
 
-def threads_speedup(make: Callable[[], Callable[[], object]], n: int = 10, repeat: int = 5) -> dict:
+def threads_speedup(make: Callable[[], Callable[[], object]], n: int = 10, repeat: int = 15) -> dict:
     """2n calls of make()'s solve function one after the other vs n on each of two threads at once (each
-    thread with its own solve function from `make`); best of `repeat`; ratio and CPU/wall of the threaded round."""
+    thread with its own solve function from `make`); best of `repeat` rounds (spread over seconds, so a burst of
+    other load on a shared host does not decide it); ratio and CPU/wall of the threaded round."""
     solves = [make(), make()]
 
     def run(i: int, count: int) -> None:
