@@ -97,7 +97,8 @@ def dance(robot: Robot, choreo, out: Path, duration: float | None = None, option
             driver.close()
         bar.close()
         end = time.perf_counter()
-        startup, wall = ((loop0 or end) - wall0), (end - loop0 if loop0 is not None else 0.0)
+        loop_start = end if loop0 is None else loop0
+        startup, wall = loop_start - wall0, end - loop_start
         raw = rec.arrays()
         arrays = raw | derive_signals(raw, rec.plans, deriver, ctrl.cd, ctrl.wb.layout, table)
         records = ctrl.records
