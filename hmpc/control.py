@@ -50,17 +50,20 @@ class InverseDynamics:
         self.sole_frames = {side: self.model.getFrameId(robot.meta.feet[side].frame) for side in SIDES}
         self.damping = np.array(self.model.damping[6:])
         self.limit = robot.torque_limit
+        self.sole_joints = {side: self.model.frames[fid].parentJoint for side, fid in self.sole_frames.items()}
+        self._fext = pin.StdVec_Force()  # reused every cycle: only the soles' joints ever carry a force
+        self._fext.extend(pin.Force.Zero() for _ in range(self.model.njoints))
 
-    def external_forces(self, wrenches: dict[str, Wrench]) -> list:
-        """pinocchio external forces (one per joint, joint frame) of the foot wrenches.
-        Needs the frame placements of the current configuration."""
-        m, d = self.model, self.data
-        fext = [pin.Force.Zero() for _ in range(m.njoints)]
+    def external_forces(self, wrenches: dict[str, Wrench]) -> pin.StdVec_Force:
+        """pinocchio external forces (one per joint, joint frame) of the foot wrenches; the returned vector
+        is overwritten by the next call. Needs the frame placements of the current configuration."""
+        d, fext = self.data, self._fext
+        for joint in self.sole_joints.values():
+            fext[joint] = pin.Force.Zero()
         for side, w in wrenches.items():
-            fid = self.sole_frames[side]
+            fid, joint = self.sole_frames[side], self.sole_joints[side]
             p = d.oMf[fid].translation
             world = pin.Force(np.asarray(w.force, float), np.asarray(w.moment, float) + cross3(p, w.force))
-            joint = m.frames[fid].parentJoint
             fext[joint] = fext[joint] + d.oMi[joint].actInv(world)
         return fext
 
@@ -72,8 +75,8 @@ class InverseDynamics:
         # floating-base rows: RNEA with zero base acceleration gives M_bj ddtheta + h_b - J_b^T f
         acc = np.concatenate([np.zeros(6), ddtheta])
         residual = pin.rnea(m, d, q, v, acc, fext)[:6]
-        mass_matrix = pin.crba(m, d, q)
-        base_acc = np.linalg.solve(np.triu(mass_matrix)[:6, :6] + np.triu(mass_matrix, 1)[:6, :6].T, -residual)
+        m_bb = pin.crba(m, d, q)[:6, :6]  # crba fills the upper triangle
+        base_acc = np.linalg.solve(np.triu(m_bb) + np.triu(m_bb, 1).T, -residual)
         acc[:6] = base_acc
         tau = pin.rnea(m, d, q, v, acc, fext)[6:] + self.damping * state.dtheta
         clipped = np.clip(tau, -self.limit, self.limit)
