@@ -16,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from hmpc.errors import InputError
+from hmpc.fmt import number
 
 if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
     os.environ.setdefault("MUJOCO_GL", "egl")  # headless: offscreen rendering by EGL (read when mujoco is imported)
@@ -165,14 +166,6 @@ def _choreo_import(args: argparse.Namespace) -> tuple[dict, str]:
     return info, "\n".join(lines + [f"  note: {n}" for n in choreo.notes])
 
 
-def _metres(value: float | None) -> str:
-    return "–" if value is None else f"{value:.4f} m"
-
-
-def _ratio(value: float | None) -> str:
-    return "–" if value is None else f"{value:.3f}"
-
-
 def _pace_line(rt: dict, cycles: int) -> str:
     """How well a realtime run kept to the wall clock (`Pacer`'s counts)."""
     line = (f"  realtime at speed {rt['speed']:g}: at most {1e3 * rt['max_lag_s']:.0f} ms (simulation time) behind "
@@ -200,14 +193,15 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
                    mode=args.mode, speed=args.speed)
     s = result.summary
     status = s["fall"] if s["fell"] else ("interrupted" if s["interrupted"] else "danced to the end")
+    peak, zmp = s["L_peak"], s["zmp_in_support"]
     lines = [
         f"{choreo.name} on {robot.name}: {status}",
-        f"  sim time {s['sim_time']:.3f} s, wall {s['wall_time']:.1f} s, real-time factor {_ratio(s['rtf'])} "
+        f"  sim time {s['sim_time']:.3f} s, wall {s['wall_time']:.1f} s, real-time factor {number(s['rtf'], 3)} "
         f"(after a start-up of {s['startup_s']:.1f} s)",
-        f"  CoM tracking RMS {_metres(s['com_rms_err'])} ({_metres(s['com_rms_err_cd'])} from the CD-MPC's plan), "
-        f"ZMP in support {100 * (s['zmp_in_support'] or 0):.1f} %",
-        f"  |L| peak: reference {s['L_peak']['reference']:.2f}, CD-MPC {s['L_peak']['cd']:.2f}, "
-        f"WB-MPC {s['L_peak']['wb']:.2f}, measured {s['L_peak']['measured']:.2f} kg m^2/s",
+        f"  CoM tracking RMS {number(s['com_rms_err'], 4, ' m')} ({number(s['com_rms_err_cd'], 4, ' m')} from the "
+        f"CD-MPC's plan), ZMP in support {number(None if zmp is None else 100 * zmp, 1, ' %')}",
+        f"  |L| peak: reference {number(peak['reference'], 2)}, CD-MPC {number(peak['cd'], 2)}, "
+        f"WB-MPC {number(peak['wb'], 2)}, measured {number(peak['measured'], 2)} kg m^2/s",
     ]
     for kind in ("cd", "wb"):
         t = s["timing"][kind]
@@ -220,7 +214,10 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
         lines.append(_pace_line(s["realtime"], round(s["sim_time"] * 1000)))
     lines.append(f"  wrote {result.summary_path} and {result.log_path}")
     s = dict(s, files=[str(result.summary_path), str(result.log_path)])
-    _studies(args, robot, out, s, lines)
+    if s["sim_time"] > 0:
+        _studies(args, robot, out, s, lines)
+    else:
+        lines.append("  no figures: the run stopped before its first control cycle")
     return s, "\n".join(lines)
 
 

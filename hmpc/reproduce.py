@@ -25,6 +25,7 @@ from pathlib import Path
 
 from hmpc import bench, choreography
 from hmpc.dance import dance
+from hmpc.fmt import number
 from hmpc.report import draw_run, timing_table
 from hmpc.robot import Robot
 
@@ -108,12 +109,6 @@ def _mpc_figures(mpc: dict) -> dict:
             "seconds": mpc["seconds"], "dominant": mpc["breakdown"]["summary"]}
 
 
-def _fmt(value, digits: int = 1, unit: str = "") -> str:
-    if value is None:
-        return "–"
-    return f"{value:.{digits}f}{unit}"
-
-
 def readme(study: dict) -> str:
     """results/README.md: what was run where, and our figures beside the paper's."""
     m = study["machine"]
@@ -141,9 +136,10 @@ def readme(study: dict) -> str:
         ref, cd, wb = peak["reference"], peak["cd"], peak["wb"]
         lines.append(
             f"| {part} | {'fell: ' + s['fall'] if s['fell'] else 'to the end'} | {s['sim_time']:.2f} | "
-            f"{_fmt(s['rtf'], 3)} | {_fmt(s['com_rms_err'], 3)} | {_fmt(100 * (s['zmp_in_support'] or 0), 1)} % | "
-            f"{_fmt(ref, 1)} / {_fmt(cd, 1)} / {_fmt(wb, 1)} / {_fmt(peak['measured'], 1)} | "
-            f"{_fmt(cd / ref if ref else None, 2)} (paper: attenuated) | {'yes' if ref and wb < ref else 'no'} |")
+            f"{number(s['rtf'], 3)} | {number(s['com_rms_err'], 3)} | "
+            f"{number(100 * (s['zmp_in_support'] or 0), 1)} % | "
+            f"{number(ref, 1)} / {number(cd, 1)} / {number(wb, 1)} / {number(peak['measured'], 1)} | "
+            f"{number(cd / ref if ref else None, 2)} (paper: attenuated) | {'yes' if ref and wb < ref else 'no'} |")
     lines += ["", "Figures per part: `<part>/footsteps.png`, `<part>/com_zmp.png` (Fig. 8), "
               "`<part>/angular_momentum.png` (Fig. 9), `<part>/joint_tracking.png`, `<part>/solve_times.png`, "
               "`<part>/strip.png` (Fig. 1). Each part's `log.npz` (every signal at 1 kHz, tens of MB) is written "
@@ -157,14 +153,14 @@ def readme(study: dict) -> str:
         rows = [r for run in study["runs"].values() for r in run["timing"] if r["mpc"].startswith(label[:2])]
         means = [r["mean_ms"] for r in rows if r["mean_ms"] is not None]
         maxes = [r["max_ms"] for r in rows if r["max_ms"] is not None]
-        ours = f"{_fmt(sum(means) / len(means) if means else None)} / {_fmt(max(maxes) if maxes else None)}"
+        ours = f"{number(sum(means) / len(means) if means else None)} / {number(max(maxes) if maxes else None)}"
         lines.append(f"| {label} | {paper['iterations']} | {ours} | {paper['mean_ms']:.0f} / {paper['max_ms']:.0f} |")
     mpc = study["mpc"]
     if "cd" in mpc and "wb" in mpc:
         lines += ["", "Warm-started along the dance on an otherwise idle loop (`bench/mpc.json`):", "",
-                  f"- CD-MPC: mean {_fmt(mpc['cd'].get('mean_ms'))} ms, max {_fmt(mpc['cd'].get('max_ms'))} ms",
-                  f"- WB-MPC: mean {_fmt(mpc['wb'].get('mean_ms'))} ms, max {_fmt(mpc['wb'].get('max_ms'))} ms",
-                  f"- two solves on two threads: {_fmt(mpc.get('threads_speedup'), 2)}x faster than in turn",
+                  f"- CD-MPC: mean {number(mpc['cd'].get('mean_ms'))} ms, max {number(mpc['cd'].get('max_ms'))} ms",
+                  f"- WB-MPC: mean {number(mpc['wb'].get('mean_ms'))} ms, max {number(mpc['wb'].get('max_ms'))} ms",
+                  f"- two solves on two threads: {number(mpc.get('threads_speedup'), 2)}x faster than in turn",
                   f"- where the time goes: {mpc['dominant']}"]
     lines += ["", "## Solver comparison", "",
               "`bench/solvers.md` and `bench/solvers.png`: the same CD-MPC and WB-MPC instances solved to "
@@ -173,7 +169,7 @@ def readme(study: dict) -> str:
               "| problem | solver | median / max [ms] | iterations | cost gap | max defect |",
               "|---|---|---|---|---|---|"]
     for r in study["solvers"]:
-        lines.append(f"| {r['problem']} | {r['solver']} | {_fmt(r['time_ms_median'])} / {_fmt(r['time_ms_max'])} | "
-                     f"{_fmt(r['iterations_median'], 0)} | {r['cost_rel_gap']:.1e} | {r['max_defect']:.1e} |")
+        lines.append(f"| {r['problem']} | {r['solver']} | {number(r['time_ms_median'])} / {number(r['time_ms_max'])} | "
+                     f"{number(r['iterations_median'], 0)} | {r['cost_rel_gap']:.1e} | {r['max_defect']:.1e} |")
     lines.append("")
     return "\n".join(lines)

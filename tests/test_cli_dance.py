@@ -53,3 +53,18 @@ def test_dance_reports_deadlines_and_how_a_realtime_run_kept_pace(tmp_path):
     s = json.loads((run / "summary.json").read_text())
     assert f"deadline misses: {s['deadline_misses']} of {s['n_wb_solves']} WB-MPC solves" in res.stdout
     assert f"realtime at speed 0.5: at most {1e3 * s['realtime']['max_lag_s']:.0f} ms" in res.stdout
+
+
+def test_ctrl_c_during_start_up_exits_130_with_an_empty_summary(tmp_path, monkeypatch, capsys):
+    from hmpc.cli import main
+    from hmpc.mpc.hybrid import HybridController
+
+    def interrupted(self, t, state):  # Ctrl-C while the solvers are built (a first run compiles them)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(HybridController, "update", interrupted)
+    assert main(["dance", "part1", "--duration", "0.1", "--out", str(tmp_path / "run"), "--quiet"]) == 130
+    out = capsys.readouterr().out
+    assert "interrupted" in out and "no figures: the run stopped before its first control cycle" in out
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["interrupted"] and summary["sim_time"] == 0.0 and summary["rtf"] is None
