@@ -15,7 +15,7 @@ import traceback
 from collections.abc import Callable
 from pathlib import Path
 
-from hmpc.errors import InputError
+from hmpc.errors import InputError, output_folder
 from hmpc.fmt import number
 
 if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
@@ -188,7 +188,7 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
     robot = Robot.load(args.robot)
     choreo = choreography.load(args.choreo, robot)
     options = HybridOptions.debug() if args.debug else HybridOptions()
-    out = Path(args.out)
+    out = output_folder(args.out)
     result = dance(robot, choreo, out, duration=args.duration, options=options, progress=not args.quiet,
                    mode=args.mode, speed=args.speed)
     s = result.summary
@@ -270,7 +270,7 @@ def _reproduce(args: argparse.Namespace) -> tuple[dict, str]:
         raise InputError(None, "--seconds must be a positive number of seconds")
     if args.instances < 1:
         raise InputError(None, "--instances must be at least 1")
-    out = Path(args.out)
+    out = output_folder(args.out)
     options = ReproduceOptions(seconds=args.seconds, instances=args.instances, strip=not args.no_strip,
                                video=args.video)
     study = reproduce(out, options, progress=not args.quiet)
@@ -311,7 +311,8 @@ def _bench_solvers(args: argparse.Namespace) -> tuple[dict, str]:
     robot = Robot.load(args.robot)
     choreo = choreography.load(args.choreo, robot)
     problems = ("cd", "wb") if args.problem is None else (args.problem,)
-    result = bench.bench_solvers(robot, choreo, problems=problems, instances=args.instances, out=Path(args.out),
+    out = output_folder(args.out)
+    result = bench.bench_solvers(robot, choreo, problems=problems, instances=args.instances, out=out,
                                  cd_start=args.cd_start)
     return result, bench.solvers_text(result)
 
@@ -324,7 +325,7 @@ def _bench_mpc(args: argparse.Namespace) -> tuple[dict, str]:
         raise InputError(None, "--seconds must be a positive number of seconds")
     robot = Robot.load(args.robot)
     choreo = choreography.load(args.choreo, robot)
-    result = bench.bench_mpc(robot, choreo, seconds=args.seconds, out=Path(args.out))
+    result = bench.bench_mpc(robot, choreo, seconds=args.seconds, out=output_folder(args.out))
     return result, bench.mpc_text(result)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 
@@ -15,3 +16,18 @@ class InputError(Exception):
         self.path = None if path is None else str(path)
         self.problem = " ".join(str(problem).split())
         super().__init__(f"{self.path}: {self.problem}" if self.path else self.problem)
+
+
+def output_folder(path: str | Path) -> Path:
+    """`path` as a folder a command writes into, created where missing: checked before the work starts,
+    so a bad --out costs nothing. An InputError names it where it cannot be."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise InputError(path, "exists and is not a folder") from None
+    except OSError as exc:
+        raise InputError(path, f"cannot create the output folder: {exc.strerror}") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise InputError(path, "the output folder is not writable")
+    return path

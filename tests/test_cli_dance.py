@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 from cli import assert_bad_input, hmpc
 
 FIGURES = ("footsteps.png", "com_zmp.png", "angular_momentum.png", "joint_tracking.png", "solve_times.png")
@@ -68,3 +69,13 @@ def test_ctrl_c_during_start_up_exits_130_with_an_empty_summary(tmp_path, monkey
     assert "interrupted" in out and "no figures: the run stopped before its first control cycle" in out
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["interrupted"] and summary["sim_time"] == 0.0 and summary["rtf"] is None
+
+
+@pytest.mark.parametrize("command", [("dance", "--duration", "0.01"), ("bench", "mpc", "--seconds", "0.1"),
+                                     ("bench", "solvers"), ("reproduce",)])
+def test_an_output_folder_that_cannot_be_is_bad_input_before_any_work(tmp_path, command):
+    a_file = tmp_path / "taken"
+    a_file.write_text("")
+    assert_bad_input(hmpc(*command, "--out", a_file), str(a_file), "exists and is not a folder")
+    beneath_a_file = a_file / "run"
+    assert_bad_input(hmpc(*command, "--out", beneath_a_file), str(beneath_a_file), "cannot create the output folder")
