@@ -33,6 +33,7 @@ from formulations.centroidal import X as CD_X
 from formulations.centroidal import rpy_matrix, solve3
 from formulations.common import Field, layout_slices, rotation_exp, rotation_log
 from formulations.whole_body import wb_mpc_models
+from hmpc.codegen import BatchFunction
 from hmpc.mpc.cd import CDPlan, CentroidalMPC
 from hmpc.ocp import OCP
 from hmpc.reference import ReferenceMotion
@@ -181,9 +182,11 @@ class WholeBodyMPC:
         return t0 + self.options.dt * np.arange(self.options.horizon + 1)
 
     @cached_property
-    def _targets(self) -> ca.Function:
-        """`stage_targets` mapped over the horizon's stage times (an SX Function: CasADi's virtual machine)."""
-        return stage_targets(self.cd.evaluate, self.mass).map(self.options.horizon + 1)
+    def _targets(self) -> BatchFunction:
+        """`stage_targets` at the horizon's stage times, as generated C (cached; a tenth of the time CasADi's
+        virtual machine takes, and called without the GIL): a row of `TARGET_IN` per stage time -> one of
+        `TARGET_OUT`."""
+        return BatchFunction(stage_targets(self.cd.evaluate, self.mass), batch=self.options.horizon + 1)
 
     def problem(self, t0: float, state: RobotState, plan: CDPlan) -> WBProblem:
         """The OCP of the solve starting at t0 [s] from `state`, tracking `plan` (see the module docstring)."""
@@ -197,7 +200,7 @@ class WholeBodyMPC:
         columns = np.concatenate([plan.xs[k], plan.xs[k + 1], plan.us[k], contact, (t - plan.times[k])[:, None],
                                   cen.inertia.reshape(-1, 9), cen.L_hat, rate[:, None],
                                   np.broadcast_to(r_bar.ravel(), (n + 1, 9))], 1)
-        out = np.asarray(self._targets(columns.T)).T
+        out = self._targets(columns)[0]
         values = {name: out[:, TARGET_OUT[name]] for name in TARGET_OUT if not name.startswith("foot_rotation")}
         values |= {"joint_angle": wb.theta, "joint_velocity": rate[:, None] * wb.dtheta}
         stage_refs = lay.reference(values)  # every stage time; the terminal keeps the prefix it has
