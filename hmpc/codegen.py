@@ -108,15 +108,17 @@ class CFunction:
 
     Inputs are numpy arrays holding the dense input in column-major order (so an
     (n, k) C-ordered array passes a k x n CasADi matrix without a copy); outputs come
-    back dense, shaped like the CasADi outputs. ctypes releases the GIL during the
-    call, so calls on several threads run in parallel. Work arrays are allocated per
+    back dense, shaped like the CasADi outputs. With `release_gil` (the default) ctypes
+    releases the GIL during the call, so calls on several threads run in parallel;
+    without, a call of a few microseconds does not hand the GIL to a busy thread and then
+    wait up to a switch interval (5 ms) to take it back. Work arrays are allocated per
     call, which makes an instance safe to share between threads.
     """
 
-    def __init__(self, library: Path, fn: ca.Function):
+    def __init__(self, library: Path, fn: ca.Function, release_gil: bool = True):
         import ctypes
 
-        self._lib = ctypes.CDLL(str(library))
+        self._lib = (ctypes.CDLL if release_gil else ctypes.PyDLL)(str(library))
         name = fn.name()
         self._fn = getattr(self._lib, name)
         self._fn.restype = ctypes.c_int
@@ -179,11 +181,11 @@ class BatchFunction:
     samples go through in batches, the last one padded.
     """
 
-    def __init__(self, fn: ca.Function, batch: int = 1000, name: str | None = None):
+    def __init__(self, fn: ca.Function, batch: int = 1000, name: str | None = None, release_gil: bool = True):
         mapped = fn.map(batch)
         lib = compile_functions([mapped], name or f"batch_{fn.name()}")
         self.compile_s = lib.compile_s
-        self.call = CFunction(lib.library, mapped)
+        self.call = CFunction(lib.library, mapped, release_gil)
         self.batch = batch
         self.shapes = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
 

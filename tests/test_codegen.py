@@ -49,12 +49,13 @@ def test_a_second_process_compiles_nothing(tmp_path):
     assert times[0] > 0.0 and times[1] == 0.0
 
 
-def test_batch_function_matches_per_sample(tmp_path, monkeypatch):
+@pytest.mark.parametrize("release_gil", [True, False])
+def test_batch_function_matches_per_sample(tmp_path, monkeypatch, release_gil):
     monkeypatch.setenv("HMPC_CACHE", str(tmp_path))
     f, _ = _functions()
     x = ca.SX.sym("x", 3)
     h = ca.Function("h", [x], [ca.sin(x), ca.mtimes(x, x.T)])
-    batch = BatchFunction(h, batch=8)
+    batch = BatchFunction(h, batch=8, release_gil=release_gil)
     xs = np.random.default_rng(1).normal(size=(21, 3))  # not a multiple of the batch
     vec, mat = batch(xs)
     assert vec.shape == (21, 3) and mat.shape == (21, 3, 3)

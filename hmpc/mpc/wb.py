@@ -184,9 +184,10 @@ class WholeBodyMPC:
     @cached_property
     def _targets(self) -> BatchFunction:
         """`stage_targets` at the horizon's stage times, as generated C (cached; a tenth of the time CasADi's
-        virtual machine takes, and called without the GIL): a row of `TARGET_IN` per stage time -> one of
-        `TARGET_OUT`."""
-        return BatchFunction(stage_targets(self.cd.evaluate, self.mass), batch=self.options.horizon + 1)
+        virtual machine takes): a row of `TARGET_IN` per stage time -> one of `TARGET_OUT`. It keeps the GIL:
+        released for its 20 us, a realtime WB-MPC thread could wait a switch interval to take it back."""
+        return BatchFunction(stage_targets(self.cd.evaluate, self.mass), batch=self.options.horizon + 1,
+                             release_gil=False)
 
     def problem(self, t0: float, state: RobotState, plan: CDPlan) -> WBProblem:
         """The OCP of the solve starting at t0 [s] from `state`, tracking `plan` (see the module docstring)."""
