@@ -7,7 +7,8 @@
   FAMILY_dynamics, FAMILY_output (the stage model), FAMILY_terminal_output (the terminal model) and the DDP's
   functions of them, exactly those `hmpc.solvers.ddp.compiled` builds and `CDDP` compiles (renamed; the
   Jacobians of the linearizations sparse, everything else dense): FAMILY_linearization, FAMILY_rollout,
-  FAMILY_terminal_linearization, FAMILY_terminal_cost;
+  FAMILY_terminal_linearization, FAMILY_terminal_cost; and beside the WB-MPC's models wb_stage_targets, the
+  targets of its problems from a CD-MPC plan (`hmpc.mpc.wb.stage_targets`);
 - `hmpc_models.h` (CasADi's declarations of every function, their input and output sizes, the model sizes,
   a table `hmpc_functions` of them) and `hmpc_models.c` (that table);
 - `ddp.c`, `ddp.h`: the DDP solver of `hmpc.solvers.cddp`, which takes the generated functions as pointers;
@@ -42,6 +43,8 @@ import casadi as ca
 import numpy as np
 
 from hmpc.errors import InputError
+from hmpc.mpc.cd import interval_evaluator
+from hmpc.mpc.wb import TARGET_IN, stage_targets
 from hmpc.ocp import OCP, StageModel, TerminalModel
 from hmpc.robot import Robot
 from hmpc.solvers.ddp import DDP, DDPOptions, compiled
@@ -66,6 +69,7 @@ _IO = {
     "dynamics": (("x", "u", "p"), ("x_next",)),
     "output": (("x", "u", "p"), ("y",)),
     "terminal_output": (("x", "p"), ("y",)),
+    "stage_targets": (("in",), ("targets",)),
 }
 _DOC = {
     "dynamics": "x+ = F(x, u, p): the stage dynamics",
@@ -77,6 +81,11 @@ _DOC = {
                "x^+ = F(x^, u^, p) - (1 - alpha) d+, cost 1/2 |w .* (y(x^, u^, p) - ref)|^2",
     "terminal_linearization": "r = w .* (y_N - ref) and r_xT = r_x' (sparse)",
     "terminal_cost": "1/2 |w .* (y_N(x, p) - ref)|^2",
+    "stage_targets": "the WB-MPC's targets at one stage time from the CD-MPC plan's interval holding it: in = "
+                     "(x_start[25], x_end[25], u[25], contact[2], elapsed[1], inertia[9], l_hat[3], rate[1], "
+                     "r_bar[9] row-major) -> (CoM position, velocity, L, base angular velocity and rotation, "
+                     "then per foot, left first: force, moment, position, velocity, angular velocity, "
+                     "rotation[9]; SI, world; hmpc.mpc.wb.stage_targets)",
 }
 
 
@@ -111,6 +120,7 @@ class Family:
     terminal: TerminalModel
     samples: list[Sample]
     sizes: dict[str, int] = field(default_factory=dict)
+    extras: dict[str, ca.Function] = field(default_factory=dict)  # by kind: functions beside the models
 
 
 @dataclass(frozen=True)
@@ -193,9 +203,11 @@ def wb_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
             u[layout.u[f"eta_{side}"]] = rng.normal(scale=5.0, size=3)
         p = layout.parameters(_rotation(rng, 0.2), {side: _rotation(rng, 0.2) for side in FEET})
         samples.append(Sample(x, u, p, p))
+    targets = stage_targets(interval_evaluator(robot.mass), robot.mass)
     sizes = {"NX": stage.nx, "NU": stage.nu, "NP": stage.npar, "NY": stage.ny, "NP_N": terminal.npar,
-             "NY_N": terminal.ny, "N_DOF": layout.n_dof}
-    return Family("wb", stage, terminal, samples, sizes)
+             "NY_N": terminal.ny, "N_DOF": layout.n_dof, "TARGETS_IN": targets.nnz_in(0),
+             "TARGETS_OUT": targets.nnz_out(0)}
+    return Family("wb", stage, terminal, samples, sizes, {"stage_targets": targets})
 
 
 _FAMILY_BUILDERS: dict[str, Callable[[Robot], Family]] = {"cd": cd_family, "wb": wb_family}
@@ -221,7 +233,7 @@ def entries(family: Family) -> list[Entry]:
         "terminal_linearization": term.linearization, "terminal_cost": term.cost,
     }
     out = []
-    for kind, f in fns.items():
+    for kind, f in (fns | family.extras).items():
         name = f"{family.name}_{kind}"
         out.append(Entry(name, kind, family.name, _renamed(f, name, kind)))
     return out
@@ -368,6 +380,8 @@ def _inputs(entry: Entry, fam: Family, s: Sample, rng: np.random.Generator) -> l
     y_n = np.asarray(te.output(s.x, s.p_terminal)).ravel()
     ref_n, w_n = y_n + 0.1 * rng.normal(size=y_n.size), np.asarray(te.weights, dtype=float)
     nx, nu = st.nx, st.nu
+    if entry.kind == "stage_targets":
+        return [_target_column(rng)]
     if entry.kind in ("dynamics", "output"):
         return [s.x, s.u, s.p]
     if entry.kind == "terminal_output":
@@ -379,6 +393,39 @@ def _inputs(entry: Entry, fam: Family, s: Sample, rng: np.random.Generator) -> l
         return [s.x + dx, s.x, s.u, 0.01 * rng.normal(size=nu), 0.01 * rng.normal(size=nu * nx),
                 1e-3 * rng.normal(size=nx), s.p, ref, w, np.array([rng.uniform(0.25, 1.0)])]
     return [s.x, s.p_terminal, ref_n, w_n]  # terminal_linearization, terminal_cost
+
+
+def _target_column(rng: np.random.Generator) -> np.ndarray:
+    """An input of `stage_targets`: a CD-MPC interval of 0.3 to 0.5 s from a state near standing, in a random
+    contact mode (a swing foot moving to its next footstep), a random instant in it, an inertia and L_hat
+    near the reference's, and a tilted R̄."""
+    from formulations import centroidal as cd
+
+    contact = [(1, 1), (1, 0), (0, 1)][rng.integers(3)]
+    x0 = np.zeros(cd.NX)
+    x0[cd.X["p"]] = [0.0, 0.0, 0.9] + rng.normal(scale=0.02, size=3)
+    x0[cd.X["v"]], x0[cd.X["L"]] = rng.normal(scale=0.1, size=3), rng.normal(scale=0.5, size=3)
+    x0[cd.X["t"]], x0[cd.X["base_rot"]] = rng.uniform(0.0, 10.0), rng.normal(scale=0.1, size=3)
+    u = np.zeros(cd.NU)
+    tau = u[cd.U["tau"]] = rng.uniform(0.3, 0.5)
+    x1 = x0 + 0.05 * rng.normal(size=cd.NX)
+    x1[cd.X["t"]] = x0[cd.X["t"]] + tau
+    lam = cd.static_stiffness(0.9, sum(contact))
+    for side, y, c in zip(cd.FEET, (0.1, -0.1), contact):
+        x0[cd.X[f"{side}_pos"]] = [0.0, y, 0.0] + rng.normal(scale=0.02, size=3)
+        x0[cd.X[f"{side}_rpy"]] = rng.normal(scale=0.05, size=3)
+        x1[cd.X[f"{side}_pos"]] = x0[cd.X[f"{side}_pos"]] + (0.0 if c else [0.15, 0.0, 0.0])
+        x1[cd.X[f"{side}_rpy"]] = x0[cd.X[f"{side}_rpy"]] + (0.0 if c else rng.normal(scale=0.1, size=3))
+        if c:
+            u[cd.U[f"{side}_lambda"]] = lam * (1.0 + 0.1 * rng.normal())
+            u[cd.U[f"{side}_r"]], u[cd.U[f"{side}_eta"]] = rng.normal(scale=0.02, size=2), rng.normal(size=3)
+    parts = {"x_start": x0, "x_end": x1, "u": u, "contact": contact, "elapsed": rng.uniform(0.0, tau),
+             "inertia": np.diag([8.0, 7.0, 2.0]) + _sym(rng, 0.3), "l_hat": rng.normal(scale=0.5, size=3),
+             "rate": rng.uniform(0.8, 1.2), "r_bar": _rotation(rng, 0.2)}
+    col = np.zeros(TARGET_IN["r_bar"].stop)
+    for name, value in parts.items():
+        col[TARGET_IN[name]] = np.ravel(value)  # R̄ row-major, as WholeBodyMPC.problem passes it
+    return col
 
 
 def _numbers(values: np.ndarray) -> str:

@@ -138,7 +138,27 @@ def test_full_default_tree_cold_build(robot, tmp_path):
     """The whole tree of the default robot (CD and WB): cold `make -j test` within 3 minutes, then cached."""
     res = write_tree(robot, tmp_path / "tree")
     print(f"cold build of the full tree: {res.compile_s:.1f} s\n{res.log}")
-    assert res.functions == [f"{fam}_{k}" for fam in ("cd", "wb") for k in KINDS]
+    assert res.functions == [f"{fam}_{k}" for fam in ("cd", "wb") for k in KINDS] + ["wb_stage_targets"]
     assert 0 < res.compile_s <= 180.0
-    assert "passed: 16 of 16 checks passed" in res.log
+    assert "passed: 17 of 17 checks passed" in res.log
     assert write_tree(robot, tmp_path / "tree").compile_s == 0.0
+
+
+def test_the_trees_wb_targets_are_the_controllers(robot):
+    """wb_stage_targets of the tree is the function the WB-MPC builds its problems with (same values at the
+    tree's reference inputs), so a deployment computes the same targets."""
+    import numpy as np
+
+    from hmpc import choreography
+    from hmpc.deploy import _target_column, wb_family
+    from hmpc.mpc.cd import CentroidalMPC
+    from hmpc.mpc.wb import stage_targets
+    from hmpc.reference import ReferenceMotion
+
+    tree = wb_family(robot).extras["stage_targets"]
+    controller = stage_targets(CentroidalMPC(ReferenceMotion(choreography.load("part1", robot), robot)).evaluate,
+                               robot.mass)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        col = _target_column(rng)
+        assert np.array_equal(np.asarray(tree(col)), np.asarray(controller(col)))

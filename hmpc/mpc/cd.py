@@ -104,6 +104,15 @@ class CDPlan:
         return force, moment  # force per unit mass (times the robot mass: CentroidalMPC.wrenches)
 
 
+def interval_evaluator(mass: float, gravity=cdm.GRAVITY) -> ca.Function:
+    """(x, u, contact flags, t) -> (p, v, L) of the closed form inside one CD-MPC interval, t [s] after its start
+    (SI, world)."""
+    x, u = ca.SX.sym("x", cdm.NX), ca.SX.sym("u", cdm.NU)
+    flags, t = ca.SX.sym("c", 2), ca.SX.sym("t")
+    state = cdm.cd_mpc_interval(x, u, flags, mass, gravity).at(t)
+    return ca.Function("cd_at", [x, u, flags, t], list(state))
+
+
 class CentroidalMPC:
     """The CD-MPC of a reference motion."""
 
@@ -152,11 +161,8 @@ class CentroidalMPC:
 
     @cached_property
     def evaluate(self) -> ca.Function:
-        """(x, u, contact flags, t) -> (p, v, L) of the closed form inside one interval (mapped over columns)."""
-        x, u = ca.SX.sym("x", cdm.NX), ca.SX.sym("u", cdm.NU)
-        flags, t = ca.SX.sym("c", 2), ca.SX.sym("t")
-        state = cdm.cd_mpc_interval(x, u, flags, self.mass, self.models.gravity).at(t)
-        return ca.Function("cd_at", [x, u, flags, t], list(state))
+        """`interval_evaluator` of this MPC's mass and gravity."""
+        return interval_evaluator(self.mass, self.models.gravity)
 
     def solve(self, k0: int) -> CDPlan:
         """Plan the window starting at key frame k0, from the previous plan where there is one."""
