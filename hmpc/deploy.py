@@ -142,6 +142,30 @@ def _rotation(rng: np.random.Generator, scale: float) -> np.ndarray:
     return rotations.quat_to_matrix(rotations.quat_exp(rng.normal(scale=scale, size=3)))
 
 
+def _cd_operating_point(rng: np.random.Generator, contact: tuple, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """A CD-MPC (x, u) near standing at time t [s] in a contact mode: stance feet with their stiffness near
+    the static one, swing feet moving; an interval of 0.3 to 0.4 s."""
+    from formulations import centroidal as cd
+
+    x = np.zeros(cd.NX)
+    x[cd.X["p"]] = [0.0, 0.0, 0.9] + rng.normal(scale=0.02, size=3)
+    x[cd.X["v"]], x[cd.X["L"]] = rng.normal(scale=0.1, size=3), rng.normal(scale=0.5, size=3)
+    x[cd.X["t"]], x[cd.X["base_rot"]] = t, rng.normal(scale=0.1, size=3)
+    u = np.zeros(cd.NU)
+    u[cd.U["tau"]] = 0.3 + 0.1 * rng.random()
+    lam = cd.static_stiffness(0.9, sum(contact))
+    for side, y, c in zip(cd.FEET, (0.1, -0.1), contact):
+        x[cd.X[f"{side}_pos"]] = [0.0, y, 0.0] + rng.normal(scale=0.02, size=3)
+        x[cd.X[f"{side}_rpy"]] = rng.normal(scale=0.05, size=3)
+        if c:
+            u[cd.U[f"{side}_lambda"]] = lam * (1.0 + 0.1 * rng.normal())
+            u[cd.U[f"{side}_r"]], u[cd.U[f"{side}_eta"]] = rng.normal(scale=0.02, size=2), rng.normal(size=3)
+        else:
+            u[cd.U[f"{side}_vel"]] = rng.normal(scale=0.3, size=3)
+            u[cd.U[f"{side}_omega"]] = rng.normal(scale=0.3, size=3)
+    return x, u
+
+
 def cd_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
     """CD-MPC models of the robot's mass; operating points near standing, in double and single support."""
     from formulations import centroidal as cd
@@ -152,22 +176,7 @@ def cd_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
     samples = []
     for k in range(cases):
         contact = modes[k % len(modes)]
-        x = np.zeros(cd.NX)
-        x[cd.X["p"]] = [0.0, 0.0, 0.9] + rng.normal(scale=0.02, size=3)
-        x[cd.X["v"]], x[cd.X["L"]] = rng.normal(scale=0.1, size=3), rng.normal(scale=0.5, size=3)
-        x[cd.X["t"]], x[cd.X["base_rot"]] = 0.2 * k, rng.normal(scale=0.1, size=3)
-        u = np.zeros(cd.NU)
-        u[cd.U["tau"]] = 0.3 + 0.1 * rng.random()
-        lam = cd.static_stiffness(0.9, sum(contact))
-        for side, y, c in zip(cd.FEET, (0.1, -0.1), contact):
-            x[cd.X[f"{side}_pos"]] = [0.0, y, 0.0] + rng.normal(scale=0.02, size=3)
-            x[cd.X[f"{side}_rpy"]] = rng.normal(scale=0.05, size=3)
-            if c:
-                u[cd.U[f"{side}_lambda"]] = lam * (1.0 + 0.1 * rng.normal())
-                u[cd.U[f"{side}_r"]], u[cd.U[f"{side}_eta"]] = rng.normal(scale=0.02, size=2), rng.normal(size=3)
-            else:
-                u[cd.U[f"{side}_vel"]] = rng.normal(scale=0.3, size=3)
-                u[cd.U[f"{side}_omega"]] = rng.normal(scale=0.3, size=3)
+        x, u = _cd_operating_point(rng, contact, 0.2 * k)
         inertias = np.array([np.diag([8.0, 7.0, 2.0]) + _sym(rng, 0.3) for _ in range(models.n_substeps)])
         p = cd.stage_parameters(contact, inertias, rng.normal(scale=0.3, size=(models.n_substeps, 3)))
         samples.append(Sample(x, u, p, np.zeros(models.terminal.npar)))
@@ -374,14 +383,14 @@ def _readme(robot: Robot, entries_: list[Entry], families: list[Family]) -> str:
 
 def _inputs(entry: Entry, fam: Family, s: Sample, rng: np.random.Generator) -> list[np.ndarray]:
     """Inputs of a function at an operating point: refs near the outputs there, the model weights."""
+    if entry.kind == "stage_targets":
+        return [_target_column(rng)]
     st, te = fam.stage, fam.terminal
     y = np.asarray(st.output(s.x, s.u, s.p)).ravel()
     ref, w = y + 0.1 * rng.normal(size=y.size), np.asarray(st.weights, dtype=float)
     y_n = np.asarray(te.output(s.x, s.p_terminal)).ravel()
     ref_n, w_n = y_n + 0.1 * rng.normal(size=y_n.size), np.asarray(te.weights, dtype=float)
     nx, nu = st.nx, st.nu
-    if entry.kind == "stage_targets":
-        return [_target_column(rng)]
     if entry.kind in ("dynamics", "output"):
         return [s.x, s.u, s.p]
     if entry.kind == "terminal_output":
@@ -396,29 +405,19 @@ def _inputs(entry: Entry, fam: Family, s: Sample, rng: np.random.Generator) -> l
 
 
 def _target_column(rng: np.random.Generator) -> np.ndarray:
-    """An input of `stage_targets`: a CD-MPC interval of 0.3 to 0.5 s from a state near standing, in a random
-    contact mode (a swing foot moving to its next footstep), a random instant in it, an inertia and L_hat
-    near the reference's, and a tilted R̄."""
+    """An input of `stage_targets`: a CD-MPC interval (`_cd_operating_point`) in a random contact mode, a swing
+    foot moving to its next footstep, a random instant in it, an inertia and L_hat near the reference's, and a
+    tilted R̄."""
     from formulations import centroidal as cd
 
     contact = [(1, 1), (1, 0), (0, 1)][rng.integers(3)]
-    x0 = np.zeros(cd.NX)
-    x0[cd.X["p"]] = [0.0, 0.0, 0.9] + rng.normal(scale=0.02, size=3)
-    x0[cd.X["v"]], x0[cd.X["L"]] = rng.normal(scale=0.1, size=3), rng.normal(scale=0.5, size=3)
-    x0[cd.X["t"]], x0[cd.X["base_rot"]] = rng.uniform(0.0, 10.0), rng.normal(scale=0.1, size=3)
-    u = np.zeros(cd.NU)
-    tau = u[cd.U["tau"]] = rng.uniform(0.3, 0.5)
+    x0, u = _cd_operating_point(rng, contact, rng.uniform(0.0, 10.0))
+    tau = u[cd.U["tau"]][0]
     x1 = x0 + 0.05 * rng.normal(size=cd.NX)
     x1[cd.X["t"]] = x0[cd.X["t"]] + tau
-    lam = cd.static_stiffness(0.9, sum(contact))
-    for side, y, c in zip(cd.FEET, (0.1, -0.1), contact):
-        x0[cd.X[f"{side}_pos"]] = [0.0, y, 0.0] + rng.normal(scale=0.02, size=3)
-        x0[cd.X[f"{side}_rpy"]] = rng.normal(scale=0.05, size=3)
+    for side, c in zip(cd.FEET, contact):
         x1[cd.X[f"{side}_pos"]] = x0[cd.X[f"{side}_pos"]] + (0.0 if c else [0.15, 0.0, 0.0])
         x1[cd.X[f"{side}_rpy"]] = x0[cd.X[f"{side}_rpy"]] + (0.0 if c else rng.normal(scale=0.1, size=3))
-        if c:
-            u[cd.U[f"{side}_lambda"]] = lam * (1.0 + 0.1 * rng.normal())
-            u[cd.U[f"{side}_r"]], u[cd.U[f"{side}_eta"]] = rng.normal(scale=0.02, size=2), rng.normal(size=3)
     parts = {"x_start": x0, "x_end": x1, "u": u, "contact": contact, "elapsed": rng.uniform(0.0, tau),
              "inertia": np.diag([8.0, 7.0, 2.0]) + _sym(rng, 0.3), "l_hat": rng.normal(scale=0.5, size=3),
              "rate": rng.uniform(0.8, 1.2), "r_bar": _rotation(rng, 0.2)}
