@@ -15,7 +15,7 @@ from typing import Any, NamedTuple
 import casadi as ca
 import numpy as np
 
-from hmpc.robot_meta import SIDES
+from hmpc.robot.meta import SIDES
 
 Expr = Any  # ca.SX | ca.MX | ca.DM, or a number / numpy array where a constant is meant
 STANDARD_GRAVITY = 9.80665  # |g| [m/s²]

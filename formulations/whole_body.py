@@ -61,6 +61,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -81,9 +82,12 @@ from formulations.common import (
 )
 from formulations.common import rotation_exp as so3_exp
 from hmpc import rotations
-from hmpc.kinematics import SymbolicKinematics
 from hmpc.ocp import StageModel, TerminalModel
-from hmpc.robot import Robot, RobotState
+from hmpc.robot.kinematics import SymbolicKinematics
+from hmpc.robot.state import RobotState
+
+if TYPE_CHECKING:  # a type only: importing the model would import MuJoCo
+    from hmpc.robot.model import Robot
 
 _CSE = {"cse": True}
 

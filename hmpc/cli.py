@@ -43,7 +43,7 @@ EXAMPLES = {
 
 
 def _robot_info(args: argparse.Namespace) -> tuple[dict, str]:
-    from hmpc.robot import Robot
+    from hmpc.robot.model import Robot
 
     robot = Robot.load(args.robot)
     limbs = robot.limb_mass
@@ -78,8 +78,8 @@ def _robot_info(args: argparse.Namespace) -> tuple[dict, str]:
 
 
 def _robot_check(args: argparse.Namespace) -> tuple[dict, str]:
-    from hmpc.robot import Robot
-    from hmpc.robot_check import check_robot
+    from hmpc.robot.check import check_robot
+    from hmpc.robot.model import Robot
 
     if args.samples < 1:
         raise InputError(None, "--samples must be at least 1")
@@ -95,7 +95,7 @@ def _robot_check(args: argparse.Namespace) -> tuple[dict, str]:
 
 
 def _robot_import_body(args: argparse.Namespace) -> tuple[dict, str]:
-    from hmpc.body_import import import_body
+    from hmpc.robot.body_import import import_body
 
     feet = tuple(args.feet.split(",")) if args.feet else None
     if feet is not None and len(feet) != 2:
@@ -110,8 +110,8 @@ def _robot_import_body(args: argparse.Namespace) -> tuple[dict, str]:
 
 def _choreo_info(args: argparse.Namespace) -> tuple[dict, str]:
     from hmpc import choreography
-    from hmpc.reference import ReferenceMotion
-    from hmpc.robot import Robot
+    from hmpc.choreography.reference import ReferenceMotion
+    from hmpc.robot.model import Robot
 
     robot = Robot.load(args.robot)
     choreo = choreography.load(args.choreo, robot)
@@ -149,8 +149,8 @@ def _choreo_check(args: argparse.Namespace) -> tuple[dict, str]:
 
 
 def _choreo_import(args: argparse.Namespace) -> tuple[dict, str]:
-    from hmpc.pseq import import_pseq
-    from hmpc.robot import Robot
+    from hmpc.choreography.pseq import import_pseq
+    from hmpc.robot.model import Robot
 
     if Path(args.pseq).suffix != ".pseq":
         raise InputError(args.pseq, "expected a Choreonoid .pseq file")
@@ -177,9 +177,9 @@ def _pace_line(rt: dict, cycles: int) -> str:
 
 def _dance(args: argparse.Namespace) -> tuple[dict, str]:
     from hmpc import choreography
-    from hmpc.dance import dance
-    from hmpc.mpc.hybrid import HybridOptions
-    from hmpc.robot import Robot
+    from hmpc.loop.dance import dance
+    from hmpc.loop.hybrid import HybridOptions
+    from hmpc.robot.model import Robot
 
     if args.duration is not None and not args.duration > 0:
         raise InputError(None, "--duration must be a positive number of seconds")
@@ -224,26 +224,26 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
 def _studies(args: argparse.Namespace, robot, out: Path, info: dict, lines: list[str]) -> None:
     """The figures and tables of a run folder, its video (--video) and the viewer (--watch)."""
     if not getattr(args, "no_figures", False):
-        from hmpc.report import draw_run
+        from hmpc.study.report import draw_run
 
         paths = draw_run(out, robot=robot.meta.path or robot.name)
         info["files"] = info.get("files", []) + [str(p) for p in paths]
         lines.append(f"  drew {len(paths) - 2} figures and timing.md / timing.csv into {out}")
     if args.video:
-        from hmpc.video import render_video
+        from hmpc.study.video import render_video
 
         video = render_video(out, robot, fps=args.fps)
         info["video"] = {k: str(v) if isinstance(v, Path) else v for k, v in video.items()}
         lines.append(f"  rendered {video['video']} ({video['frames']} frames at {video['fps']} fps, "
                      f"{video['render_s']:.1f} s) and {video['strip']}")
     if args.watch:
-        from hmpc.video import watch
+        from hmpc.study.video import watch
 
         watch(out, robot)
 
 
 def _plot(args: argparse.Namespace) -> tuple[dict, str]:
-    from hmpc.robot import Robot
+    from hmpc.robot.model import Robot
 
     out = Path(args.run)
     if not (out / "log.npz").is_file():
@@ -264,7 +264,7 @@ def _summary_robot(run: Path) -> str | None:
 
 
 def _reproduce(args: argparse.Namespace) -> tuple[dict, str]:
-    from hmpc.reproduce import ReproduceOptions, reproduce
+    from hmpc.study.reproduce import ReproduceOptions, reproduce
 
     if args.seconds is not None and not args.seconds > 0:
         raise InputError(None, "--seconds must be a positive number of seconds")
@@ -283,8 +283,8 @@ def _reproduce(args: argparse.Namespace) -> tuple[dict, str]:
 
 
 def _codegen(args: argparse.Namespace) -> tuple[dict, str]:
-    from hmpc.deploy import write_tree
-    from hmpc.robot import Robot
+    from hmpc.deploy.tree import write_tree
+    from hmpc.robot.model import Robot
 
     robot = Robot.load(args.robot)
     res = write_tree(robot, Path(args.out), compile_check=not args.no_check, include=args.include)
@@ -303,8 +303,9 @@ def _codegen(args: argparse.Namespace) -> tuple[dict, str]:
 
 
 def _bench_solvers(args: argparse.Namespace) -> tuple[dict, str]:
-    from hmpc import bench, choreography
-    from hmpc.robot import Robot
+    from hmpc import choreography
+    from hmpc.robot.model import Robot
+    from hmpc.study import bench
 
     if args.instances < 1:
         raise InputError(None, "--instances must be at least 1")
@@ -318,8 +319,9 @@ def _bench_solvers(args: argparse.Namespace) -> tuple[dict, str]:
 
 
 def _bench_mpc(args: argparse.Namespace) -> tuple[dict, str]:
-    from hmpc import bench, choreography
-    from hmpc.robot import Robot
+    from hmpc import choreography
+    from hmpc.robot.model import Robot
+    from hmpc.study import bench
 
     if args.seconds is not None and not args.seconds > 0:
         raise InputError(None, "--seconds must be a positive number of seconds")
@@ -330,8 +332,9 @@ def _bench_mpc(args: argparse.Namespace) -> tuple[dict, str]:
 
 
 def _bench_reference(args: argparse.Namespace) -> tuple[dict, str]:
-    from hmpc import bench, choreography
-    from hmpc.robot import Robot
+    from hmpc import choreography
+    from hmpc.robot.model import Robot
+    from hmpc.study import bench
 
     if args.repeat < 1:
         raise InputError(None, "--repeat must be at least 1")

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hmpc.robot_meta import Foot, RobotMeta
-from hmpc.robot_spec import (
+from hmpc.robot.meta import Foot, RobotMeta
+from hmpc.robot.spec import (
     Geom,
     Inertial,
     Joint,

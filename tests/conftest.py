@@ -21,6 +21,6 @@ def reference_file(*parts: str) -> Path:
 
 @pytest.fixture(scope="session")
 def robot():
-    from hmpc.robot import Robot
+    from hmpc.robot.model import Robot
 
     return Robot.load()

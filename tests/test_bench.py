@@ -1,11 +1,12 @@
-"""hmpc.bench: the solver comparison on dance instances (fields, same optimum, files) and the MPC timing."""
+"""hmpc.study.bench: the solver comparison on dance instances (fields, same optimum, files) and the MPC timing."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from hmpc import bench, choreography
+from hmpc import choreography
+from hmpc.study import bench
 
 ROW_FIELDS = {"problem": str, "solver": str, "instances": int, "time_ms_median": float, "time_ms_max": float,
               "iterations_median": float, "cost_rel_gap": float, "max_defect": float, "converged": bool}
@@ -79,7 +80,7 @@ def test_wb_instance(robot, choreo):
 def test_key_frames_and_perturbation_are_deterministic(robot, choreo):
     keys = bench.key_frames(choreo, 5)
     assert len(keys) == 5 and keys == sorted(keys) and 0 <= keys[0] and keys[-1] <= choreo.n_keyframes - 2
-    from hmpc.reference import ReferenceMotion
+    from hmpc.choreography.reference import ReferenceMotion
 
     table = ReferenceMotion(choreo, robot).table()
     a, b = (bench.perturbed_state(table, 1.0, np.random.default_rng([0, 1])) for _ in range(2))

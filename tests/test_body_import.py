@@ -9,10 +9,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hmpc.body_import import import_body
 from hmpc.errors import InputError
-from hmpc.robot import Robot
-from hmpc.robot_meta import RobotMeta
+from hmpc.robot.body_import import import_body
+from hmpc.robot.meta import RobotMeta
+from hmpc.robot.model import Robot
 
 CHOREONOID = Path(__file__).resolve().parents[2] / "shared" / "reference" / "choreonoid"
 DEG = np.pi / 180.0

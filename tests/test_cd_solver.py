@@ -7,8 +7,8 @@ import pytest
 
 from formulations import centroidal as cdm
 from hmpc import choreography
+from hmpc.choreography.reference import ReferenceMotion
 from hmpc.mpc.cd import CDMPCOptions, CentroidalMPC
-from hmpc.reference import ReferenceMotion
 from hmpc.solvers import make_solver
 
 

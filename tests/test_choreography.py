@@ -11,8 +11,8 @@ from cli import assert_bad_input, hmpc
 from conftest import REFERENCE
 
 from hmpc import choreography
+from hmpc.choreography.pseq import import_pseq
 from hmpc.errors import InputError
-from hmpc.pseq import import_pseq
 
 MOTION = REFERENCE / "choreonoid" / "motion"
 SHARED_PSEQ = {  # key frames and duration as the files say (counted by hand)

@@ -58,7 +58,7 @@ def test_dance_reports_deadlines_and_how_a_realtime_run_kept_pace(tmp_path):
 
 def test_ctrl_c_during_start_up_exits_130_with_an_empty_summary(tmp_path, monkeypatch, capsys):
     from hmpc.cli import main
-    from hmpc.mpc.hybrid import HybridController
+    from hmpc.loop.hybrid import HybridController
 
     def interrupted(self, t, state):  # Ctrl-C while the solvers are built (a first run compiles them)
         raise KeyboardInterrupt

@@ -10,7 +10,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from hmpc.codegen import BatchFunction, CFunction, compile_functions
+from hmpc.native.build import BatchFunction, CFunction, compile_functions
 
 
 def _functions():
@@ -41,7 +41,7 @@ def test_a_second_process_compiles_nothing(tmp_path):
     here = Path(__file__).parent
     script = (
         f"import sys; sys.path.insert(0, {str(here)!r}); from pathlib import Path; "
-        "from test_codegen import _functions; from hmpc.codegen import compile_functions; "
+        "from test_codegen import _functions; from hmpc.native.build import compile_functions; "
         f"print(compile_functions(list(_functions()), 'unit2', cache=Path({str(tmp_path)!r})).compile_s)"
     )
     times = [float(subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)

@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from hmpc.control import InverseDynamics, Wrench
-from hmpc.robot_check import random_states
+from hmpc.loop.control import InverseDynamics, Wrench
+from hmpc.robot.check import random_states
 
 
 def test_mujoco_reproduces_the_commanded_motion(robot):

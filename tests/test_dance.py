@@ -8,7 +8,7 @@ from cli import hmpc
 from conftest import REPO
 
 from hmpc import choreography
-from hmpc.reference import ReferenceMotion
+from hmpc.choreography.reference import ReferenceMotion
 from hmpc.rotations import quat_multiply, quat_to_matrix
 
 
@@ -65,7 +65,7 @@ def test_every_key_pose_is_valid_with_nearly_stretched_knees(robot, dance):
 def test_parts_continue_from_where_the_previous_part_ends(robot):
     """The built-in dance's second part starts where the first ends (side steps moved the dancer):
     no foot slides during the gap, so both stay in stance and the join adds no lift-off."""
-    from hmpc.choreography import placed_after
+    from hmpc.choreography.model import placed_after
 
     dance, part1, part2 = (choreography.load(n, robot) for n in ("dance", "part1", "part2"))
     k = part1.n_keyframes

@@ -1,4 +1,4 @@
-"""hmpc.deploy: the C tree builds and checks itself with make and a C compiler only (no Python on PATH), fails
+"""hmpc.deploy.tree: the C tree builds and checks itself with make and a C compiler only (no Python on PATH), fails
 on a wrong reference value, and is not rebuilt when unchanged. The fast tests use the CD-MPC functions only."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from hmpc.deploy import DeployResult, write_tree
+from hmpc.deploy.tree import DeployResult, write_tree
 from hmpc.errors import InputError
 
 KINDS = ("dynamics", "output", "terminal_output", "linearization", "rollout", "terminal_linearization",
@@ -150,10 +150,10 @@ def test_the_trees_wb_targets_are_the_controllers(robot):
     import numpy as np
 
     from hmpc import choreography
-    from hmpc.deploy import _target_column, wb_family
+    from hmpc.choreography.reference import ReferenceMotion
+    from hmpc.deploy.tree import _target_column, wb_family
     from hmpc.mpc.cd import CentroidalMPC
     from hmpc.mpc.wb import stage_targets
-    from hmpc.reference import ReferenceMotion
 
     tree = wb_family(robot).extras["stage_targets"]
     controller = stage_targets(CentroidalMPC(ReferenceMotion(choreography.load("part1", robot), robot)).evaluate,

@@ -1,4 +1,4 @@
-"""Leg inverse kinematics (hmpc.leg_ik), checked against pinocchio forward kinematics of the
+"""Leg inverse kinematics (hmpc.robot.leg_ik), checked against pinocchio forward kinematics of the
 whole robot model (not LegIK's own reduced leg model)."""
 
 from __future__ import annotations
@@ -9,11 +9,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hmpc import leg_ik
-from hmpc.leg_ik import LegIK
-from hmpc.robot import Robot, RobotState
-from hmpc.robot_meta import SIDES
-from hmpc.robot_spec import axis_angle_matrix
+from hmpc.robot import leg_ik
+from hmpc.robot.leg_ik import LegIK
+from hmpc.robot.meta import SIDES
+from hmpc.robot.model import Robot
+from hmpc.robot.spec import axis_angle_matrix
+from hmpc.robot.state import RobotState
 from hmpc.rotations import matrix_to_quat, quat_to_matrix
 
 X, Y, Z = np.eye(3)

@@ -7,13 +7,13 @@ import pytest
 
 from formulations.centroidal import U, X
 from hmpc import choreography
-from hmpc.dance import dance
+from hmpc.choreography.reference import ReferenceMotion
+from hmpc.loop.dance import dance
+from hmpc.loop.hybrid import HybridController, HybridOptions
 from hmpc.mpc.cd import CentroidalMPC
-from hmpc.mpc.hybrid import HybridController, HybridOptions
 from hmpc.mpc.wb import WholeBodyMPC
-from hmpc.reference import ReferenceMotion
-from hmpc.robot import RobotState
-from hmpc.robot_meta import SIDES
+from hmpc.robot.meta import SIDES
+from hmpc.robot.state import RobotState
 from hmpc.rotations import matrix_to_quat, quat_exp, quat_log, quat_multiply, quat_to_matrix, rpy_to_matrix, slerp
 
 
@@ -204,7 +204,7 @@ def test_realtime_mode_solves_on_threads_against_the_wall_clock(tmp_path, robot)
 
 
 def test_interrupt_keeps_the_log_so_far(tmp_path, robot, monkeypatch):
-    from hmpc.sim import Simulation
+    from hmpc.loop.sim import Simulation
 
     steps = {"n": 0}
     original = Simulation.step

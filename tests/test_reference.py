@@ -1,4 +1,4 @@
-"""hmpc.reference: the interpolated reference motion, its leg joint rates (leg Jacobian, checked
+"""hmpc.choreography.reference: the interpolated reference motion, its leg joint rates (leg Jacobian, checked
 against finite differences of the leg IK) and its centroidal references (checked against the
 symbolic kinematics); and the reference benchmark's fields."""
 
@@ -9,11 +9,13 @@ import pinocchio as pin
 import pytest
 from conftest import REPO
 
-from hmpc import bench, choreography, leg_ik
-from hmpc.kinematics import SymbolicKinematics
-from hmpc.reference import ReferenceMotion
-from hmpc.robot_meta import SIDES
+from hmpc import choreography
+from hmpc.choreography.reference import ReferenceMotion
+from hmpc.robot import leg_ik
+from hmpc.robot.kinematics import SymbolicKinematics
+from hmpc.robot.meta import SIDES
 from hmpc.rotations import quat_to_matrix
+from hmpc.study import bench
 
 MARGIN = 1e-3  # s: test times this far inside a moving segment (finite differences stay in it)
 

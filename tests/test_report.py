@@ -1,4 +1,4 @@
-"""hmpc.report: the study figures and Table II of a run folder, on synthetic logs."""
+"""hmpc.study.report: the study figures and Table II of a run folder, on synthetic logs."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from hmpc.errors import InputError
-from hmpc.report import DEADLINE_MS, _footprints, draw_run, load_log, timing_table
+from hmpc.study.report import DEADLINE_MS, _footprints, draw_run, load_log, timing_table
 
 FILES = {"footsteps.png", "com_zmp.png", "angular_momentum.png", "joint_tracking.png", "solve_times.png",
          "timing.md", "timing.csv"}

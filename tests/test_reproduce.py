@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from hmpc.reproduce import ReproduceOptions, reproduce
+from hmpc.study.reproduce import ReproduceOptions, reproduce
 
 
 @pytest.mark.slow

@@ -12,9 +12,11 @@ import yaml
 from conftest import REPO, reference_file
 
 from hmpc.errors import InputError
-from hmpc.robot import Robot, RobotState, quat_to_matrix
-from hmpc.robot_check import check_robot, random_states
-from hmpc.robot_meta import metadata_path_for
+from hmpc.robot.check import check_robot, random_states
+from hmpc.robot.meta import metadata_path_for
+from hmpc.robot.model import Robot
+from hmpc.robot.state import RobotState
+from hmpc.rotations import quat_to_matrix
 
 
 def test_layout_and_mass(robot):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hmpc.sim import SimConfig, Simulation
+from hmpc.loop.sim import SimConfig, Simulation
 
 
 def _stand(robot, seconds: float):

@@ -1,4 +1,4 @@
-"""hmpc.video: offscreen replay of a dance log to MP4 and a still strip (synthetic logs, low resolution)."""
+"""hmpc.study.video: offscreen replay of a dance log to MP4 and a still strip (synthetic logs, low resolution)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 
 from hmpc.errors import InputError
 
-video = pytest.importorskip("hmpc.video")
+video = pytest.importorskip("hmpc.study.video")
 imageio = pytest.importorskip("imageio.v2")
 pytest.importorskip("imageio_ffmpeg")
 

@@ -12,8 +12,8 @@ import pytest
 
 from formulations import whole_body as wb
 from hmpc.ocp import OCP
-from hmpc.robot import RobotState
-from hmpc.robot_check import random_states
+from hmpc.robot.check import random_states
+from hmpc.robot.state import RobotState
 from hmpc.rotations import quat_exp, quat_to_matrix
 
 SAMPLES = 4

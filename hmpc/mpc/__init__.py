@@ -1,1 +1,13 @@
-"""The hybrid MPC of the paper: CD-MPC (long horizon, key frames) and WB-MPC (20 ms steps)."""
+"""The two MPCs of the paper: the CD-MPC (closed-form centroidal dynamics, one step per key frame;
+`cd`) and the WB-MPC (whole-body model, 20 ms steps; `wb`)."""
+
+from hmpc._lazy import lazy_exports
+
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    'CentroidalMPC': 'hmpc.mpc.cd',
+    'CDMPCOptions': 'hmpc.mpc.cd',
+    'CDPlan': 'hmpc.mpc.cd',
+    'WholeBodyMPC': 'hmpc.mpc.wb',
+    'WBMPCOptions': 'hmpc.mpc.wb',
+    'WBSolution': 'hmpc.mpc.wb',
+})

@@ -24,9 +24,9 @@ import casadi as ca
 import numpy as np
 
 from formulations import centroidal as cdm
+from hmpc.choreography.reference import ReferenceMotion
 from hmpc.ocp import OCP
-from hmpc.reference import ReferenceMotion
-from hmpc.robot_meta import SIDES
+from hmpc.robot.meta import SIDES
 from hmpc.rotations import matrix_to_rpy, quat_log, quat_to_matrix
 from hmpc.solvers import make_solver
 

@@ -33,12 +33,12 @@ from formulations.centroidal import X as CD_X
 from formulations.centroidal import rpy_matrix, solve3
 from formulations.common import Field, layout_slices, rotation_exp, rotation_log
 from formulations.whole_body import wb_mpc_models
-from hmpc.codegen import BatchFunction
+from hmpc.choreography.reference import ReferenceMotion
 from hmpc.mpc.cd import CDPlan, CentroidalMPC
+from hmpc.native.build import BatchFunction
 from hmpc.ocp import OCP
-from hmpc.reference import ReferenceMotion
-from hmpc.robot import RobotState
-from hmpc.robot_meta import SIDES
+from hmpc.robot.meta import SIDES
+from hmpc.robot.state import RobotState
 from hmpc.rotations import matrix_to_quat, quat_exp, quat_log, quat_multiply
 from hmpc.solvers import DDPOptions, make_solver
 

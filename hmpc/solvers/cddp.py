@@ -8,7 +8,7 @@ Build and cache (two shared libraries, both content-hashed, so a second process 
 
 - the model functions: for each distinct stage model, the very CasADi Functions the Python DDP uses
   (`compiled(model).linearization` and `.rollout`, renamed per model; the Jacobians sparse) and the
-  terminal's `linearization` and `cost`, generated to C in one library by `hmpc.codegen.compile_functions`;
+  terminal's `linearization` and `cost`, generated to C in one library by `hmpc.native.build.compile_functions`;
 - the solver: codegen/ddp.c, compiled on its own once per machine (key: its source, header, compiler,
   flags), which receives the generated functions as C function pointers in a problem struct, with the
   sparsity patterns of their Jacobians (the generated `*_sparsity_out`), and calls them through the
@@ -36,7 +36,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from hmpc.codegen import DEFAULT_FLAGS, _machine, cache_root, compile_functions, compiler
+from hmpc.native.build import DEFAULT_FLAGS, machine_tag, cache_root, compile_functions, compiler
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
 from hmpc.solvers.ddp import DDPOptions, compiled, model_key, shift
 from hmpc.timing import threads_speedup as measure
@@ -92,7 +92,7 @@ def solver_library(cache: Path | None = None) -> tuple[ct.CDLL, float]:
     """codegen/ddp.c compiled (or fetched from the cache) and loaded; (library, compile time [s], 0: cached)."""
     source, header = ((SOURCE_DIR / n).read_text() for n in ("ddp.c", "ddp.h"))
     cc = compiler()
-    key = hashlib.sha256("\n".join([source, header, cc, *SOLVER_FLAGS, _machine()]).encode()).hexdigest()[:20]
+    key = hashlib.sha256("\n".join([source, header, cc, *SOLVER_FLAGS, machine_tag()]).encode()).hexdigest()[:20]
     folder = (cache or cache_root()) / "codegen" / f"hmpc_ddp-{key}"
     library = folder / "libhmpc_ddp.so"
     elapsed = 0.0

@@ -18,12 +18,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hmpc.control import InverseDynamics, TorqueCommand, Wrench
+from hmpc.choreography.reference import ReferenceMotion
+from hmpc.loop.control import InverseDynamics, TorqueCommand, Wrench
 from hmpc.mpc.cd import CDMPCOptions, CDPlan, CentroidalMPC
 from hmpc.mpc.wb import WBMPCOptions, WBSolution, WholeBodyMPC
-from hmpc.reference import ReferenceMotion
-from hmpc.robot import RobotState
-from hmpc.robot_meta import SIDES
+from hmpc.robot.meta import SIDES
+from hmpc.robot.state import RobotState
 
 
 @dataclass(frozen=True)

@@ -1,14 +1,14 @@
 """`hmpc dance`: a choreography danced in MuJoCo under the hybrid MPC, logged and summarized.
 
 Two modes: "sim" runs every solve at once and releases it after the emulated latency
-(simulation time, reproducible bit for bit; `hmpc.mpc.hybrid`); "realtime" runs the solves
-on threads and holds the control loop to the wall clock (`hmpc.mpc.realtime`).
+(simulation time, reproducible bit for bit; `hmpc.loop.hybrid`); "realtime" runs the solves
+on threads and holds the control loop to the wall clock (`hmpc.loop.realtime`).
 
 The run writes into its folder:
 
 * ``log.npz``: every signal at the 1 kHz control rate — the raw records of the loop
   (measured state, torques, contact forces, applied WB-MPC x*, u*) and the signals derived
-  from them after the run (`hmpc.run_log`): reference, CD-MPC, WB-MPC and measured CoM,
+  from them after the run (`hmpc.loop.run_log`): reference, CD-MPC, WB-MPC and measured CoM,
   ZMP and angular momentum (global L about the CoM, local L_hat), joint angles, foot
   contact — and every solve (kind, start time, solve time, iterations, success). Written
   also when the run is interrupted or the robot falls, with what was logged so far.
@@ -30,14 +30,14 @@ from pathlib import Path
 
 import numpy as np
 
-from hmpc.mpc.hybrid import HybridController, HybridOptions
-from hmpc.mpc.realtime import Pacer, RealtimeController
-from hmpc.reference import ReferenceMotion
-from hmpc.robot import Robot
-from hmpc.robot_meta import SIDES
-from hmpc.run_log import RunRecorder, SignalDeriver, derive_signals
-from hmpc.sim import Simulation
-from hmpc.support import zmp_inside_support
+from hmpc.choreography.reference import ReferenceMotion
+from hmpc.loop.hybrid import HybridController, HybridOptions
+from hmpc.loop.realtime import Pacer, RealtimeController
+from hmpc.loop.run_log import RunRecorder, SignalDeriver, derive_signals
+from hmpc.loop.sim import Simulation
+from hmpc.loop.support import zmp_inside_support
+from hmpc.robot.meta import SIDES
+from hmpc.robot.model import Robot
 
 MODES = ("sim", "realtime")
 

@@ -34,8 +34,8 @@ import numpy as np
 import yaml
 
 from hmpc.errors import InputError
-from hmpc.robot_meta import SIDES, Foot, RobotMeta, _yaml_where, metadata_path_for
-from hmpc.robot_spec import Geom, Inertial, Joint, Link, RobotSpec, Site, axis_angle_matrix, link_poses
+from hmpc.robot.meta import SIDES, Foot, RobotMeta, yaml_where, metadata_path_for
+from hmpc.robot.spec import Geom, Inertial, Joint, Link, RobotSpec, Site, axis_angle_matrix, link_poses
 
 DEFAULT_TORQUE_LIMIT = 100.0  # [N m] for every joint: body files give none
 SOLE_BOX = (0.25, 0.10, 0.03)  # [m] length (x), width (y), thickness of an added sole box
@@ -217,7 +217,7 @@ class _Reader:
         try:
             doc = yaml.safe_load(text)
         except yaml.YAMLError as exc:
-            self.fail(f"YAML syntax error: {_yaml_where(exc)}")
+            self.fail(f"YAML syntax error: {yaml_where(exc)}")
         except RecursionError:
             self.fail("YAML nested too deeply")
         if not isinstance(doc, dict):

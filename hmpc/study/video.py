@@ -1,7 +1,7 @@
 """Videos of a dance run: a kinematic replay of its ``log.npz`` (no physics), offscreen to MP4.
 
 `render_video` sets each logged state (base position [m] and quaternion (w, x, y, z) in the
-world, joint angles [rad] in hmpc order) in the run's MuJoCo model (`hmpc.sim.Simulation`:
+world, joint angles [rad] in hmpc order) in the run's MuJoCo model (`hmpc.loop.sim.Simulation`:
 the robot on its floor at z = 0), runs ``mj_forward`` and renders it with ``mujoco.Renderer``
 through a camera that follows the measured CoM at a fixed distance, azimuth and elevation.
 It draws into the scene:
@@ -20,7 +20,7 @@ Fig. 1), each labelled with its time. `watch` replays the log in MuJoCo's intera
 Headless rendering. MuJoCo picks its OpenGL backend from ``MUJOCO_GL`` when ``mujoco`` is
 first imported. Without a display (no ``DISPLAY`` nor ``WAYLAND_DISPLAY``) this module sets
 ``MUJOCO_GL=egl`` unless it is set already — effective only when this module is imported
-before ``mujoco`` is. hmpc.robot imports ``mujoco``, so that is rarely the case; therefore,
+before ``mujoco`` is. hmpc.robot.model imports ``mujoco``, so that is rarely the case; therefore,
 when there is no display and the backend fixed at import is not a headless one, `render_video`
 creates its renderer with a headless context class (EGL, else OSMesa) swapped in for that one
 call. An explicit ``MUJOCO_GL`` of ``egl`` or ``osmesa`` is always honoured. When no backend
@@ -52,9 +52,10 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hmpc.errors import InputError  # noqa: E402
-from hmpc.robot import Robot, RobotState  # noqa: E402
-from hmpc.robot_meta import SIDES  # noqa: E402
-from hmpc.sim import Simulation  # noqa: E402
+from hmpc.loop.sim import Simulation  # noqa: E402
+from hmpc.robot.meta import SIDES  # noqa: E402
+from hmpc.robot.model import Robot  # noqa: E402
+from hmpc.robot.state import RobotState  # noqa: E402
 
 _REQUIRED = ("t", "base_pos", "base_quat", "theta")
 _GROUND_Z = 0.002  # m, height of the footstep rectangles' centre (clear of the floor plane)

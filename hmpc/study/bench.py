@@ -46,12 +46,13 @@ import casadi as ca
 import numpy as np
 
 from formulations import centroidal as cdm
-from hmpc.choreography import Choreography
+from hmpc.choreography.model import Choreography
+from hmpc.choreography.reference import ReferenceMotion, ReferenceTable
 from hmpc.mpc.cd import CDMPCOptions, CDPlan, CentroidalMPC
 from hmpc.mpc.wb import WBMPCOptions, WBSolution, WholeBodyMPC
 from hmpc.ocp import OCP, Solution
-from hmpc.reference import ReferenceMotion, ReferenceTable
-from hmpc.robot import Robot, RobotState
+from hmpc.robot.model import Robot
+from hmpc.robot.state import RobotState
 from hmpc.rotations import quat_exp, quat_multiply
 from hmpc.solvers import SOLVERS, DDPOptions, make_solver
 from hmpc.timing import threads_speedup

@@ -24,10 +24,10 @@ import threading
 import time
 from dataclasses import dataclass
 
-from hmpc.control import TorqueCommand
-from hmpc.mpc.hybrid import HybridController, SolveRecord
+from hmpc.loop.control import TorqueCommand
+from hmpc.loop.hybrid import HybridController, SolveRecord
 from hmpc.mpc.wb import WBSolution
-from hmpc.robot import RobotState
+from hmpc.robot.state import RobotState
 
 
 @dataclass

@@ -20,7 +20,7 @@ the moving segment).
 From the whole-body reference the centroidal references follow by the robot model:
 CoM p and velocity v, angular momentum L about the CoM, composite inertia I(theta)
 about the CoM (world) and local angular momentum L_hat(theta, dtheta) (base frame).
-One compiled C function (hmpc.codegen, batched) gives them all: the base-frame CoM c,
+One compiled C function (hmpc.native.build, batched) gives them all: the base-frame CoM c,
 its velocity dc, I_b and L_hat by a composite-body recursion from the leaves to the base
 (each subtree's mass, first moment, inertia and momenta moved to its parent's frame: no
 world poses of the links, no trigonometry, the joints enter as tan(theta / 2)), then
@@ -36,14 +36,14 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from hmpc.choreography import Choreography
-from hmpc.codegen import BatchFunction
+from hmpc.choreography.model import Choreography
 from hmpc.errors import InputError
-from hmpc.kinematics import SymbolicKinematics, axis_rotation_cs
-from hmpc.kinematics import quat_to_matrix as quat_to_matrix_sx
-from hmpc.leg_ik import LegIK
-from hmpc.robot import Robot
-from hmpc.robot_meta import SIDES
+from hmpc.native.build import BatchFunction
+from hmpc.robot.kinematics import SymbolicKinematics, axis_rotation_cs
+from hmpc.robot.kinematics import quat_to_matrix as quat_to_matrix_sx
+from hmpc.robot.leg_ik import LegIK
+from hmpc.robot.meta import SIDES
+from hmpc.robot.model import Robot
 from hmpc.rotations import quat_log, quat_multiply, quat_to_matrix
 
 FD_STEP = 1e-5  # s, central-difference step of the leg joint rates where a leg Jacobian is singular

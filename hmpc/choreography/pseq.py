@@ -33,9 +33,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from hmpc.choreography import Choreography, FileReader, read_yaml, upper_body_joints
+from hmpc.choreography.files import FileReader, read_yaml
+from hmpc.choreography.model import Choreography, upper_body_joints
 from hmpc.errors import InputError
-from hmpc.robot_meta import SIDES
+from hmpc.robot.meta import SIDES
 from hmpc.rotations import matrix_to_quat, quat_to_matrix, slerp
 
 GROUND_SNAP = (0.005, 0.05)  # m, rad: a touching foot this close to flat on the ground is put there
@@ -80,7 +81,7 @@ def _lerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
 
 
 def import_pseq(path: str | Path, robot) -> Choreography:
-    """Read a .pseq file for `robot` (hmpc.robot.Robot) into a Choreography."""
+    """Read a .pseq file for `robot` (hmpc.robot.model.Robot) into a Choreography."""
     path = Path(path)
     return _PseqReader(path, robot).read()
 

@@ -23,11 +23,12 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from hmpc import bench, choreography
-from hmpc.dance import dance
+from hmpc import choreography
 from hmpc.fmt import number
-from hmpc.report import draw_run, timing_table
-from hmpc.robot import Robot
+from hmpc.loop.dance import dance
+from hmpc.robot.model import Robot
+from hmpc.study import bench
+from hmpc.study.report import draw_run, timing_table
 
 PARTS = ("part1", "part2")
 # the paper's figures (Table II; §V: the dance is completed without a fall)
@@ -87,7 +88,7 @@ def _load(path: Path):
 def _media(run: Path, robot: Robot, opt: ReproduceOptions) -> dict:
     if not (opt.strip or opt.video):
         return {}
-    from hmpc.video import render_video
+    from hmpc.study.video import render_video
 
     if opt.video:
         video = render_video(run, robot)

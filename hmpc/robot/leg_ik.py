@@ -47,14 +47,16 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from hmpc.errors import InputError
-from hmpc.robot import Robot
-from hmpc.robot_meta import SIDES
+from hmpc.robot.meta import SIDES
+
+if TYPE_CHECKING:  # a type only: importing the model would import MuJoCo
+    from hmpc.robot.model import Robot
 
 TOL = 1e-12  # [m | rad] Newton's target residual
 REACH_TOL = 1e-9  # [m] a foot this far beyond full stretch is still reachable (at full stretch)

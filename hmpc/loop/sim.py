@@ -3,7 +3,7 @@
 Physics steps of 0.25 ms, a control cycle of 1 ms with the joint torques held
 between cycles (the paper's setting). The simulator knows nothing of controllers or
 solvers: it takes torques [N m] in hmpc joint order and gives back the full state
-(hmpc.robot.RobotState), the contact wrenches on the feet and a fall verdict.
+(hmpc.robot.model.RobotState), the contact wrenches on the feet and a fall verdict.
 """
 
 from __future__ import annotations
@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from hmpc.robot import Robot, RobotState
-from hmpc.robot_meta import SIDES
+from hmpc.robot.meta import SIDES
+from hmpc.robot.model import Robot
+from hmpc.robot.state import RobotState
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ velocities as omega_i = omega_parent + a_i dtheta_i, positions by composition. N
 differentiates a rotation matrix, which keeps expressions (and their AD derivatives)
 small.
 
-Conventions (see hmpc.robot): the base pose is (p, quaternion (w, x, y, z), unit),
+Conventions (see hmpc.robot.model): the base pose is (p, quaternion (w, x, y, z), unit),
 base velocities v, omega are world-frame, theta and dtheta in hmpc joint order. Every
 output is in world axes unless its name says `base`.
 """
@@ -14,12 +14,15 @@ output is in world axes unless its name says `base`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
-from hmpc.robot import Robot
-from hmpc.robot_meta import SIDES
+from hmpc.robot.meta import SIDES
+
+if TYPE_CHECKING:  # a type only: importing the model would import MuJoCo
+    from hmpc.robot.model import Robot
 
 _PRINCIPAL = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2,
               "JointModelRUBX": 0, "JointModelRUBY": 1, "JointModelRUBZ": 2}

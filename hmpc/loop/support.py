@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hmpc.robot_meta import SIDES
+from hmpc.robot.meta import SIDES
 
 
 def sole_corners(pos: np.ndarray, rot: np.ndarray, sole: tuple[float, float, float, float]) -> np.ndarray:

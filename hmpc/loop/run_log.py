@@ -23,12 +23,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hmpc.codegen import BatchFunction
-from hmpc.kinematics import SymbolicKinematics
+from hmpc.choreography.reference import ReferenceTable
 from hmpc.mpc.cd import CDPlan, CentroidalMPC
-from hmpc.reference import ReferenceTable
-from hmpc.robot import Robot, RobotState
-from hmpc.robot_meta import SIDES
+from hmpc.native.build import BatchFunction
+from hmpc.robot.kinematics import SymbolicKinematics
+from hmpc.robot.meta import SIDES
+from hmpc.robot.model import Robot
+from hmpc.robot.state import RobotState
 from hmpc.rotations import matrix_to_quat, quat_exp, quat_multiply, quat_to_matrix
 
 

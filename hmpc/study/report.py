@@ -41,9 +41,9 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon
 
 from hmpc.errors import InputError
-from hmpc.robot import resolve_metadata
-from hmpc.robot_meta import SIDES, RobotMeta
-from hmpc.support import sole_corners
+from hmpc.loop.support import sole_corners
+from hmpc.robot.meta import SIDES, RobotMeta
+from hmpc.robot.model import resolve_metadata
 
 DEADLINE_MS = 20.0  # WB-MPC release delay, HybridOptions.delay [ms]
 LOG_KEYS = (

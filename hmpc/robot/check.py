@@ -2,7 +2,7 @@
 
 At random configurations and velocities (joint angles inside their limits, random
 base poses and twists) every quantity is evaluated three ways where the references
-allow: by hmpc.kinematics (CasADi), by pinocchio, and by MuJoCo. The worst absolute
+allow: by hmpc.robot.kinematics (CasADi), by pinocchio, and by MuJoCo. The worst absolute
 error over the samples is reported per quantity, in SI units.
 """
 
@@ -12,9 +12,11 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from hmpc.kinematics import SymbolicKinematics
-from hmpc.robot import Robot, RobotState, quat_to_matrix
-from hmpc.robot_meta import SIDES
+from hmpc.robot.kinematics import SymbolicKinematics
+from hmpc.robot.meta import SIDES
+from hmpc.robot.model import Robot
+from hmpc.robot.state import RobotState
+from hmpc.rotations import quat_to_matrix
 
 
 def random_states(robot: Robot, count: int, seed: int = 0) -> list[RobotState]:

@@ -45,7 +45,7 @@ def compiler() -> str:
     raise RuntimeError("no C compiler found (set CC)")
 
 
-def _machine() -> str:
+def machine_tag() -> str:
     """What the compiled code depends on beyond its source (flags include -march=native)."""
     import platform
 
@@ -84,7 +84,7 @@ def compile_functions(functions: list[ca.Function], name: str, flags: tuple[str,
     if len(source) > LARGE_SOURCE:
         flags = tuple(g for f in flags for g in (LARGE_SOURCE_LEVEL if f.startswith("-O") else (f,)))
     cc = compiler()
-    key = hashlib.sha256("\n".join([source, cc, *flags, ca.__version__, _machine()]).encode()).hexdigest()[:20]
+    key = hashlib.sha256("\n".join([source, cc, *flags, ca.__version__, machine_tag()]).encode()).hexdigest()[:20]
     folder = (cache or cache_root()) / "codegen" / f"{name}-{key}"
     library = folder / f"lib{name}.so"
     elapsed = 0.0

@@ -96,7 +96,7 @@ class RobotMeta:
         except (OSError, UnicodeDecodeError) as exc:
             raise InputError(path, f"cannot read: {exc}") from None
         except yaml.YAMLError as exc:
-            raise InputError(path, f"YAML syntax error: {_yaml_where(exc)}") from None
+            raise InputError(path, f"YAML syntax error: {yaml_where(exc)}") from None
         try:
             return cls._from_dict(raw, path)
         except (KeyError, TypeError, ValueError) as exc:
@@ -143,7 +143,7 @@ def _describe(exc: Exception) -> str:
     return str(exc)
 
 
-def _yaml_where(exc: yaml.YAMLError) -> str:
+def yaml_where(exc: yaml.YAMLError) -> str:
     mark = getattr(exc, "problem_mark", None)
     problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
     if mark is not None:

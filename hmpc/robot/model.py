@@ -16,7 +16,6 @@ Conventions (the only place where they are converted):
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
@@ -26,7 +25,8 @@ import numpy as np
 import pinocchio as pin
 
 from hmpc.errors import InputError
-from hmpc.robot_meta import SIDES, RobotMeta, metadata_path_for
+from hmpc.robot.meta import SIDES, RobotMeta, metadata_path_for
+from hmpc.robot.state import RobotState
 from hmpc.rotations import quat_to_matrix
 
 DEFAULT_ROBOT = "humanoid32"
@@ -39,30 +39,6 @@ def robots_dir() -> Path:
 
 def registered_robots() -> list[str]:
     return sorted(p.name[: -len(".robot.yaml")] for p in robots_dir().glob("*.robot.yaml"))
-
-
-@dataclass
-class RobotState:
-    """Whole-body state in hmpc's convention (see module docstring). SI units."""
-
-    pos: np.ndarray
-    quat: np.ndarray  # (w, x, y, z)
-    theta: np.ndarray
-    vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    omega: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    dtheta: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        self.pos = np.asarray(self.pos, dtype=float)
-        self.quat = np.asarray(self.quat, dtype=float)
-        self.theta = np.asarray(self.theta, dtype=float)
-        self.vel = np.asarray(self.vel, dtype=float)
-        self.omega = np.asarray(self.omega, dtype=float)
-        self.dtheta = np.zeros_like(self.theta) if self.dtheta is None else np.asarray(self.dtheta, dtype=float)
-
-    @property
-    def rot(self) -> np.ndarray:
-        return quat_to_matrix(self.quat)
 
 
 class Robot:

@@ -19,8 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from hmpc.robot import Robot, RobotState
-from hmpc.robot_meta import SIDES
+from hmpc.robot.meta import SIDES
+from hmpc.robot.model import Robot
+from hmpc.robot.state import RobotState
 from hmpc.rotations import cross3
 
 
