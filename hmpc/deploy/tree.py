@@ -45,12 +45,13 @@ import numpy as np
 from hmpc.errors import InputError
 from hmpc.mpc.cd import interval_evaluator
 from hmpc.mpc.wb import TARGET_IN, stage_targets
+from hmpc.native.build import c_sources
 from hmpc.ocp import OCP, StageModel, TerminalModel
 from hmpc.robot.model import Robot
 from hmpc.solvers.ddp import DDP, DDPOptions, compiled
 
 FAMILIES = ("cd", "wb")
-TEMPLATES = Path(__file__).resolve().parents[1] / "codegen"  # ddp.c, ddp.h, Makefile.in, test_main.c
+TEMPLATES = c_sources()  # ddp.c, ddp.h, Makefile.in, test_main.c
 STAMP = ".hmpc_tree.json"
 LARGE_SOURCE = 100_000  # bytes of generated C above which a file compiles at the Makefile's OPT_LARGE
 CASES = 3  # reference inputs per function

@@ -45,6 +45,14 @@ def compiler() -> str:
     raise RuntimeError("no C compiler found (set CC)")
 
 
+def c_sources() -> Path:
+    """The folder of our hand-written C (the DDP) and the deployment tree's templates: the top-level
+    `codegen` package, installed beside `hmpc`."""
+    from importlib import resources
+
+    return Path(str(resources.files("codegen")))
+
+
 def machine_tag() -> str:
     """What the compiled code depends on beyond its source (flags include -march=native)."""
     import platform

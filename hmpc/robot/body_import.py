@@ -34,7 +34,7 @@ import numpy as np
 import yaml
 
 from hmpc.errors import InputError
-from hmpc.robot.meta import SIDES, Foot, RobotMeta, yaml_where, metadata_path_for
+from hmpc.robot.meta import SIDES, Foot, RobotMeta, metadata_path_for, yaml_where
 from hmpc.robot.spec import Geom, Inertial, Joint, Link, RobotSpec, Site, axis_angle_matrix, link_poses
 
 DEFAULT_TORQUE_LIMIT = 100.0  # [N m] for every joint: body files give none

@@ -36,14 +36,14 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from hmpc.native.build import DEFAULT_FLAGS, machine_tag, cache_root, compile_functions, compiler
+from hmpc.native.build import DEFAULT_FLAGS, c_sources, cache_root, compile_functions, compiler, machine_tag
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
 from hmpc.solvers.ddp import DDPOptions, compiled, model_key, shift
 from hmpc.timing import threads_speedup as measure
 
 FLAGS = (*DEFAULT_FLAGS, "-ffp-contract=off")  # generated model functions
 SOLVER_FLAGS = ("-O3", "-fPIC", "-shared", "-march=native", "-ffp-contract=off", "-std=c99", "-Wall", "-Wextra")
-SOURCE_DIR = Path(__file__).resolve().parents[2] / "codegen"  # codegen/ddp.c, ddp.h (a sibling package of hmpc)
+SOURCE_DIR = c_sources()  # codegen/ddp.c, ddp.h
 STATUS = {0: "converged", 1: "max_iter", 2: "regularization_exceeded", 3: "line_search_failed"}
 LOG_COLS = 5  # iteration, cost, max |defect|, max |Q_u|, mu
 
