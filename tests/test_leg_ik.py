@@ -1,4 +1,4 @@
-"""Leg inverse kinematics (hmpc.robot.leg_ik), checked against pinocchio forward kinematics of the
+"""Leg inverse kinematics (the hmpc.robot.leg_ik package), checked against pinocchio forward kinematics of the
 whole robot model (not LegIK's own reduced leg model)."""
 
 from __future__ import annotations
@@ -9,8 +9,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hmpc.robot import leg_ik
 from hmpc.robot.leg_ik import LegIK
+from hmpc.robot.leg_ik.algebra import ARRAYS, columns
+from hmpc.robot.leg_ik.leg import POLISH_STEPS
+from hmpc.robot.leg_ik.numeric import TOL, levenberg_marquardt
 from hmpc.robot.meta import SIDES
 from hmpc.robot.model import Robot
 from hmpc.robot.spec import axis_angle_matrix
@@ -426,8 +428,8 @@ def test_batch_polish_and_jacobian(robot, ik):
     base_pos, base_rot, foot_pos, foot_rot = batch_of(samples)
     truth, _, ok = ik.solve_batch(side, base_pos, base_rot, foot_pos, foot_rot, np.tile(leg.nominal, (20, 1)))
     assert ok.all()
-    chain, columns = leg.chain, leg_ik._columns
-    evaluate = chain.evaluator(*chain.parent(columns(base_rot), columns(base_pos), leg_ik._ARRAYS),
+    chain = leg.chain
+    evaluate = chain.evaluator(*chain.parent(columns(base_rot), columns(base_pos), ARRAYS),
                                columns(foot_rot), columns(foot_pos))
     rows = np.arange(20)
     _, _, jac = evaluate(truth, rows)  # at the solution (the error's Jacobian there is exactly -jac)
@@ -438,8 +440,8 @@ def test_batch_polish_and_jacobian(robot, ik):
         e_minus, _, _ = evaluate(truth - step, rows)
         assert np.abs((e_minus - e_plus) / 2e-6 - jac[:, :, k]).max() <= 1e-8
     start = truth + rng.uniform(-1e-6, 1e-6, truth.shape)
-    polished, residual, taken = leg_ik._levenberg_marquardt(evaluate, start, leg_ik.POLISH_STEPS)
-    assert residual.max() <= leg_ik.TOL and taken.max() <= leg_ik.POLISH_STEPS
+    polished, residual, taken = levenberg_marquardt(evaluate, start, POLISH_STEPS)
+    assert residual.max() <= TOL and taken.max() <= POLISH_STEPS
     assert np.abs(polished - truth).max() <= 1e-10
 
 
@@ -478,7 +480,7 @@ def test_batch_timing(robot, ik, record_property):
     base_pos = rng.normal(0.0, 0.5, (n, 3))
     base_rot = quat_to_matrix(rng.normal(0.0, 1.0, (n, 4)))
     spot = rng.choice(n, 50, replace=False)  # the targets: numpy kinematics, checked by pinocchio here
-    chain, columns, xp = leg.chain, leg_ik._columns, leg_ik._ARRAYS
+    chain, xp = leg.chain, ARRAYS
     sole_rot, sole_pos, _, _ = chain.forward(*chain.parent(columns(base_rot), columns(base_pos), xp),
                                              np.ascontiguousarray(truth.T), xp)
     foot_rot, foot_pos = np.moveaxis(np.array(sole_rot), [0, 1], [1, 2]), np.array(sole_pos).T

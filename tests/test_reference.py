@@ -103,7 +103,7 @@ def test_rates_batch_solves_the_pinocchio_jacobian(robot, ref):
         rates, singular = ref.ik.rates_batch(side, base_pos, base_rot, *twists, theta)
         assert not singular.any()
         for i in range(n):
-            root = ref.ik._root(leg, base_pos[i], base_rot[i])
+            root = leg.root(base_pos[i], base_rot[i])
             pin.computeJointJacobians(leg.model, leg.data, leg.config(root, theta[i]))
             sole = pin.updateFramePlacement(leg.model, leg.data, leg.sole_id).translation
             jac = pin.getFrameJacobian(leg.model, leg.data, leg.sole_id, pin.LOCAL_WORLD_ALIGNED)[:, 6:]
@@ -142,7 +142,7 @@ def test_rates_batch_on_other_legs(tmp_path, change):
 def test_singular_leg_jacobian_falls_back_to_central_differences(ref, inner_times, monkeypatch):
     t = inner_times[:40]
     regular = ref.whole_body(t).dtheta
-    monkeypatch.setattr(leg_ik, "RATE_SINGULAR", 2.0)  # above any Hadamard ratio: every sample singular
+    monkeypatch.setattr("hmpc.robot.leg_ik.rates.RATE_SINGULAR", 2.0)  # above any Hadamard ratio: all singular
     wb = ref.whole_body(t)
     rates, singular = ref.ik.rates_batch("left", wb.base_pos, quat_to_matrix(wb.base_quat), wb.base_vel,
                                          wb.base_omega, wb.foot_vel[:, 0], wb.foot_omega[:, 0],
