@@ -11,13 +11,15 @@ from collections.abc import Callable
 
 def lazy_exports(package: str, exports: dict[str, str]) -> tuple[Callable, Callable, list[str]]:
     """`__getattr__`, `__dir__` and `__all__` for `package`: each name in `exports` is imported from
-    the module it maps to on first use, then cached in the package."""
+    the module it maps to on first use, then cached in the package. A target "module:attribute" exports
+    the module's `attribute` under another name."""
 
     def __getattr__(name: str):
-        module = exports.get(name)
-        if module is None:
+        target = exports.get(name)
+        if target is None:
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
-        value = getattr(importlib.import_module(module), name)
+        module, _, attribute = target.partition(":")
+        value = getattr(importlib.import_module(module), attribute or name)
         setattr(sys.modules[package], name, value)
         return value
 
