@@ -157,6 +157,30 @@ def test_schedule_staggers_and_applies_the_newest(reference):
     assert ctrl.applied.t0 == pytest.approx(0.008)
 
 
+def test_the_sim_driver_and_the_mpc_bench_make_the_same_solves(reference):
+    """`bench mpc`'s run (`run_mpcs`) and `HybridController.update` on the bench's schedule (one WB-MPC thread,
+    here every 100 ms, each solution applied at once) from the same perturbed states make the same solves in the
+    same order from the same inputs: the same records but for the times taken, the same final solution bit for
+    bit."""
+    from hmpc.study.bench import SEED, perturbed_state, run_mpcs
+
+    period, t0, table = 0.1, float(reference.choreo.times[0]), reference.table()
+    bench = run_mpcs(WholeBodyMPC(reference, CentroidalMPC(reference)), table, t0 + 2.3, period)
+    ctrl = HybridController(reference, HybridOptions(n_threads=1, update_period=period, delay=0.0))
+    rng = np.random.default_rng(SEED)
+    for t in t0 + period * np.arange(24):
+        ctrl.update(float(t), perturbed_state(table, float(t), rng))
+
+    def solves(records):
+        return [(r.kind, r.start, r.iterations, r.ok, r.thread) for r in records]
+
+    assert ctrl.records is ctrl.schedule.records
+    assert solves(ctrl.records) == solves(bench.schedule.records)
+    assert [r.kind for r in ctrl.records].count("cd") >= 3 and len(ctrl.records) >= 27
+    assert np.array_equal(ctrl.applied.xs, bench.schedule.applied.xs)
+    assert np.array_equal(ctrl.plan.xs, bench.schedule.plan.xs)
+
+
 def test_simulation_mode_reproduces_bit_for_bit(tmp_path, robot):
     choreo = choreography.load("part1", robot)
     runs = [dance(robot, choreo, tmp_path / f"run{i}", duration=0.12, progress=False) for i in range(2)]

@@ -57,7 +57,7 @@ def dance(robot: Robot, choreo, out: Path, duration: float | None = None, option
         raise ValueError(f"unknown mode {mode!r}; expected one of {MODES}")
     out.mkdir(parents=True, exist_ok=True)
     reference = ReferenceMotion(choreo, robot)
-    ctrl = HybridController(reference, options)
+    ctrl = HybridController(reference, options, speed if mode == "realtime" else None)
     sim = Simulation(robot)
     deriver = SignalDeriver(robot)  # compiled before the clock starts
     t_end = choreo.times[-1] if duration is None else min(choreo.times[0] + duration, choreo.times[-1])
@@ -65,7 +65,7 @@ def dance(robot: Robot, choreo, out: Path, duration: float | None = None, option
     n_cycles = int(round((t_end - choreo.times[0]) / sim.config.control_period))
     t_grid = choreo.times[0] + sim.config.control_period * np.arange(n_cycles)
     table = reference.table(sim.config.control_period)
-    driver = RealtimeController(ctrl, speed) if mode == "realtime" else ctrl
+    driver = RealtimeController(ctrl) if mode == "realtime" else ctrl
     pacer = None
     rec, fell, reason, interrupted = RunRecorder(), False, "", False
     wall0 = time.perf_counter()

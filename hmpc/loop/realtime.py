@@ -1,7 +1,8 @@
 """The hybrid MPC on real threads against the wall clock (`hmpc dance --mode realtime`).
 
-The schedule is the paper's (Fig. 6) and `HybridController`'s, but solves run on threads
-while the control loop goes on:
+The schedule is the paper's (Fig. 6), `HybridController`'s own `HybridSchedule` made with a
+`speed` (it decides every start, release and count), but solves run on threads while the
+control loop goes on:
 
 * one CD-MPC thread, handed each key frame switch in turn (a switch that arrives while it
   is busy waits for it: no key frame is skipped);
@@ -25,15 +26,15 @@ import time
 from dataclasses import dataclass
 
 from hmpc.loop.control import TorqueCommand
-from hmpc.loop.hybrid import HybridController, SolveRecord
-from hmpc.mpc.wb import WBSolution
+from hmpc.loop.hybrid import HybridController
+from hmpc.mpc.schedule import WBStart
 from hmpc.robot.state import RobotState
 
 
 @dataclass
-class _Job:
-    start: float  # s, simulation time of the measured state
-    state: RobotState
+class _WBJob:
+    start: WBStart
+    state: RobotState  # measured at the start
 
 
 class _Worker:
@@ -92,58 +93,59 @@ class Pacer:
 
 
 class RealtimeController:
-    """`HybridController`'s CD-MPC and WB-MPC solves on threads; same update/command interface."""
+    """`HybridController`'s CD-MPC and WB-MPC solves on threads; same update/command interface. `ctrl` must be
+    made with a `speed` (its schedule on the wall clock)."""
 
-    def __init__(self, ctrl: HybridController, speed: float = 1.0):
+    def __init__(self, ctrl: HybridController):
+        if ctrl.schedule.speed is None:
+            raise ValueError("RealtimeController: the HybridController must be made with a speed (wall clock)")
         self.ctrl = ctrl
-        self.speed = speed  # simulation time per wall time: a solve's deadline is `delay` of simulation time
+        self.schedule = ctrl.schedule
+        self.speed = ctrl.schedule.speed  # simulation time per wall time: a solve's deadline is `delay` of it
         self.options = ctrl.options
-        self._lock = threading.Lock()
-        self._finished: list[WBSolution] = []
+        self._lock = threading.Lock()  # serializes the schedule's calls and the key-frame queue
         self._key_queue: list[int] = []
         self.cd_worker = _Worker("hmpc-cd", self._run_cd)
         self.wb_workers = [_Worker(f"hmpc-wb{i}", lambda job, i=i: self._run_wb(job, i))
                            for i in range(self.options.n_threads)]
-        self._next_key = 0
-        self._next_wb = 0.0
-        self._turn = 0
-        self.skipped_turns = 0
+
+    @property
+    def skipped_turns(self) -> int:
+        """WB-MPC turns lost to a thread still busy."""
+        return self.schedule.skipped_turns
 
     def initial_state(self) -> RobotState:
         return self.ctrl.initial_state()
 
     def update(self, t: float, state: RobotState) -> None:
         """Hand out the solves due at time t [s] and apply the newest finished WB-MPC solution."""
-        ctrl, opt = self.ctrl, self.options
+        ctrl, schedule = self.ctrl, self.schedule
         for worker in (self.cd_worker, *self.wb_workers):
             if worker.error is not None:
                 raise RuntimeError(f"{worker.thread.name} failed: {worker.error}") from worker.error
         with self._lock:
-            while self._next_key < len(ctrl.key_times) - 1 and t >= ctrl.switch_time(self._next_key) - 1e-12:
-                self._key_queue.append(self._next_key)
-                self._next_key += 1
-            first = self._key_queue.pop(0) if ctrl.plan is None else None
+            while (k := schedule.next_switch(t)) is not None:
+                self._key_queue.append(k)
+            first = self._key_queue.pop(0) if schedule.plan is None and self._key_queue else None
         if first is not None:  # start-up: the first plan and WB-MPC solution, before the clock matters
-            ctrl._solve_cd(first, t)
+            plan = ctrl.cd.solve(first)
+            with self._lock:
+                schedule.cd_finished(t, plan)
         if self._key_queue:
-            self.cd_worker.offer(_Job(t, state))
-        if ctrl.applied is None:  # start-up, before the clock starts: every thread's solver ready
-            ctrl.applied = ctrl._solve_wb(t, state, thread=0)
-            ctrl.wb.prepare_threads(range(opt.n_threads), ctrl.wb.problem(t, state, ctrl.plan).ocp)
-            self._next_wb = t + opt.update_period
-        while t >= self._next_wb - 1e-12:
-            worker = self.wb_workers[self._turn % opt.n_threads]
-            if not worker.offer(_Job(self._next_wb, state)):
-                with self._lock:
-                    self.skipped_turns += 1
-                    ctrl.deadline_misses += 1
-            self._turn += 1
-            self._next_wb += opt.update_period
+            self.cd_worker.offer(t)  # the time the switches were handed out
         with self._lock:
-            finished, self._finished = self._finished, []
-        for sol in sorted(finished, key=lambda s: s.t0):
-            if sol.ok and sol.t0 >= ctrl.applied.t0:
-                ctrl.applied = sol
+            starts = schedule.wb_starts(t)
+        for job in starts:
+            if job.first:  # start-up, before the clock starts: then every thread's solver made
+                sol = ctrl.wb.solve(job.start, state, schedule.plan, schedule.applied)
+                with self._lock:
+                    schedule.wb_finished(job, sol)
+                ctrl.wb.prepare_threads(range(self.options.n_threads), ctrl.wb.problem(t, state, schedule.plan).ocp)
+            elif not self.wb_workers[job.thread].offer(_WBJob(job, state)):
+                with self._lock:
+                    schedule.wb_skipped(job)
+        with self._lock:
+            schedule.release(t)
 
     def command(self, t: float, state: RobotState) -> TorqueCommand:
         return self.ctrl.command(t, state)
@@ -153,7 +155,7 @@ class RealtimeController:
             worker.stop()
 
     # ---- the threads ----------------------------------------------------------------------
-    def _run_cd(self, job: _Job) -> None:
+    def _run_cd(self, start: float) -> None:
         while True:
             with self._lock:
                 if not self._key_queue:
@@ -161,15 +163,10 @@ class RealtimeController:
                 k = self._key_queue.pop(0)
             plan = self.ctrl.cd.solve(k)
             with self._lock:
-                self.ctrl.records.append(SolveRecord("cd", job.start, plan.solve_ms, plan.iterations,
-                                                     plan.converged))
-                self.ctrl.plan = plan
+                self.schedule.cd_finished(start, plan)
 
-    def _run_wb(self, job: _Job, thread: int) -> None:
-        ctrl = self.ctrl
-        sol = ctrl.wb.solve(job.start, job.state, ctrl.plan, ctrl.applied, thread=thread)
+    def _run_wb(self, job: _WBJob, thread: int) -> None:
+        schedule = self.schedule
+        sol = self.ctrl.wb.solve(job.start.start, job.state, schedule.plan, schedule.applied, thread=thread)
         with self._lock:
-            ctrl.records.append(SolveRecord("wb", job.start, sol.solve_ms, sol.iterations, sol.ok, thread))
-            ctrl.failures += not sol.ok
-            ctrl.deadline_misses += sol.solve_ms * self.speed > 1e3 * self.options.delay
-            self._finished.append(sol)
+            schedule.wb_finished(job.start, sol)

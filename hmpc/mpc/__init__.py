@@ -1,5 +1,6 @@
 """The two MPCs of the paper: the CD-MPC (closed-form centroidal dynamics, one step per key frame;
-`cd`) and the WB-MPC (whole-body model, 20 ms steps; `wb`)."""
+`cd`) and the WB-MPC (whole-body model, 20 ms steps; `wb`), and the hybrid schedule that runs them
+(`schedule`: key frame switches, staggered WB-MPC threads, release of the newest solution)."""
 
 from hmpc._lazy import lazy_exports
 
@@ -10,4 +11,7 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     'WholeBodyMPC': 'hmpc.mpc.wb',
     'WBMPCOptions': 'hmpc.mpc.wb',
     'WBSolution': 'hmpc.mpc.wb',
+    'HybridSchedule': 'hmpc.mpc.schedule',
+    'SolveRecord': 'hmpc.mpc.schedule',
+    'WBStart': 'hmpc.mpc.schedule',
 })

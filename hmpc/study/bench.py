@@ -24,10 +24,10 @@ input bounds; the DDP does not, but the CD dynamics mask the pinned inputs (thei
 reference, 0), so where no other bound is active the optima agree; every record carries its bound
 violation and the number of active (not pinned) bounds.
 
-`bench_mpc` runs the MPCs as the hybrid controller does, without the simulator: the CD-MPC at
-every key frame switch (warm-started from its previous plan) and the WB-MPC every 20 ms (its step,
-the delay of the staggered threads) from the perturbed reference state, warm-started from the
-previous solution. It reports the solve times, where the time goes, and the two-thread speed-up of
+`bench_mpc` runs the MPCs on the hybrid controller's schedule (`run_mpcs`, `HybridSchedule`), without
+the simulator: the CD-MPC at every key frame switch (warm-started from its previous plan) and the WB-MPC
+every 20 ms (its step, the delay of the staggered threads) from the perturbed reference state,
+warm-started from the previous solution. It reports the solve times, where the time goes, and the two-thread speed-up of
 the C DDP.
 """
 
@@ -39,7 +39,8 @@ import os
 import platform
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import casadi as ca
@@ -49,6 +50,7 @@ from formulations import centroidal as cdm
 from hmpc.choreography.model import Choreography
 from hmpc.choreography.reference import ReferenceMotion, ReferenceTable
 from hmpc.mpc.cd import CDMPCOptions, CDPlan, CentroidalMPC
+from hmpc.mpc.schedule import HybridSchedule, SolveRecord, WBStart
 from hmpc.mpc.wb import WBMPCOptions, WBSolution, WholeBodyMPC
 from hmpc.ocp import OCP, Solution
 from hmpc.robot.model import Robot
@@ -407,6 +409,60 @@ def solver_parts_ms(ocp: OCP, xs: np.ndarray, us: np.ndarray, tol: float = 1e-10
     return out
 
 
+@dataclass
+class MPCRun:
+    """`run_mpcs`' measurements: the schedule (its `records`: every solve, in order; `applied`: the last
+    WB-MPC solution that succeeded), and per CD-MPC solve its wall time [ms] (window, OCP, solver) and shortest
+    planned interval [s], the contact sequences planned, per WB-MPC solve the time [ms] its problem and guess
+    take to build (timed apart), and the last WB-MPC solve's (t, state, plan, problem, xs, us)."""
+
+    schedule: HybridSchedule
+    cd_wall_ms: list[float] = field(default_factory=list)
+    cd_tau_min: list[float] = field(default_factory=list)
+    contact_sequences: set[tuple] = field(default_factory=set)
+    wb_problem_ms: list[float] = field(default_factory=list)
+    last: tuple | None = None
+
+
+def run_mpcs(wb: WholeBodyMPC, table: ReferenceTable, end: float, wb_period: float = 0.02,
+             seed: int = SEED) -> MPCRun:
+    """The CD-MPC and WB-MPC of `wb` (`wb.cd`) from the dance's start to `end` [s] on the hybrid schedule
+    (`HybridSchedule`: the CD-MPC at every key frame switch, one WB-MPC thread every `wb_period`, each solution
+    applied at once and warm-starting the next) without the simulator: each WB-MPC solve starts from the
+    reference state of `table` perturbed (`perturbed_state`, seeded), drawn on the grid start + i wb_period."""
+    cd = wb.cd
+    t_start = float(cd.key_times[0])
+    run = MPCRun(HybridSchedule(cd, n_threads=1, update_period=wb_period, delay=0.0))
+    schedule, rng = run.schedule, np.random.default_rng(seed)
+
+    def solve_cd(k: int) -> CDPlan:
+        t0 = time.perf_counter()
+        plan = cd.solve(k)
+        run.cd_wall_ms.append(1e3 * (time.perf_counter() - t0))
+        run.cd_tau_min.append(float(np.min(np.diff(plan.times))))
+        run.contact_sequences.add(tuple(map(tuple, plan.contact)))
+        return plan
+
+    def solve_wb(state: RobotState, job: WBStart) -> WBSolution:
+        t, plan, warm = job.start, schedule.plan, schedule.applied
+        t0 = time.perf_counter()  # the Python part of a WB-MPC solve, timed apart
+        problem = wb.problem(t, state, plan)
+        xs, us = wb.initial_guess(problem, t, warm)
+        run.wb_problem_ms.append(1e3 * (time.perf_counter() - t0))
+        run.last = (t, state, plan, problem, xs, us)
+        return wb.solve(t, state, plan, warm)
+
+    for t in t_start + wb_period * np.arange(int(np.floor((end - t_start) / wb_period + 1e-9)) + 1):
+        schedule.advance(float(t), solve_cd, partial(solve_wb, perturbed_state(table, float(t), rng)))
+    return run
+
+
+def _solves(records: list[SolveRecord], kind: str) -> tuple[list[float], list[int], list[bool]]:
+    """Solve times [ms], iterations and successes of the records of `kind` ("cd" | "wb"), in order."""
+    rs = [r for r in records if r.kind == kind]
+    return [r.solve_ms for r in rs], [r.iterations for r in rs], [r.ok for r in rs]
+
+
 def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, out: Path | None = None,
               wb_period: float = 0.02, seed: int = SEED, thread_solves: int = 40) -> dict:
     """CD-MPC (15 intervals, 20 iterations) at every key frame and WB-MPC (10 steps, 2 iterations) every
@@ -416,7 +472,6 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
     With `out`, write mpc.json there."""
     start_wall = time.perf_counter()
     reference = ReferenceMotion(choreo, robot)
-    table = reference.table()
     cd_opt, wb_opt = CDMPCOptions(horizon=15, iterations=20), WBMPCOptions(horizon=10, iterations=2)
     cd = CentroidalMPC(reference, cd_opt)
     wb = WholeBodyMPC(reference, cd, wb_opt)
@@ -424,39 +479,15 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
     end = times[-1] if seconds is None else min(times[0] + seconds, times[-1])
     if not end > times[0]:
         raise ValueError("bench_mpc: need a positive number of seconds")
-    rng = np.random.default_rng(seed)
-    cd_ms, cd_wall, cd_its, cd_ok, cd_tau, sequences = [], [], [], [], [], set()
-    wb_ms, wb_problem_ms, wb_its, wb_ok = [], [], [], []
-    next_key, plan, warm, last = 0, None, None, None
-    for t in times[0] + wb_period * np.arange(int(np.floor((end - times[0]) / wb_period + 1e-9)) + 1):
-        t = float(t)
-        while next_key < choreo.n_keyframes - 1 and t >= cd.switch_time(plan, next_key) - 1e-12:
-            t0 = time.perf_counter()
-            plan = cd.solve(next_key)
-            cd_wall.append(1e3 * (time.perf_counter() - t0))
-            cd_ms.append(plan.solve_ms)
-            cd_its.append(plan.iterations)
-            cd_ok.append(plan.converged)
-            cd_tau.append(float(np.min(np.diff(plan.times))))
-            sequences.add(tuple(map(tuple, plan.contact)))
-            next_key += 1
-        state = perturbed_state(table, t, rng)
-        t0 = time.perf_counter()  # the Python part of a WB-MPC solve, timed apart
-        problem = wb.problem(t, state, plan)
-        xs, us = wb.initial_guess(problem, t, warm)
-        wb_problem_ms.append(1e3 * (time.perf_counter() - t0))
-        sol: WBSolution = wb.solve(t, state, plan, warm)
-        wb_ms.append(sol.solve_ms)
-        wb_its.append(sol.iterations)
-        wb_ok.append(sol.ok)
-        warm = sol if sol.ok else warm
-        last = (t, state, plan, problem, xs, us)
+    run = run_mpcs(wb, reference.table(), end, wb_period, seed)
+    (cd_ms, cd_its, cd_ok), (wb_ms, wb_its, wb_ok) = (_solves(run.schedule.records, kind) for kind in ("cd", "wb"))
+    cd_wall, wb_problem_ms, warm = run.cd_wall_ms, run.wb_problem_ms, run.schedule.applied
     if len(wb_ms) < 2:
         raise ValueError("bench_mpc: too short a run for two WB-MPC solves")
     wb_first_ms, wb_ms, wb_problem_ms = wb_ms[0], wb_ms[1:], wb_problem_ms[1:]
 
     # where the time goes
-    t, state, plan, problem, xs, us = last
+    t, state, plan, problem, xs, us = run.last
     wb_parts = solver_parts_ms(problem.ocp, xs, us)
     cd_ref = cd.window_reference(plan.k0)
     cd_ocp = cdm.cd_mpc_ocp(cd.models, cd_ref, plan.xs[0])
@@ -489,7 +520,7 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
             "solver_ms_mean": cd_solver_ms, "iterations_mean": cd_its_mean,
             "ms_per_iteration": cd_solver_ms / max(cd_its_mean, 1.0), **parts(cd_solver_ms, cd_its_mean + 1, cd_parts),
             "window_and_ocp_ms": window_ms, "wall_ms_mean": float(np.mean(cd_wall)),
-            "wall_ms_max": float(np.max(cd_wall)), "contact_sequences": len(sequences),
+            "wall_ms_max": float(np.max(cd_wall)), "contact_sequences": len(run.contact_sequences),
             "solver_builds": len(cd._solvers),
             "outside_solver_ms_total": float(np.sum(cd_wall) - np.sum(cd_ms)),
             "note": "solve_ms times the solver only; CentroidalMPC.solve also builds the window's references and "
@@ -505,7 +536,7 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
     result = {
         "cd": {"horizon": cd_opt.horizon, "iterations": cd_opt.iterations, "solves": len(cd_ms),
                "iterations_mean": cd_its_mean, "converged_share": float(np.mean(cd_ok)), **_stats(cd_ms),
-               "tau_min": float(np.min(cd_tau))},
+               "tau_min": float(np.min(run.cd_tau_min))},
         "wb": {"horizon": wb_opt.horizon, "iterations": wb_opt.iterations, "solves": len(wb_ms),
                "period_s": wb_period, "ok_share": float(np.mean(wb_ok)), **_stats(wb_ms), "first_ms": wb_first_ms},
         "threads_speedup": speed["speedup"],
