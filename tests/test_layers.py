@@ -142,3 +142,33 @@ def test_the_checker_sees_a_wrong_import(tmp_path, monkeypatch):
     found = {t: names for t, names, _ in imports("formulations._probe")}
     assert set(found) == {"hmpc.loop.sim", "hmpc.ocp"} and found["hmpc.ocp"] == ["_private"]
     assert owner("hmpc.loop.sim")[0] > owner("formulations._probe")[0]
+
+
+def private_uses(path: Path) -> list[tuple[int, str, str]]:
+    """(line, object, attribute) of every `obj._name` in a module where obj is not self or cls and
+    `_name` is not defined in that module (a class may use its own private members on another
+    instance of itself, as `for_thread` does)."""
+    tree = ast.parse(path.read_text())
+    own = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute) and isinstance(n.ctx, ast.Store)}
+    own |= {n.name for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))}
+    own |= {t.id for n in ast.walk(tree) if isinstance(n, (ast.Assign, ast.AnnAssign))
+            for t in (n.targets if isinstance(n, ast.Assign) else [n.target]) if isinstance(t, ast.Name)}
+    out = []
+    for n in ast.walk(tree):
+        if isinstance(n, ast.Attribute) and n.attr.startswith("_") and not n.attr.startswith("__"):
+            obj = n.value.id if isinstance(n.value, ast.Name) else ast.unparse(n.value)
+            if obj not in ("self", "cls") and n.attr not in own:
+                out.append((n.lineno, obj, n.attr))
+    return out
+
+
+def test_no_module_uses_private_members_of_another():
+    wrong = [f"{p.relative_to(ROOT)}:{line} uses {obj}.{attr}" for m, p in modules().items()
+             for line, obj, attr in private_uses(p)]
+    assert not wrong, "private members used from outside their module:\n" + "\n".join(wrong)
+
+
+def test_private_use_check_sees_one(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text("class A:\n    def f(self, other):\n        self._x = other._x\n        return ctrl._solve(1)\n")
+    assert private_uses(probe) == [(4, "ctrl", "_solve")]
