@@ -15,7 +15,8 @@ x ≤ X_SWITCH and the closed form above, so flight (μ = 0) is the exact ballis
 derivative is finite. No square root of μ and no ε.
 
 Part 2, CD-MPC: an `hmpc.ocp` stage and terminal model per key-frame interval (state 25, input
-25, output 50), normalized by physical scales, weighted as the paper's Table I(b), plus a helper
+25, output 50), normalized by physical scales, weighted by a complete weight mapping (default the paper's
+Table I(b), `TABLE_1B_WEIGHTS`; the CD-MPC's effective weights are hmpc.mpc.weights.CD_WEIGHTS), plus a helper
 that builds the per-stage references and parameters from a numeric key-frame schedule.
 
 Units SI (m, s, kg, N, rad); every vector is in world axes unless its name says local.
@@ -41,6 +42,7 @@ from formulations.common import (
     Field,
     Scales,
     as_casadi,
+    complete_weights,
     field_vector,
     layout_slices,
     rotation_exp,
@@ -235,7 +237,7 @@ NX, NU = X["right_rpy"].stop, U["right_omega"].stop
 PAR_CONTACT = slice(0, 2)  # stage parameters: contact flags (left, right) ∈ {0, 1}, then per sub-step j
 PAR_PER_SUBSTEP = 12  # I_j (9, row-major) [kg m²], L̂_j (3) [kg m²/s]
 
-TABLE_1B_WEIGHTS: dict[str, float] = {  # paper Table I(b), applied to the normalized variables
+TABLE_1B_WEIGHTS: dict[str, float] = {  # paper Table I(b), applied to the normalized variables (the paper's values)
     "com_position": 10.0, "com_velocity": 10.0, "base_rotation": 10.0, "angular_momentum": 10.0,
     "time": 1.0, "foot_position": 10.0, "foot_rotation": 1.0, "duration": 1.0, "foot_velocity": 1.0,
     "foot_angular_velocity": 1.0, "foot_stiffness": 1.0, "foot_cmp_offset": 100.0, "foot_moment": 100.0,
@@ -336,7 +338,8 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     roll-pitch-yaw [rad] (R = Rz Ry Rx). Input u (25): τ [s], then per foot λ [1/s], r (x, y) [m],
     η [N m], v [m/s], rpy rate [rad/s] (= the world angular velocity for a level foot).
     Stage parameters (2 + 12 n_substeps): contact flags and the I_j / L̂_j samples (`stage_parameters`).
-    Output y = [x / x_scale, u / u_scale] with weights TABLE_1B_WEIGHTS (overridable by `weights`);
+    Output y = [x / x_scale, u / u_scale] weighted by `weights`: every key of TABLE_1B_WEIGHTS and no other
+    (`formulations.common.complete_weights`; default the table itself, the paper's values);
     scales default to `Scales(mass)` (l = 0.9 m). The stage model of contact mode c bounds the inputs
     (`_input_bounds`); the masking in `cd_mpc_dynamics` makes contact consistency exact without them.
 
@@ -348,7 +351,7 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     the optimizer changes τ they are stretched with the interval.
     """
     scales = scales or Scales(mass, gravity=float(np.linalg.norm(gravity)))
-    w = {**TABLE_1B_WEIGHTS, **(weights or {})}
+    w = complete_weights(weights, TABLE_1B_WEIGHTS, "CD-MPC")
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
     par = ca.SX.sym("p", PAR_CONTACT.stop + PAR_PER_SUBSTEP * n_substeps)
     x_scale, u_scale = scales.vector(_X_FIELDS), scales.vector(_U_FIELDS)

@@ -8,7 +8,8 @@ MuJoCo or pinocchio.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+import numbers
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -134,6 +135,22 @@ def layout_slices(fields: Sequence[Field]) -> dict[str, slice]:
         out[f.name] = slice(i, i + f.size)
         i += f.size
     return out
+
+
+def complete_weights(weights: Mapping[str, float] | None, table: Mapping[str, float], what: str) -> dict[str, float]:
+    """The weights of a model by name, in the order of `table`: `table` itself (the paper's) when `weights` is None,
+    else `weights`, which must name every key of `table` and no other, each a finite number ≥ 0 (ValueError)."""
+    if weights is None:
+        return dict(table)
+    unknown, missing = sorted(set(weights) - set(table)), sorted(set(table) - set(weights))
+    if unknown or missing:
+        problems = ([f"unknown {unknown}"] if unknown else []) + ([f"missing {missing}"] if missing else [])
+        raise ValueError(f"{what} weights: {'; '.join(problems)} (a complete mapping of {sorted(table)})")
+    bad = {k: v for k, v in weights.items()
+           if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v) or v < 0}
+    if bad:
+        raise ValueError(f"{what} weights: not finite numbers ≥ 0: {bad}")
+    return {k: float(weights[k]) for k in table}
 
 
 def field_vector(fields: Sequence[Field], value: Callable[[Field], Any]) -> np.ndarray:

@@ -39,9 +39,11 @@ I_b Rᵀ ω̇ = Rᵀ Σ_l (…) − (ω_b × L_b + İ_b ω_b + dL̂/dt), solved 
 step evaluates the bracket regrouped per link (`_momentum_rate_bias`, an exact identity, fewer instructions);
 İ_b, L̂ and dL̂/dt themselves serve the outputs and the diagnostics (`WholeBodyModel.functions`).
 
-Outputs (normalized by the `Scales`, weighted by Table I(c)): CoM position, CoM velocity, base rotation q,
-base angular velocity, angular momentum L = R L_b, per foot position, rotation error, velocity, angular
-velocity, then joint angles and velocities (all joints, hmpc order; leg entries weighted 0), how far each joint
+Outputs (normalized by the `Scales`, weighted by a complete weight mapping, by default the paper's Table I(c),
+`TABLE_1C_WEIGHTS`; the WB-MPC's effective weights are hmpc.mpc.weights.WB_WEIGHTS): CoM position, CoM
+velocity, base rotation q, base angular velocity, angular momentum L = R L_b, per foot position, rotation error,
+velocity, angular velocity, then joint angles and velocities (all joints, hmpc order; the leg entries weighted
+apart, leg_joint_*, 0 in the paper), how far each joint
 has entered the band `JOINT_LIMIT_MARGIN` inside its limits (reference 0; not in the paper), and, in the stage
 output only, foot forces, foot moments and joint accelerations. The terminal output is the stage output
 without those input entries (a prefix). The foot rotation error is the skew part ½ vee(M − Mᵀ) of
@@ -73,6 +75,7 @@ from formulations.common import (
     Expr,
     Field,
     Scales,
+    complete_weights,
     field_vector,
     layout_slices,
     row_major_matrix,
@@ -91,7 +94,7 @@ if TYPE_CHECKING:  # a type only: importing the model would import MuJoCo
 
 _CSE = {"cse": True}
 
-TABLE_1C_WEIGHTS: dict[str, float] = {  # paper Table I(c), on normalized variables
+TABLE_1C_WEIGHTS: dict[str, float] = {  # paper Table I(c), on normalized variables (the paper's values)
     "com_position": 5.0, "com_velocity": 5.0, "base_rotation": 5.0, "base_angular_velocity": 5.0,
     "angular_momentum": 5.0, "foot_position": 5.0, "foot_rotation": 5.0, "foot_velocity": 5.0,
     "foot_angular_velocity": 5.0, "foot_force": 200.0, "foot_moment": 200.0, "leg_joint_angle": 0.0,
@@ -524,11 +527,8 @@ def whole_body_expressions(kin: SymbolicKinematics, layout: Layout) -> WholeBody
 
 
 def _weight_vector(layout: Layout, weights: Mapping[str, float] | None) -> np.ndarray:
-    """Stage weights by y entry from Table I(c), overridden by `weights` (keys of TABLE_1C_WEIGHTS)."""
-    unknown = set(weights or {}) - set(TABLE_1C_WEIGHTS)
-    if unknown:
-        raise ValueError(f"unknown WB-MPC weight(s) {sorted(unknown)}; known: {sorted(TABLE_1C_WEIGHTS)}")
-    w = {**TABLE_1C_WEIGHTS, **(weights or {})}
+    """Stage weights by y entry from `weights`, every key of TABLE_1C_WEIGHTS and no other (default: the table)."""
+    w = complete_weights(weights, TABLE_1C_WEIGHTS, "WB-MPC")
 
     def weight(f: Field) -> float | np.ndarray:
         key = f.name.removesuffix("_left").removesuffix("_right")
@@ -580,7 +580,7 @@ class WholeBodyModel:
         }
 
     def models(self, weights: Mapping[str, float] | None = None) -> tuple[StageModel, TerminalModel]:
-        """Stage and terminal models with Table I(c) weights (overridden by `weights`)."""
+        """Stage and terminal models weighted by `weights` (complete, keys of TABLE_1C_WEIGHTS; default the table)."""
         w = _weight_vector(self.layout, weights)
         return (StageModel(self.dynamics(), self.output(), w),
                 TerminalModel(self.terminal_output(), w[: self.layout.ny_terminal].copy()))
@@ -588,7 +588,7 @@ class WholeBodyModel:
 
 def wb_mpc_models(robot: Robot, dt: float = 0.02,
                   weights: Mapping[str, float] | None = None) -> tuple[StageModel, TerminalModel, Layout]:
-    """The WB-MPC stage model (x 76, u 44, p 27 -> x⁺, y 147), the terminal model (y 103) and the layout
-    (sizes for the 32-joint robot)."""
+    """The WB-MPC stage model (x 76, u 44, p 29 -> x⁺, y 179), the terminal model (y 135) and the layout
+    (sizes for the 32-joint robot), weighted by `weights` (complete, keys of TABLE_1C_WEIGHTS; default the table)."""
     wb = WholeBodyModel(robot, dt)
     return (*wb.models(weights), wb.layout)

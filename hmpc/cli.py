@@ -179,15 +179,19 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
     from hmpc import choreography
     from hmpc.loop.dance import dance
     from hmpc.loop.hybrid import HybridOptions
+    from hmpc.mpc.weights import load_weight_profile, with_weights
     from hmpc.robot.model import Robot
 
     if args.duration is not None and not args.duration > 0:
         raise InputError(None, "--duration must be a positive number of seconds")
     if not args.speed > 0:
         raise InputError(None, "--speed must be positive")
+    profile = load_weight_profile(args.weights) if args.weights else None
     robot = Robot.load(args.robot)
     choreo = choreography.load(args.choreo, robot)
     options = HybridOptions.debug() if args.debug else HybridOptions()
+    if profile:
+        options = with_weights(options, profile)
     out = output_folder(args.out)
     result = dance(robot, choreo, out, duration=args.duration, options=options, progress=not args.quiet,
                    mode=args.mode, speed=args.speed)
@@ -413,6 +417,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="realtime mode: simulation time runs at X times the wall clock (default 1; below 1 gives "
                         "the solves more wall time per simulated second)")
     p.add_argument("--debug", action="store_true", help="one WB-MPC thread, zero latency")
+    p.add_argument("--weights", default=None, metavar="FILE",
+                   help="YAML weight profile {cd: {name: value}, wb: {name: value}} overriding the MPCs' weights by "
+                        "name (docs/weights.md); summary.json records the weights used")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip the figures and timing tables")
     _add_video_args(p)

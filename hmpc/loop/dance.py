@@ -36,6 +36,7 @@ from hmpc.loop.realtime import Pacer, RealtimeController
 from hmpc.loop.run_log import RunRecorder, SignalDeriver, derive_signals
 from hmpc.loop.sim import Simulation
 from hmpc.loop.support import zmp_inside_support
+from hmpc.mpc.weights import effective_weights
 from hmpc.robot.meta import SIDES
 from hmpc.robot.model import Robot
 
@@ -169,6 +170,7 @@ def _summary(arrays: dict, ctrl: HybridController, robot: Robot, choreo, mode: s
         "n_threads": ctrl.options.n_threads, "deadline_ms": 1e3 * ctrl.options.delay,
         "deadline_misses": ctrl.deadline_misses, "solve_failures": ctrl.failures,
         "torque_saturation_share": float(np.mean(arrays["saturated"])) if "saturated" in arrays else None,
+        "weights": effective_weights(ctrl.options),  # the weights of each MPC by name, as its models got them
     }
 
 

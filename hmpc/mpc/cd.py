@@ -17,6 +17,7 @@ state and the contact wrenches of eq. (3).
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -25,6 +26,7 @@ import numpy as np
 
 from formulations import centroidal as cdm
 from hmpc.choreography.reference import ReferenceMotion
+from hmpc.mpc.weights import default_weights
 from hmpc.ocp import OCP
 from hmpc.robot.meta import SIDES
 from hmpc.rotations import matrix_to_rpy, quat_log, quat_to_matrix
@@ -41,11 +43,9 @@ class CDMPCOptions:
     n_substeps: int = 10  # base-rotation sub-steps per interval
     solver: str = "cddp"
     tol: float = 1e-8
-    # Overrides of the paper's Table I(b) weights (on our normalized variables): the base rotation weighs 5
-    # (the table's 10). With 10 the CD-MPC turned the base after the key poses so closely (in the shared
-    # Part-1 sequence 2.8 deg from them at the median, 6.4 at most) that its angular momentum peaked at 53 %
-    # of the reference's; with 5 it peaks at 40 % there, the base 4.4 / 10 deg from the key poses.
-    weights: tuple[tuple[str, float], ...] = (("base_rotation", 5.0),)
+    # The weights by name, complete (every key of formulations.centroidal.TABLE_1B_WEIGHTS): by default the
+    # effective ones, hmpc.mpc.weights.CD_WEIGHTS (with the paper's and why ours differ).
+    weights: Mapping[str, float] = field(default_factory=lambda: default_weights("cd"))
 
 
 @dataclass

@@ -20,7 +20,8 @@ as u = u* + K (x - x*) until a newer solution replaces it.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import casadi as ca
@@ -35,6 +36,7 @@ from formulations.common import Field, layout_slices, rotation_exp, rotation_log
 from formulations.whole_body import wb_mpc_models
 from hmpc.choreography.reference import ReferenceMotion
 from hmpc.mpc.cd import CDPlan, CentroidalMPC
+from hmpc.mpc.weights import default_weights
 from hmpc.native.build import BatchFunction
 from hmpc.ocp import OCP
 from hmpc.robot.meta import SIDES
@@ -52,23 +54,9 @@ class WBMPCOptions:
     # The DDP back-ends apply the gains of their last backward pass and skip the expansion at the final
     # iterate (DDPOptions.final_expansion): 2 linearizations a solve instead of 3.
     final_expansion: bool = False
-    # Overrides of the paper's Table I(c) weights (on our normalized variables). With the table's
-    # values the contact wrenches (200) dominate the CoM (5) and the joint accelerations (100) the
-    # joint angles (10) so much that our robot drifts and falls within 3 s: its normalization
-    # differs from the paper's, which it does not give. Tuned on the built-in dance and the shared
-    # sequences: the wrench weights stay; the CoM, base and feet weigh more (a swing foot that lags
-    # its cycloid lands late, hence foot position 300 and velocity 20); joint accelerations less; the
-    # leg joints keep a weight (10, the table's 0) towards the key poses' IK; and the joint-limit
-    # output (ours) weighs 2000: without it the knees ran past full stretch, into the model's second
-    # IK branch, which the simulator's limit stops, and the robot fell (in the shared sequences). The angular
-    # momentum weighs as much as the CoM position, as in the table (1000): with the table's 5 against our CoM
-    # weight the WB-MPC balanced boxstep's deep knee bends with 8.7 kg m²/s, where the reference has 3.2 and
-    # the CD-MPC plans 0.9 (with 2000 it has too little left to balance and the built-in dance fell at 33 s).
-    weights: tuple[tuple[str, float], ...] = (
-        ("com_position", 1000.0), ("com_velocity", 200.0), ("angular_momentum", 1000.0), ("base_rotation", 100.0),
-        ("base_angular_velocity", 20.0), ("foot_position", 300.0), ("foot_velocity", 20.0),
-        ("foot_rotation", 100.0), ("joint_acceleration", 1.0), ("leg_joint_angle", 10.0), ("joint_limit", 2000.0),
-    )
+    # The weights by name, complete (every key of formulations.whole_body.TABLE_1C_WEIGHTS): by default the
+    # effective ones, hmpc.mpc.weights.WB_WEIGHTS (with the paper's and why ours differ).
+    weights: Mapping[str, float] = field(default_factory=lambda: default_weights("wb"))
 
 
 @dataclass
