@@ -3,15 +3,23 @@ on a wrong reference value, and is not rebuilt when unchanged. The fast tests us
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import subprocess
 from pathlib import Path
 
+import mujoco
+import numpy as np
 import pytest
+from conftest import reference_file
 
-from hmpc.deploy.tree import DeployResult, write_tree
+from formulations import centroidal as cd
+from hmpc.cli import main
+from hmpc.deploy.tree import DeployResult, standing, write_tree
 from hmpc.errors import InputError
+from hmpc.mpc.cd import CDMPCOptions
+from hmpc.robot.check import mujoco_composite_inertia
 
 KINDS = ("dynamics", "output", "terminal_output", "linearization", "rollout", "terminal_linearization",
          "terminal_cost")
@@ -147,18 +155,133 @@ def test_full_default_tree_cold_build(robot, tmp_path):
 def test_the_trees_wb_targets_are_the_controllers(robot):
     """wb_stage_targets of the tree is the function the WB-MPC builds its problems with (same values at the
     tree's reference inputs), so a deployment computes the same targets."""
-    import numpy as np
-
     from hmpc import choreography
     from hmpc.choreography.reference import ReferenceMotion
     from hmpc.deploy.tree import _target_column, wb_family
     from hmpc.mpc.cd import CentroidalMPC
     from hmpc.mpc.wb import stage_targets
 
-    tree = wb_family(robot).extras["stage_targets"]
+    family = wb_family(robot)
+    tree = family.extras["stage_targets"]
     controller = stage_targets(CentroidalMPC(ReferenceMotion(choreography.load("part1", robot), robot)).evaluate,
                                robot.mass)
     rng = np.random.default_rng(3)
     for _ in range(5):
-        col = _target_column(rng)
+        col = _target_column(rng, family.standing)
         assert np.array_equal(np.asarray(tree(col)), np.asarray(controller(col)))
+
+
+# ---------------------------------------------------------------- the reference inputs follow the robot
+
+
+@pytest.fixture(scope="module")
+def sample_robot(tmp_path_factory):
+    """../shared's Choreonoid sample robot imported into a temporary MJCF (skipped where ../shared is absent)."""
+    from hmpc.robot.body_import import import_body
+    from hmpc.robot.model import Robot
+
+    body = reference_file("choreonoid", "sample_robot1.body")
+    return Robot.load(import_body(body, tmp_path_factory.mktemp("sample") / "sample_robot1.xml").out)
+
+
+def mujoco_standing(robot):
+    """CoM [m], sole sites (2, 3) [m] and composite inertia about the CoM [kg m^2] of the robot standing in its
+    nominal state, by MuJoCo (independent of the tree's pinocchio)."""
+    m = robot.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:] = robot.to_mujoco(robot.nominal_state())
+    mujoco.mj_forward(m, d)
+    com = d.subtree_com[m.body(robot.meta.base_link).id].copy()
+    feet = np.array([d.site_xpos[m.site(robot.meta.feet[side].frame).id] for side in ("left", "right")])
+    return com, feet, mujoco_composite_inertia(m, d, com)
+
+
+def reference_inputs(tree: Path, function: str) -> list[list]:
+    """The inputs of every case of `function` in the tree's reference.txt."""
+    lines = (tree / "reference.txt").read_text().splitlines()
+    start = lines.index(next(ln for ln in lines if ln.startswith(f"function {function} ")))
+    cases, current = [], None
+    for ln in lines[start + 1:]:
+        words = ln.split()
+        if words[0] != "in" and words[0] != "out":
+            break
+        if words[0] == "in":
+            if words[1] == "0":
+                current = []
+                cases.append(current)
+            current.append(np.array([float(w) for w in words[3:]]))
+    return cases
+
+
+@pytest.mark.parametrize("which", ["default", "sample"])
+def test_standing_is_the_robots(which, robot, request):
+    """The centre of the reference inputs: CoM, soles and composite inertia of the nominal standing state, by
+    pinocchio, against MuJoCo."""
+    subject = robot if which == "default" else request.getfixturevalue("sample_robot")
+    stand, (com, feet, inertia) = standing(subject), mujoco_standing(subject)
+    assert np.allclose(stand.com, com, rtol=0, atol=1e-9) and np.allclose(stand.feet, feet, rtol=0, atol=1e-9)
+    assert np.allclose(stand.inertia, inertia, rtol=0, atol=1e-9)
+    assert stand.height == pytest.approx(com[2] - feet[:, 2].mean(), abs=1e-9)
+    assert abs(feet[:, 2]).max() < 1e-9 and feet[0, 1] > 0.05 > -0.05 > feet[1, 1]  # standing on z = 0, apart
+
+
+@pytest.fixture(scope="module")
+def sample_cd_tree(sample_robot, tmp_path_factory) -> Path:
+    """The CD-MPC tree of the sample robot, written by `hmpc codegen` (in-process), not built."""
+    out = tmp_path_factory.mktemp("deploy") / "sample_cd"
+    argv = ["codegen", "--robot", str(sample_robot.mjcf_path), "--out", str(out), "--include", "cd", "--no-check"]
+    assert main(argv) == 0
+    return out
+
+
+def test_codegen_tree_follows_the_robot(sample_robot, sample_cd_tree, cd_tree, robot):
+    """`hmpc codegen --robot SAMPLE` writes a tree whose reference inputs sit around that robot's standing point:
+    with the same seeds as the default robot's tree, the CD-MPC inputs differ from those by exactly the difference
+    of the two robots' CoM and soles (MuJoCo), the stance stiffness by the ratio of √(g/h) of their CoM heights,
+    and the inertias by the same perturbation relative to each robot's composite inertia."""
+    out = sample_cd_tree
+    assert json.loads((out / ".hmpc_tree.json").read_text())["robot"] == sample_robot.name != robot.name
+    com_s, feet_s, inertia_s = mujoco_standing(sample_robot)
+    com_d, feet_d, inertia_d = mujoco_standing(robot)
+    h_s, h_d = com_s[2] - feet_s[:, 2].mean(), com_d[2] - feet_d[:, 2].mean()
+    assert abs(h_s - h_d) > 5e-3  # the two robots stand differently (0.936 m against 0.929 m)
+    assert f"{h_s:.3f} m above the soles" in (out / "README.txt").read_text()
+    e_s, e_d = np.linalg.eigvalsh(inertia_s)[0], np.linalg.eigvalsh(inertia_d)[0]
+    default_tree, _ = cd_tree
+    cases_s, cases_d = reference_inputs(out, "cd_dynamics"), reference_inputs(default_tree, "cd_dynamics")
+    assert len(cases_s) == len(cases_d) == 3
+    n_sub = 10
+    for (x_s, u_s, p_s), (x_d, u_d, p_d) in zip(cases_s, cases_d):
+        shift = np.zeros(cd.NX)
+        shift[cd.X["p"]] = com_s - com_d
+        shift[cd.X["left_pos"]], shift[cd.X["right_pos"]] = feet_s[0] - feet_d[0], feet_s[1] - feet_d[1]
+        assert np.allclose(x_s - x_d, shift, rtol=0, atol=1e-9)
+        stance = [i for i, side in enumerate(cd.FEET) if u_d[cd.U[f"{side}_lambda"]][0] > 0]
+        ratio = np.ones(cd.NU)
+        for i in stance:
+            ratio[cd.U[f"{cd.FEET[i]}_lambda"]] = np.sqrt(h_d / h_s)
+        assert stance and np.allclose(u_s, u_d * ratio, rtol=1e-12, atol=0)
+        assert np.array_equal(p_s[cd.PAR_CONTACT], p_d[cd.PAR_CONTACT])
+        blocks_s, blocks_d = p_s[2:].reshape(n_sub, 12), p_d[2:].reshape(n_sub, 12)
+        noise_s = (blocks_s[:, :9] - inertia_s.ravel()) / e_s
+        noise_d = (blocks_d[:, :9] - inertia_d.ravel()) / e_d
+        assert np.allclose(noise_s, noise_d, rtol=0, atol=1e-9) and np.abs(noise_d).max() > 0.01
+        assert np.array_equal(blocks_s[:, 9:], blocks_d[:, 9:])  # L_hat: the same draw
+
+
+def test_another_robots_tree_passes_make_test(sample_cd_tree, tmp_path):
+    """The sample robot's CD-MPC tree builds and passes its check without Python (about 15 s)."""
+    proc = make(sample_cd_tree, no_python_env(tmp_path), "test")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "passed: 8 of 8 checks passed" in proc.stdout
+
+
+def test_the_trees_weights_are_the_controllers(cd_tree, robot):
+    """The tree's reference DDP solve is weighted as the controller's CD-MPC (hmpc.mpc.weights), not the paper's."""
+    out, _ = cd_tree
+    line = next(ln for ln in (out / "reference.txt").read_text().splitlines() if ln.startswith("weights "))
+    weights = np.array([float(w) for w in line.split()[2:]])
+    models = cd.cd_mpc_models(robot.mass, weights=CDMPCOptions().weights)
+    stage, paper = models.stage((True, True)).weights, cd.cd_mpc_models(robot.mass).stage((True, True)).weights
+    assert np.array_equal(weights[:stage.size], stage) and not np.array_equal(stage, paper)
+    assert CDMPCOptions().weights["base_rotation"] != cd.TABLE_1B_WEIGHTS["base_rotation"]

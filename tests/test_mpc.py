@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -12,6 +14,7 @@ from hmpc.loop.dance import dance
 from hmpc.loop.hybrid import HybridController, HybridOptions
 from hmpc.mpc.cd import CentroidalMPC
 from hmpc.mpc.wb import WholeBodyMPC
+from hmpc.mpc.weights import default_weights, effective_weights, with_weights
 from hmpc.robot.meta import SIDES
 from hmpc.robot.state import RobotState
 from hmpc.rotations import matrix_to_quat, quat_exp, quat_log, quat_multiply, quat_to_matrix, rpy_to_matrix, slerp
@@ -164,6 +167,24 @@ def test_simulation_mode_reproduces_bit_for_bit(tmp_path, robot):
     for name in ("theta", "tau", "com", "zmp"):
         assert np.array_equal(logs[0][name], logs[1][name], equal_nan=True), name
     assert not runs[0].summary["fell"]
+
+
+def test_a_dance_records_the_weights_its_models_were_built_with(tmp_path, robot, reference):
+    """summary.json's `weights` are those of the options the MPCs were built from, as written: a profile's values
+    reach the CD-MPC's and the WB-MPC's stage weights, entry by entry of their outputs."""
+    options = with_weights(HybridOptions(), {"cd": {"base_rotation": 10.0}, "wb": {"com_position": 500.0}})
+    result = dance(robot, reference.choreo, tmp_path / "run", duration=0.03, options=options, progress=False)
+    recorded = json.loads(result.summary_path.read_text())["weights"]
+    assert recorded == result.summary["weights"] == effective_weights(options)
+    assert recorded["cd"] == default_weights("cd") | {"base_rotation": 10.0}
+    assert recorded["wb"] == default_weights("wb") | {"com_position": 500.0}
+    ctrl = HybridController(reference, options)
+    cd_w = ctrl.cd.models.stage((True, True)).weights
+    assert np.all(cd_w[X["base_rot"]] == 10.0) and np.all(cd_w[X["p"]] == recorded["cd"]["com_position"])
+    wb_w, y = ctrl.wb.stage_model.weights, ctrl.wb.layout.y
+    assert np.all(wb_w[y["com_position"]] == 500.0) and np.all(wb_w[y["joint_limit"]] == 2000.0)
+    assert np.all(wb_w[y["joint_angle"]][ctrl.wb.layout.leg_joints] == recorded["wb"]["leg_joint_angle"])
+    assert np.array_equal(ctrl.wb.terminal_model.weights, wb_w[:ctrl.wb.layout.ny_terminal])
 
 
 @pytest.mark.slow

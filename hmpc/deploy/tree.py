@@ -3,7 +3,8 @@
 `write_tree(robot, out)` writes into `out`:
 
 - one generated C file per function (CasADi `CodeGenerator`, casadi_real double, casadi_int long long), for
-  each family (cd: `cd_mpc_models(robot.mass)`, wb: `wb_mpc_models(robot)`):
+  each family (cd: `cd_mpc_models(robot.mass)`, wb: `wb_mpc_models(robot)`, weighted by the controller's
+  effective weights, `hmpc.mpc.weights`, which the tree's functions take as inputs):
   FAMILY_dynamics, FAMILY_output (the stage model), FAMILY_terminal_output (the terminal model) and the DDP's
   functions of them, exactly those `hmpc.solvers.ddp.compiled` builds and `CDDP` compiles (renamed; the
   Jacobians of the linearizations sparse, everything else dense): FAMILY_linearization, FAMILY_rollout,
@@ -13,7 +14,8 @@
   a table `hmpc_functions` of them) and `hmpc_models.c` (that table);
 - `ddp.c`, `ddp.h`: the DDP solver of `hmpc.solvers.cddp`, which takes the generated functions as pointers;
 - `reference.txt`: every function evaluated by CasADi in Python at `CASES` seeded random inputs near an
-  operating point, and per family one short DDP solve by the Python `DDP` (its data and result);
+  operating point of the robot (`standing`: its CoM, soles and composite inertia in its nominal state), and per
+  family one short DDP solve by the Python `DDP` (its data and result);
 - `test_main.c`, which reads `reference.txt` and checks the compiled functions and the C DDP against it;
 - a `Makefile` (`make`: libhmpc_models.a; `make test`: the check; flags per file size, see codegen/Makefile.in)
   and README.txt.
@@ -41,12 +43,15 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 
 from hmpc.errors import InputError
 from hmpc.mpc.cd import interval_evaluator
 from hmpc.mpc.wb import TARGET_IN, stage_targets
+from hmpc.mpc.weights import default_weights
 from hmpc.native.build import c_sources
 from hmpc.ocp import OCP, StageModel, TerminalModel
+from hmpc.robot.meta import SIDES
 from hmpc.robot.model import Robot
 from hmpc.solvers.ddp import DDP, DDPOptions, compiled
 
@@ -120,6 +125,7 @@ class Family:
     stage: StageModel
     terminal: TerminalModel
     samples: list[Sample]
+    standing: Standing  # the robot's, which the samples are near
     sizes: dict[str, int] = field(default_factory=dict)
     extras: dict[str, ca.Function] = field(default_factory=dict)  # by kind: functions beside the models
 
@@ -143,20 +149,54 @@ def _rotation(rng: np.random.Generator, scale: float) -> np.ndarray:
     return rotations.quat_to_matrix(rotations.quat_exp(rng.normal(scale=scale, size=3)))
 
 
-def _cd_operating_point(rng: np.random.Generator, contact: tuple, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """A CD-MPC (x, u) near standing at time t [s] in a contact mode: stance feet with their stiffness near
-    the static one, swing feet moving; an interval of 0.3 to 0.4 s."""
+@dataclass(frozen=True)
+class Standing:
+    """A robot standing in its nominal state (`Robot.nominal_state`: base above the origin, soles on z = 0), world
+    frame: the centre of the tree's reference inputs."""
+
+    com: np.ndarray  # (3,) centre of mass [m]
+    feet: np.ndarray  # (2, 3) sole frame origins, left then right [m]
+    inertia: np.ndarray  # (3, 3) composite inertia about the CoM [kg m²]
+
+    @property
+    def height(self) -> float:
+        """The CoM height above the mean sole height [m]."""
+        return float(self.com[2] - self.feet[:, 2].mean())
+
+    def inertia_noise(self, rng: np.random.Generator) -> np.ndarray:
+        """A symmetric perturbation of the inertia, a tenth of its smallest principal moment (it stays positive
+        definite) [kg m²]."""
+        return float(np.linalg.eigvalsh(self.inertia)[0]) * _sym(rng, 0.1)
+
+
+def standing(robot: Robot) -> Standing:
+    """The robot's `Standing` by pinocchio: CoM, sole frames (`meta.feet[side].frame`), composite inertia (CCRBA)."""
+    pm = robot.pin_model
+    pd = pm.createData()
+    q, v = robot.to_pinocchio(robot.nominal_state())
+    pin.forwardKinematics(pm, pd, q, v)
+    pin.updateFramePlacements(pm, pd)
+    feet = np.array([pd.oMf[pm.getFrameId(robot.meta.feet[side].frame)].translation for side in SIDES])
+    com = np.array(pin.centerOfMass(pm, pd, q, v))
+    pin.ccrba(pm, pd, q, v)
+    return Standing(com, feet, np.array(pd.Ig.inertia))
+
+
+def _cd_operating_point(rng: np.random.Generator, contact: tuple, t: float,
+                        stand: Standing) -> tuple[np.ndarray, np.ndarray]:
+    """A CD-MPC (x, u) near `stand` at time t [s] in a contact mode: stance feet with their stiffness near the
+    static one, swing feet moving; an interval of 0.3 to 0.4 s."""
     from formulations import centroidal as cd
 
     x = np.zeros(cd.NX)
-    x[cd.X["p"]] = [0.0, 0.0, 0.9] + rng.normal(scale=0.02, size=3)
+    x[cd.X["p"]] = stand.com + rng.normal(scale=0.02, size=3)
     x[cd.X["v"]], x[cd.X["L"]] = rng.normal(scale=0.1, size=3), rng.normal(scale=0.5, size=3)
     x[cd.X["t"]], x[cd.X["base_rot"]] = t, rng.normal(scale=0.1, size=3)
     u = np.zeros(cd.NU)
     u[cd.U["tau"]] = 0.3 + 0.1 * rng.random()
-    lam = cd.static_stiffness(0.9, sum(contact))
-    for side, y, c in zip(cd.FEET, (0.1, -0.1), contact):
-        x[cd.X[f"{side}_pos"]] = [0.0, y, 0.0] + rng.normal(scale=0.02, size=3)
+    lam = cd.static_stiffness(stand.height, sum(contact))
+    for side, foot, c in zip(cd.FEET, stand.feet, contact):
+        x[cd.X[f"{side}_pos"]] = foot + rng.normal(scale=0.02, size=3)
         x[cd.X[f"{side}_rpy"]] = rng.normal(scale=0.05, size=3)
         if c:
             u[cd.U[f"{side}_lambda"]] = lam * (1.0 + 0.1 * rng.normal())
@@ -168,23 +208,24 @@ def _cd_operating_point(rng: np.random.Generator, contact: tuple, t: float) -> t
 
 
 def cd_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
-    """CD-MPC models of the robot's mass; operating points near standing, in double and single support."""
+    """CD-MPC models of the robot's mass; operating points near its standing, in double and single support."""
     from formulations import centroidal as cd
 
-    models = cd.cd_mpc_models(robot.mass)
+    models = cd.cd_mpc_models(robot.mass, weights=default_weights("cd"))
+    stand = standing(robot)
     rng = np.random.default_rng(seed)
     modes = [(True, True), (True, False), (False, True)]
     samples = []
     for k in range(cases):
         contact = modes[k % len(modes)]
-        x, u = _cd_operating_point(rng, contact, 0.2 * k)
-        inertias = np.array([np.diag([8.0, 7.0, 2.0]) + _sym(rng, 0.3) for _ in range(models.n_substeps)])
+        x, u = _cd_operating_point(rng, contact, 0.2 * k, stand)
+        inertias = np.array([stand.inertia + stand.inertia_noise(rng) for _ in range(models.n_substeps)])
         p = cd.stage_parameters(contact, inertias, rng.normal(scale=0.3, size=(models.n_substeps, 3)))
         samples.append(Sample(x, u, p, np.zeros(models.terminal.npar)))
     stage = models.stage((True, True))  # every contact mode shares these Functions (modes differ in bounds)
     sizes = {"NX": stage.nx, "NU": stage.nu, "NP": stage.npar, "NY": stage.ny, "NP_N": models.terminal.npar,
              "NY_N": models.terminal.ny}
-    return Family("cd", stage, models.terminal, samples, sizes)
+    return Family("cd", stage, models.terminal, samples, stand, sizes)
 
 
 def _sym(rng: np.random.Generator, scale: float) -> np.ndarray:
@@ -196,7 +237,7 @@ def wb_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
     """WB-MPC models of the robot; operating points near its nominal posture, about half the weight per foot."""
     from formulations.whole_body import FEET, wb_mpc_models
 
-    stage, terminal, layout = wb_mpc_models(robot)
+    stage, terminal, layout = wb_mpc_models(robot, weights=default_weights("wb"))
     rng = np.random.default_rng(seed + 1)
     x_nominal = layout.pack_state(robot.nominal_state(), np.eye(3))
     noise = np.zeros(layout.nx)
@@ -217,7 +258,7 @@ def wb_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
     sizes = {"NX": stage.nx, "NU": stage.nu, "NP": stage.npar, "NY": stage.ny, "NP_N": terminal.npar,
              "NY_N": terminal.ny, "N_DOF": layout.n_dof, "TARGETS_IN": targets.nnz_in(0),
              "TARGETS_OUT": targets.nnz_out(0)}
-    return Family("wb", stage, terminal, samples, sizes, {"stage_targets": targets})
+    return Family("wb", stage, terminal, samples, standing(robot), sizes, {"stage_targets": targets})
 
 
 _FAMILY_BUILDERS: dict[str, Callable[[Robot], Family]] = {"cd": cd_family, "wb": wb_family}
@@ -376,6 +417,10 @@ def _readme(robot: Robot, entries_: list[Entry], families: list[Family]) -> str:
     lines += ["", "Model sizes"]
     for fam in families:
         lines.append(f"  {fam.name}: " + ", ".join(f"{k} {v}" for k, v in fam.sizes.items()))
+    stand = families[0].standing
+    lines += ["", f"The reference inputs are near {robot.name} standing in its nominal posture: CoM at "
+              f"({', '.join(f'{c:.3f}' for c in stand.com)}) m, {stand.height:.3f} m above the soles, soles at y = "
+              f"{stand.feet[0, 1]:+.3f} / {stand.feet[1, 1]:+.3f} m."]
     return "\n".join(lines) + "\n"
 
 
@@ -385,7 +430,7 @@ def _readme(robot: Robot, entries_: list[Entry], families: list[Family]) -> str:
 def _inputs(entry: Entry, fam: Family, s: Sample, rng: np.random.Generator) -> list[np.ndarray]:
     """Inputs of a function at an operating point: refs near the outputs there, the model weights."""
     if entry.kind == "stage_targets":
-        return [_target_column(rng)]
+        return [_target_column(rng, fam.standing)]
     st, te = fam.stage, fam.terminal
     y = np.asarray(st.output(s.x, s.u, s.p)).ravel()
     ref, w = y + 0.1 * rng.normal(size=y.size), np.asarray(st.weights, dtype=float)
@@ -405,14 +450,14 @@ def _inputs(entry: Entry, fam: Family, s: Sample, rng: np.random.Generator) -> l
     return [s.x, s.p_terminal, ref_n, w_n]  # terminal_linearization, terminal_cost
 
 
-def _target_column(rng: np.random.Generator) -> np.ndarray:
+def _target_column(rng: np.random.Generator, stand: Standing) -> np.ndarray:
     """An input of `stage_targets`: a CD-MPC interval (`_cd_operating_point`) in a random contact mode, a swing
-    foot moving to its next footstep, a random instant in it, an inertia and L_hat near the reference's, and a
-    tilted R̄."""
+    foot moving to its next footstep, a random instant in it, an inertia near the robot's standing one, an L_hat,
+    and a tilted R̄."""
     from formulations import centroidal as cd
 
     contact = [(1, 1), (1, 0), (0, 1)][rng.integers(3)]
-    x0, u = _cd_operating_point(rng, contact, rng.uniform(0.0, 10.0))
+    x0, u = _cd_operating_point(rng, contact, rng.uniform(0.0, 10.0), stand)
     tau = u[cd.U["tau"]][0]
     x1 = x0 + 0.05 * rng.normal(size=cd.NX)
     x1[cd.X["t"]] = x0[cd.X["t"]] + tau
@@ -420,7 +465,7 @@ def _target_column(rng: np.random.Generator) -> np.ndarray:
         x1[cd.X[f"{side}_pos"]] = x0[cd.X[f"{side}_pos"]] + (0.0 if c else [0.15, 0.0, 0.0])
         x1[cd.X[f"{side}_rpy"]] = x0[cd.X[f"{side}_rpy"]] + (0.0 if c else rng.normal(scale=0.1, size=3))
     parts = {"x_start": x0, "x_end": x1, "u": u, "contact": contact, "elapsed": rng.uniform(0.0, tau),
-             "inertia": np.diag([8.0, 7.0, 2.0]) + _sym(rng, 0.3), "l_hat": rng.normal(scale=0.5, size=3),
+             "inertia": stand.inertia + stand.inertia_noise(rng), "l_hat": rng.normal(scale=0.5, size=3),
              "rate": rng.uniform(0.8, 1.2), "r_bar": _rotation(rng, 0.2)}
     col = np.zeros(TARGET_IN["r_bar"].stop)
     for name, value in parts.items():
