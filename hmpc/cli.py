@@ -243,24 +243,16 @@ def _studies(args: argparse.Namespace, robot, out: Path, info: dict, lines: list
 
 
 def _plot(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc.loop import log_schema
     from hmpc.robot.model import Robot
 
     out = Path(args.run)
-    if not (out / "log.npz").is_file():
-        raise InputError(out / "log.npz", "no run log here (`hmpc dance --out DIR` writes DIR/log.npz)")
-    robot = Robot.load(args.robot or _summary_robot(out))  # the run's robot: its metadata path, else its name
+    log = log_schema.load(out / log_schema.LOG_NAME)  # a missing, old or malformed log is bad input
+    robot = Robot.load(args.robot or log_schema.robot_spec(log))  # the run's robot: its metadata, else its name
     info: dict = {"run": str(out), "files": []}
     lines = [f"run {out}"]
     _studies(args, robot, out, info, lines)
     return info, "\n".join(lines)
-
-
-def _summary_robot(run: Path) -> str | None:
-    try:
-        summary = json.loads((run / "summary.json").read_text())
-        return summary.get("robot_meta") or summary.get("robot")
-    except (OSError, ValueError):
-        return None
 
 
 def _reproduce(args: argparse.Namespace) -> tuple[dict, str]:

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 from cli import assert_bad_input, hmpc
 
+from hmpc.loop import log_schema
+
 FIGURES = ("footsteps.png", "com_zmp.png", "angular_momentum.png", "joint_tracking.png", "solve_times.png")
 
 
@@ -23,8 +25,12 @@ def test_dance_writes_log_summary_figures_and_tables_then_plot_redraws_them(tmp_
     rows = (run / "timing.csv").read_text().splitlines()
     wb = next(r.split(",") for r in rows[1:] if r.startswith("WB"))
     assert int(wb[rows[0].split(",").index("solves")]) == summary["n_wb_solves"]
-    log = np.load(run / "log.npz")
-    assert len(log["t"]) == 80 and log["com"].shape == (80, 3)
+    assert info["files"][:2] == [str(run / "summary.json"), str(run / "log.npz")]
+    log = log_schema.load(run / "log.npz")  # checked: every key of the schema, in its dtype
+    assert len(log["t"]) == 80 and log["com"].shape == (80, 3) and log["com"].dtype == np.float32
+    assert log["theta"].dtype == np.float64 and int(log["schema_version"]) == log_schema.SCHEMA_VERSION
+    run_info = log_schema.read_json(log, "run_info")
+    assert (run_info["choreography"], run_info["robot"], run_info["duration"]) == ("part1", "humanoid32", 0.08)
     for name in FIGURES:
         (run / name).unlink()
     res = hmpc("plot", run, "--json")
@@ -69,6 +75,11 @@ def test_ctrl_c_during_start_up_exits_130_with_an_empty_summary(tmp_path, monkey
     assert "interrupted" in out and "no figures: the run stopped before its first control cycle" in out
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["interrupted"] and summary["sim_time"] == 0.0 and summary["rtf"] is None
+    log = log_schema.load(tmp_path / "run" / "log.npz")  # a complete log without a row
+    assert log["theta"].shape == (0, 32) and log["com"].shape == (0, 3) and len(log["solve_kind"]) == 0
+    assert main(["plot", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "log.npz: t: no control cycle logged" in err[0] and "nothing to draw" in err[0]
 
 
 @pytest.mark.parametrize("command", [("dance", "--duration", "0.01"), ("bench", "mpc", "--seconds", "0.1"),

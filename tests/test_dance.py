@@ -1,6 +1,9 @@
-"""hmpc's built-in dance: what the issue asks of it, and that every key pose is valid."""
+"""hmpc's built-in dance: what the issue asks of it, and that every key pose is valid; `hmpc.loop.dance`'s result
+in memory and the log it writes."""
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 import pytest
@@ -81,3 +84,63 @@ def test_parts_continue_from_where_the_previous_part_ends(robot):
     placed = placed_after(part1, turned)
     assert np.allclose(placed.base_pos[0, :2], part1.base_pos[-1, :2], atol=1e-12)
     assert np.allclose(quat_to_matrix(placed.base_quat[0]), quat_to_matrix(part1.base_quat[-1]), atol=1e-12)
+
+
+# ---- hmpc.loop.dance: the run's result in memory ------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def run(robot, tmp_path_factory):
+    """A 60 ms dance of part1 without an output folder, run from an empty working directory."""
+    from hmpc.loop.dance import dance as run_dance
+
+    cwd, here = tmp_path_factory.mktemp("cwd"), os.getcwd()
+    os.chdir(cwd)
+    try:
+        result = run_dance(robot, choreography.load("part1", robot), duration=0.06, progress=False)
+    finally:
+        os.chdir(here)
+    return result, sorted(cwd.iterdir())
+
+
+def test_dance_returns_its_result_in_memory_and_writes_nothing(run):
+    from hmpc.loop import log_schema
+
+    result, written = run
+    assert written == [] and result.paths == {} and result.log_path is None and result.summary_path is None
+    assert not result.summary["fell"] and result.summary["sim_time"] == pytest.approx(0.06)
+    assert set(result.signals) == {"t", *log_schema.SIGNAL_KEYS} and result.signals.t is result.log["t"]
+    assert result.signals.t == pytest.approx(0.001 * np.arange(60), abs=1e-12)
+    dims = log_schema.validate(result.log, "the run", stored=False)  # every key, in memory
+    assert dims["n"] == 60 and dims["j"] == 32 and dims["s"] == len(result.log["solve_kind"])
+    assert all(result.log[k].dtype == np.float64 for k in log_schema.SIGNAL_KEYS if k not in ("contact", "ref_stance"))
+
+
+def test_the_summary_is_computed_from_the_float64_signals(run):
+    result, _ = run
+    log, s = result.log, result.summary
+    assert s["com_rms_err"] == float(np.sqrt(np.mean(np.sum((log["com"] - log["ref_com"]) ** 2, axis=1))))
+    assert s["L_peak"]["measured"] == float(np.linalg.norm(log["L"], axis=1).max())
+    assert s["L_peak"]["wb"] == float(np.linalg.norm(log["wb_L"], axis=1).max())
+    assert s["n_wb_solves"] == int(np.sum(log["solve_kind"] == "wb")) > 10
+
+
+def test_the_written_log_holds_the_signals_within_float32_rounding(run, tmp_path):
+    from hmpc.loop import log_schema
+
+    result, _ = run
+    back = log_schema.load(log_schema.write(tmp_path / "log.npz", result.log))
+    for name in log_schema.STORED:
+        spec, stored, memory = log_schema.SPECS[name], back[name], np.asarray(result.log[name])
+        if spec.dtype == "f4":
+            finite = np.isfinite(memory)
+            assert stored.dtype == np.float32 and np.array_equal(np.isfinite(stored), finite), name
+            err = np.abs(stored.astype(float) - memory)[finite]
+            assert np.all(err <= log_schema.F32_RTOL * np.abs(memory[finite])), name
+        elif spec.dtype == "f8":
+            assert np.array_equal(stored, memory, equal_nan=True), name  # times and the measured state: exact
+    com_rms = np.sqrt(np.mean(np.sum((back["com"].astype(float) - back["ref_com"]) ** 2, axis=1)))
+    assert com_rms == pytest.approx(result.summary["com_rms_err"], rel=1e-5)  # the figures' precision
+    run_info = log_schema.read_json(back, "run_info")
+    assert run_info["choreography"] == "part1" and run_info["robot"] == "humanoid32" and run_info["mode"] == "sim"
+    assert log_schema.read_json(back, "options")["wb"]["horizon"] == 10

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from run_logs import synthetic_log, write_run
 
 from hmpc.errors import InputError
 
@@ -29,30 +30,27 @@ def gl(robot):
 def write_log(run_dir: Path, robot, duration: float = 0.5, shift: float = 0.3) -> Path:
     """A log of `duration` s at 1 kHz standing in the nominal posture while the base slides
     `shift` m along x and yaws a little; the left reference foot is lifted mid-way."""
-    run_dir.mkdir(parents=True, exist_ok=True)
     n = int(round(duration * 1000))
-    t = np.arange(n) * 0.001
-    s = t / max(t[-1], 1e-9)
+    log = synthetic_log(n, cd_starts=(), flight=slice(0, 50), joint_names=robot.joint_names)  # no ZMP drawn at first
+    s = log["t"] / max(log["t"][-1], 1e-9)
     state = robot.nominal_state()
     base_pos = np.tile(state.pos, (n, 1))
     base_pos[:, 0] += shift * s
     yaw = 0.3 * s * (shift != 0)
-    base_quat = np.column_stack([np.cos(yaw / 2), np.zeros(n), np.zeros(n), np.sin(yaw / 2)])
-    com = base_pos + [0.0, 0.0, 0.05]
     feet = np.tile([[0.0, 0.08, 0.0], [0.0, -0.08, 0.0]], (n, 1, 1))
     feet[:, :, 0] += shift * s[:, None]
-    ref_feet = feet.copy()
     swing = (s > 0.3) & (s < 0.7)
+    ref_feet = feet.copy()
     ref_feet[swing, 0, 2] = 0.05
-    zmp = com[:, :2].copy()
-    zmp[:50] = np.nan  # no vertical load: not drawn
-    np.savez_compressed(
-        run_dir / "log.npz", t=t, base_pos=base_pos, base_quat=base_quat, theta=np.tile(state.theta, (n, 1)),
-        com=com, ref_com=com + [0.01, 0.0, 0.0], zmp=zmp, ref_foot_pos=ref_feet, foot_pose_pos=feet,
-        foot_pose_rot=np.tile(np.eye(3), (n, 2, 1, 1)), contact=np.ones((n, 2)),
-        key_times=np.array([0.0, duration]), joint_names=np.array(robot.joint_names),
-    )
-    return run_dir
+    com = base_pos + [0.0, 0.0, 0.05]
+    zmp = np.where(np.isnan(log["zmp"]), np.nan, com[:, :2])
+    log |= {"base_pos": base_pos, "base_quat": np.column_stack([np.cos(yaw / 2), np.zeros(n), np.zeros(n),
+                                                                np.sin(yaw / 2)]),
+            "theta": np.tile(state.theta, (n, 1)), "com": com, "ref_com": com + [0.01, 0.0, 0.0], "zmp": zmp,
+            "ref_foot_pos": ref_feet, "foot_pose_pos": feet, "foot_pose_rot": np.tile(np.eye(3), (n, 2, 1, 1)),
+            "ref_foot_quat": np.tile([1.0, 0.0, 0.0, 0.0], (n, 2, 1)),
+            "ref_stance": np.stack([~swing, np.ones(n, dtype=bool)], 1)}
+    return write_run(run_dir, log)
 
 
 def read_frames(path: Path) -> np.ndarray:
@@ -82,13 +80,12 @@ def test_render_video(gl, robot, tmp_path):
     assert moved > 0 and moved > unmoved + 1.0, (moved, unmoved)
 
 
-def test_footsteps_are_reference_stances(robot, tmp_path):
-    run = write_log(tmp_path, robot)
-    steps = video.footsteps(video.load_log(run, robot))
-    sides = sorted(s.side for s in steps)
-    assert sides == ["left", "left", "right"]
-    for s in steps:
-        assert s.center[2] == pytest.approx(0.0) and s.t1 > s.t0 and s.yaw == pytest.approx(0.0)
+def test_the_replay_reads_the_run_log_of_its_robot(robot, tmp_path):
+    log = video.load_log(write_log(tmp_path / "run", robot), robot)
+    assert log["theta"].shape == (500, robot.n_dof) and log["base_pos"].dtype == np.float64
+    other = write_run(tmp_path / "other", synthetic_log(20))  # the joint names of another robot
+    with pytest.raises(InputError, match=r"other/log\.npz: joint_names: .* not the robot's 32"):
+        video.load_log(other, robot)
 
 
 def test_frame_rows():

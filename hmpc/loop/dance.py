@@ -4,20 +4,24 @@ Two modes: "sim" runs every solve at once and releases it after the emulated lat
 (simulation time, reproducible bit for bit; `hmpc.loop.hybrid`); "realtime" runs the solves
 on threads and holds the control loop to the wall clock (`hmpc.loop.realtime`).
 
-The run writes into its folder:
+`dance` returns a `DanceResult`: the summary, the run log in memory (float64) and its derived
+signals. Given an `out` folder it also writes there:
 
 * ``log.npz``: every signal at the 1 kHz control rate — the raw records of the loop
-  (measured state, torques, contact forces, applied WB-MPC x*, u*) and the signals derived
+  (measured state, torques, contact forces, applied WB-MPC u*) and the signals derived
   from them after the run (`hmpc.loop.run_log`): reference, CD-MPC, WB-MPC and measured CoM,
   ZMP and angular momentum (global L about the CoM, local L_hat), joint angles, foot
-  contact — and every solve (kind, start time, solve time, iterations, success). Written
-  also when the run is interrupted or the robot falls, with what was logged so far.
+  contact — every solve (kind, start time, solve time, iterations, success), the effective
+  options and what was danced by which robot. Its keys, units and dtypes (float32 for the
+  derived signals): `hmpc.loop.log_schema`. Written also when the run is interrupted or the
+  robot falls, with what was logged so far.
 * ``summary.json``: the figures of DESIGN §10 (fell, sim_time, wall_time, rtf,
-  com_rms_err, L_peak, timing, n_cd_solves, n_wb_solves, deadline_misses, ...); wall_time
-  and rtf time the control loop, startup_s the start-up before it (building the solvers,
-  compiling their generated C on a machine's first run, the first solves); and
-  com_rms_err_cd: the CoM's RMS distance from the CD-MPC's plan (com_rms_err, from the
-  choreography's, includes the key frames' shifts by timing adaptation).
+  com_rms_err, L_peak, timing, n_cd_solves, n_wb_solves, deadline_misses, ...), computed from
+  the float64 log before it is written; wall_time and rtf time the control loop, startup_s
+  the start-up before it (building the solvers, compiling their generated C on a machine's
+  first run, the first solves); and com_rms_err_cd: the CoM's RMS distance from the CD-MPC's
+  plan (com_rms_err, from the choreography's, includes the key frames' shifts by timing
+  adaptation).
 """
 
 from __future__ import annotations
@@ -25,17 +29,18 @@ from __future__ import annotations
 import json
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from hmpc.choreography.reference import ReferenceMotion
+from hmpc.loop import log_schema
 from hmpc.loop.hybrid import HybridController, HybridOptions
+from hmpc.loop.log_schema import Signals
 from hmpc.loop.realtime import Pacer, RealtimeController
 from hmpc.loop.run_log import RunRecorder, SignalDeriver, derive_signals
 from hmpc.loop.sim import Simulation
-from hmpc.loop.support import zmp_inside_support
 from hmpc.robot.meta import SIDES
 from hmpc.robot.model import Robot
 
@@ -44,18 +49,36 @@ MODES = ("sim", "realtime")
 
 @dataclass
 class DanceResult:
+    """What a dance gives: `summary` (the figures of summary.json), `signals` (the derived signals,
+    keyed as in `hmpc.loop.log_schema`, with `.t` [s]), `log` (the whole run log in memory, float64:
+    raw records, signals, solves, run keys) and `paths` (the files written by name, "summary" and
+    "log"; empty without an output folder)."""
+
     summary: dict
-    log_path: Path
-    summary_path: Path
+    signals: Signals
+    log: dict[str, np.ndarray]
+    paths: dict[str, Path] = field(default_factory=dict)
+
+    @property
+    def log_path(self) -> Path | None:
+        return self.paths.get("log")
+
+    @property
+    def summary_path(self) -> Path | None:
+        return self.paths.get("summary")
 
 
-def dance(robot: Robot, choreo, out: Path, duration: float | None = None, options: HybridOptions | None = None,
-          progress: bool = True, mode: str = "sim", speed: float = 1.0) -> DanceResult:
-    """Dance `choreo` (a Choreography) in `mode` ("sim" or "realtime", the wall clock running at
-    `speed` x simulation time); see the module docstring."""
+def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None = None,
+          options: HybridOptions | None = None, progress: bool = True, mode: str = "sim",
+          speed: float = 1.0) -> DanceResult:
+    """Dance `choreo` (a Choreography) for `duration` s (None: to its end) in `mode` ("sim" or
+    "realtime", the wall clock running at `speed` x simulation time), writing log.npz and
+    summary.json into `out` (None: nothing written); see the module docstring."""
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; expected one of {MODES}")
-    out.mkdir(parents=True, exist_ok=True)
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
     reference = ReferenceMotion(choreo, robot)
     ctrl = HybridController(reference, options)
     sim = Simulation(robot)
@@ -100,24 +123,25 @@ def dance(robot: Robot, choreo, out: Path, duration: float | None = None, option
         loop_start = end if loop0 is None else loop0
         startup, wall = loop_start - wall0, end - loop_start
         raw = rec.arrays()
-        arrays = raw | derive_signals(raw, rec.plans, deriver, ctrl.cd, ctrl.wb.layout, table)
-        records = ctrl.records
-        arrays |= {
-            "solve_kind": np.array([r.kind for r in records]), "solve_start": np.array([r.start for r in records]),
-            "solve_ms": np.array([r.solve_ms for r in records]),
-            "solve_iterations": np.array([r.iterations for r in records]),
-            "solve_ok": np.array([r.ok for r in records]), "solve_thread": np.array([r.thread for r in records]),
-            "key_times": choreo.times, "joint_names": np.array(robot.joint_names),
-        }
-        log_path = out / "log.npz"
-        np.savez_compressed(log_path, **arrays)
+        layout = ctrl.wb.layout
+        identity = log_schema.run_identity(robot, choreo, mode=mode, speed=speed, duration=duration)
+        arrays = (raw | derive_signals(raw, rec.plans, deriver, ctrl.cd, layout, table)
+                  | log_schema.solve_columns(ctrl.records)
+                  | log_schema.run_columns(choreo.times, robot.joint_names, ctrl.options, identity))
         summary = _summary(arrays, ctrl, robot, choreo, mode, fell, reason, interrupted, wall, startup)
         if pacer is not None:
             summary["realtime"] = {"speed": speed, "late_cycles": pacer.late_cycles, "max_lag_s": pacer.max_lag,
                                    "skipped_turns": driver.skipped_turns}
-        summary_path = out / "summary.json"
-        summary_path.write_text(json.dumps(summary, indent=2))
-    return DanceResult(summary, log_path, summary_path)
+        log = log_schema.complete(arrays, {"j": robot.n_dof, "nu": layout.nu, "nx": layout.nx})
+        paths = {} if out is None else _write(out, log, summary)
+    return DanceResult(summary, log_schema.signals(log), log, paths)
+
+
+def _write(out: Path, log: dict, summary: dict) -> dict[str, Path]:
+    """summary.json and log.npz in the run folder `out`."""
+    summary_path = out / "summary.json"
+    summary_path.write_text(json.dumps(summary, indent=2))
+    return {"summary": summary_path, "log": log_schema.write(out / log_schema.LOG_NAME, log)}
 
 
 def _record(rec: RunRecorder, t: float, state, cmd, ctrl: HybridController, sim: Simulation) -> None:
@@ -152,7 +176,8 @@ def _summary(arrays: dict, ctrl: HybridController, robot: Robot, choreo, mode: s
             return None
         return float(np.sqrt(np.mean(np.sum((arrays[a] - arrays[b]) ** 2, axis=1))))
 
-    in_support = zmp_inside_support(arrays, robot) if "zmp" in arrays else None
+    soles = {side: robot.meta.feet[side].sole for side in SIDES}
+    in_support = log_schema.zmp_in_support(arrays, soles) if "zmp" in arrays else None
     return {
         "choreography": choreo.name, "robot": robot.name,
         "robot_meta": str(robot.meta.path) if robot.meta.path else None, "mode": mode,

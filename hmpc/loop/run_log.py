@@ -5,17 +5,13 @@ measured state, the torques, the contact forces and centres of pressure, the app
 WB-MPC state x*(t) and input u*(t) with its R̄, and which CD-MPC plan was current), so
 that it can keep up with the wall clock. `derive_signals` turns the records into the
 signals of the paper's figures, in batches through compiled kinematics, after the run:
+measured (no prefix), reference (ref_), CD-MPC (cd_) and WB-MPC (wb_) CoM, angular momenta,
+ZMP and feet. The reference key poses are interpolated linearly, so the reference CoM does not
+accelerate between key frames: its ZMP is the CoM's ground projection (the impulses at the key
+frames are left out).
 
-* measured (no prefix): com [m], L [kg m^2/s] about the CoM (world), L_hat (base frame),
-  zmp (x, y on the ground) [m], foot_force (2, 3) [N], contact, foot_pose_pos/rot;
-* reference (ref_): com, L, L_hat, theta, foot_pos, foot_quat, stance, zmp (the key poses are
-  interpolated linearly, so the reference CoM does not accelerate between key frames: its ZMP is
-  the CoM's ground projection; the impulses at the key frames are left out);
-* CD-MPC (cd_): com, L, zmp, foot_pos (the planned footsteps of the current interval);
-* WB-MPC (wb_): com, L, zmp, from the applied solution at each cycle.
-
-Feet are ordered (left, right) everywhere; all positions and forces are in the world frame.
-"""
+Every key, its shape, unit and stored dtype: `hmpc.loop.log_schema`, which writes, loads and
+checks the log."""
 
 from __future__ import annotations
 

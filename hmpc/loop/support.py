@@ -1,10 +1,9 @@
-"""Support polygons: the convex hull of the loaded soles, and whether a ZMP lies in it."""
+"""Support polygons: sole rectangles on the ground, their convex hull, and whether a point lies in it
+(`hmpc.loop.log_schema.support_polygon` applies them to a run log)."""
 
 from __future__ import annotations
 
 import numpy as np
-
-from hmpc.robot.meta import SIDES
 
 
 def sole_corners(pos: np.ndarray, rot: np.ndarray, sole: tuple[float, float, float, float]) -> np.ndarray:
@@ -45,15 +44,3 @@ def inside(point: np.ndarray, hull: np.ndarray, margin: float = 1e-9) -> bool:
     rel = point - hull
     return bool(np.all(edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0] >= -margin))
 
-
-def zmp_inside_support(arrays: dict, robot) -> float | None:
-    """Share of logged cycles whose measured ZMP lies in the hull of the loaded soles."""
-    if "foot_pose_pos" not in arrays or not len(arrays["zmp"]):
-        return None
-    hits = 0
-    for k in range(len(arrays["zmp"])):
-        corners = [sole_corners(arrays["foot_pose_pos"][k, i], arrays["foot_pose_rot"][k, i], robot.meta.feet[s].sole)
-                   for i, s in enumerate(SIDES) if arrays["contact"][k, i]]
-        if corners:
-            hits += inside(arrays["zmp"][k], convex_hull(np.concatenate(corners)))
-    return hits / len(arrays["zmp"])

@@ -1,11 +1,12 @@
 """Study figures and computation-time table of a dance run (paper Figs. 8 and 9, Table II).
 
-`draw_run(DIR)` reads the folder that `hmpc dance --out DIR` writes, ``log.npz`` and, when
-present, ``summary.json`` (robot name, fall), and writes into DIR:
+`draw_run(DIR)` reads the folder that `hmpc dance --out DIR` writes, ``log.npz`` (through
+`hmpc.loop.log_schema`: its robot, choreography and options are recorded in it) and, when
+present, ``summary.json`` (the fall, for the title), and writes into DIR:
 
 * ``footsteps.png`` (Fig. 8 top): the ground plane x-y [m] of the world frame, equal aspect.
-  The robot's sole rectangle (robot metadata, sole frame) stands at the reference sole
-  position of every reference stance phase. The CoM (solid) and ZMP (dotted) paths of the
+  The robot's sole rectangle (robot metadata, sole frame) stands at every reference footstep
+  (`log_schema.footsteps`). The CoM (solid) and ZMP (dotted) paths of the
   reference, CD-MPC, WB-MPC and measured motion are drawn over it.
 * ``com_zmp.png`` (Fig. 8 bottom): x and y [m] (world) of CoM and ZMP over time, the four
   sources, with the key-frame times as faint vertical lines.
@@ -20,14 +21,14 @@ present, ``summary.json`` (robot name, fall), and writes into DIR:
 
 Time is simulation time [s] throughout. NaN samples, such as the ZMP in flight, are gaps in
 the curves and are left out of RMS values. A log cut short by a fall or an interruption is
-drawn as far as it goes. A run with no CD solve gets an empty CD-MPC row.
+drawn as far as it goes (a log without a control cycle is an InputError). A run with no CD
+solve gets an empty CD-MPC row.
 """
 
 from __future__ import annotations
 
 import csv
 import json
-import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,25 +42,15 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon
 
 from hmpc.errors import InputError
+from hmpc.loop import log_schema
 from hmpc.loop.support import sole_corners
 from hmpc.robot.meta import SIDES, RobotMeta
 from hmpc.robot.model import resolve_metadata
 
-DEADLINE_MS = 20.0  # WB-MPC release delay, HybridOptions.delay [ms]
-LOG_KEYS = (
-    "t", "com", "L", "L_hat", "zmp", "contact", "foot_pose_pos", "theta",
-    "ref_com", "ref_L", "ref_L_hat", "ref_theta", "ref_foot_pos", "ref_zmp",
-    "cd_com", "cd_L", "cd_zmp", "wb_com", "wb_L", "wb_zmp",
-    "solve_kind", "solve_start", "solve_ms", "solve_iterations", "solve_ok", "solve_thread",
-    "key_times", "joint_names",
-)  # what the figures and the table read; foot_pose_rot, ref_stance and ref_foot_quat are optional
-PER_SOLVE = ("solve_kind", "solve_start", "solve_ms", "solve_iterations", "solve_ok", "solve_thread")
-PER_RUN = ("key_times", "joint_names")
+DEADLINE_MS = 20.0  # WB-MPC release delay [ms] of a run without one (HybridOptions.debug())
 MPCS = (("cd", "CD-MPC"), ("wb", "WB-MPC"))
 JOINT_WORDS = ("torso", "shoulder", "hip", "knee")  # the joints joint_tracking.png draws
 MAX_JOINT_PANELS = 16
-STANCE_HEIGHT = 1e-3  # a reference sole at most this high [m] and
-STANCE_STEP = 1e-6  # moving at most this far per control cycle [m] is in stance (no ref_stance logged)
 DPI = 110
 
 
@@ -78,28 +69,6 @@ WB = Source("WB-MPC", "wb_", "tab:orange")
 MEASURED = Source("measured", "", "tab:green")
 SOURCES = (REFERENCE, CD, WB, MEASURED)
 FOOT_COLORS = {"left": "tab:purple", "right": "tab:red"}
-
-
-def load_log(path: Path) -> dict[str, np.ndarray]:
-    """The arrays of a run's log.npz. A missing, unreadable or incomplete log is an InputError
-    naming the file."""
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            log = {k: data[k] for k in data.files}
-    except FileNotFoundError:
-        raise InputError(path, "no such run log (`hmpc dance --out DIR` writes DIR/log.npz)") from None
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise InputError(path, f"not a run log (a NumPy .npz archive): {exc}") from None
-    missing = [k for k in LOG_KEYS if k not in log]
-    if missing:
-        raise InputError(path, f"not a complete run log: missing {', '.join(missing)}")
-    n = len(log["t"])
-    short = [k for k in LOG_KEYS if k not in PER_SOLVE + PER_RUN and len(log[k]) != n]
-    if short:
-        raise InputError(path, f"signals {', '.join(short)} do not have one row per time t ({n} rows)")
-    if len({len(log[k]) for k in PER_SOLVE}) > 1:
-        raise InputError(path, f"the per-solve arrays {', '.join(PER_SOLVE)} differ in length")
-    return log
 
 
 def timing_table(log: Mapping[str, np.ndarray], deadline_ms: float = DEADLINE_MS) -> list[dict]:
@@ -131,15 +100,17 @@ def timing_table(log: Mapping[str, np.ndarray], deadline_ms: float = DEADLINE_MS
 
 def draw_run(run_dir: Path, robot: str | Path | None = None, deadline_ms: float | None = None) -> list[Path]:
     """Draw the figures and write the timing table of a run folder (see the module docstring);
-    returns the paths written. `robot` (a ROBOT argument) overrides the summary's robot name,
-    which gives the sole rectangles; `deadline_ms` the summary's deadline (else DEADLINE_MS)."""
+    returns the paths written. `robot` (a ROBOT argument) overrides the log's robot, which gives
+    the sole rectangles; `deadline_ms` the run's WB-MPC delay (else DEADLINE_MS)."""
     run_dir = Path(run_dir)
-    log = load_log(run_dir / "log.npz")
-    summary = _load_summary(run_dir / "summary.json")
+    log_path = run_dir / log_schema.LOG_NAME
+    log = log_schema.load(log_path)
+    log_schema.require_rows(log, log_path, "draw")
     if deadline_ms is None:
-        deadline_ms = float(summary.get("deadline_ms") or DEADLINE_MS)
-    soles = _soles(robot if robot is not None else summary.get("robot"), run_dir / "summary.json")
-    title = _run_title(run_dir, log, summary)
+        deadline_ms = 1e3 * float(log_schema.read_json(log, "options").get("delay") or 0.0) or DEADLINE_MS
+    summary = _load_summary(run_dir / "summary.json")
+    soles = _soles(robot if robot is not None else log_schema.robot_spec(log), log_path)
+    title = _run_title(log, summary)
     figures = {
         "footsteps.png": _footsteps_figure(log, soles),
         "com_zmp.png": _com_zmp_figure(log),
@@ -166,18 +137,19 @@ def _load_summary(path: Path) -> dict:
     return summary if isinstance(summary, dict) else {}
 
 
-def _soles(spec: str | Path | None, summary_path: Path) -> dict[str, tuple[float, float, float, float]]:
+def _soles(spec: str | Path | None, log_path: Path) -> dict[str, tuple[float, float, float, float]]:
     """Sole rectangles (x_min, x_max, y_min, y_max) [m], sole frame, per side, from the metadata."""
     try:
         meta = RobotMeta.load(resolve_metadata(spec))
     except InputError as exc:
-        raise InputError(summary_path, f"robot of the run: {exc}") from None
+        raise InputError(log_path, f"run_info: robot of the run: {exc}") from None
     return {side: meta.feet[side].sole for side in SIDES}
 
 
-def _run_title(run_dir: Path, log: Mapping[str, np.ndarray], summary: Mapping) -> str:
-    span = summary.get("sim_time", float(log["t"][-1] - log["t"][0]) if len(log["t"]) else 0.0)
-    head = f"{summary.get('choreography', run_dir.name)} on {summary.get('robot', 'the robot')}, {span:.2f} s"
+def _run_title(log: Mapping[str, np.ndarray], summary: Mapping) -> str:
+    run = log_schema.read_json(log, "run_info")
+    span = summary.get("sim_time", float(log["t"][-1] - log["t"][0]))
+    head = f"{run.get('choreography', 'a choreography')} on {run.get('robot', 'the robot')}, {span:.2f} s"
     return head + (f" ({summary['fall']})" if summary.get("fell") else "")
 
 
@@ -331,47 +303,9 @@ def _solve_times_figure(log: Mapping[str, np.ndarray], deadline_ms: float) -> Fi
 
 
 def _footprints(log: Mapping[str, np.ndarray], soles: Mapping[str, tuple]) -> list[tuple[str, np.ndarray]]:
-    """(side, sole corners (4, 2) [m]) of every reference stance phase, at the reference sole
-    position in its middle; yaw from ref_foot_quat, else the measured foot_pose_rot, else 0."""
-    out = []
-    stance = _reference_stance(log)
-    for i, side in enumerate(SIDES):
-        for a, b in _runs(stance[:, i]):
-            k = (a + b - 1) // 2
-            out.append((side, sole_corners(log["ref_foot_pos"][k, i], _yaw_rotation(log, k, i), soles[side])))
-    return out
-
-
-def _reference_stance(log: Mapping[str, np.ndarray]) -> np.ndarray:
-    """(n, 2) bool: reference sole in stance. Taken from ref_stance when logged; otherwise a
-    sole on the ground (z <= STANCE_HEIGHT) and still (< STANCE_STEP per cycle)."""
-    if "ref_stance" in log:
-        return np.asarray(log["ref_stance"], dtype=bool)
-    pos = np.asarray(log["ref_foot_pos"], dtype=float)
-    if len(pos) < 2:
-        return pos[..., 2] <= STANCE_HEIGHT
-    step = np.linalg.norm(np.diff(pos, axis=0), axis=2)
-    still = np.concatenate([step[:1], np.minimum(step[:-1], step[1:]), step[-1:]]) < STANCE_STEP
-    return still & (pos[..., 2] <= STANCE_HEIGHT)
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """The [start, end) index ranges where a 1-D bool mask is true."""
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
-
-
-def _yaw_rotation(log: Mapping[str, np.ndarray], k: int, i: int) -> np.ndarray:
-    """Rotation (3, 3) about z by the yaw of foot i at row k (see `_footprints`)."""
-    if "ref_foot_quat" in log:
-        w, x, y, z = log["ref_foot_quat"][k, i]
-        yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    elif "foot_pose_rot" in log:
-        yaw = np.arctan2(log["foot_pose_rot"][k, i, 1, 0], log["foot_pose_rot"][k, i, 0, 0])
-    else:
-        yaw = 0.0
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    """(side, sole corners (4, 2) [m]) of every reference footstep (`log_schema.footsteps`)."""
+    return [(step.side, sole_corners(step.center, log_schema.yaw_matrix(step.yaw), soles[step.side]))
+            for step in log_schema.footsteps(log)]
 
 
 def _shown_joints(names: Sequence[str]) -> list[int]:

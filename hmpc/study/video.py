@@ -6,8 +6,8 @@ the robot on its floor at z = 0), runs ``mj_forward`` and renders it with ``mujo
 through a camera that follows the measured CoM at a fixed distance, azimuth and elevation.
 It draws into the scene:
 
-* the reference footsteps: a thin sole rectangle on the ground for each stance of the
-  reference feet (``ref_foot_pos`` on the ground), left blue and right red; the stances in
+* the reference footsteps (`hmpc.loop.log_schema.footsteps`): a thin sole rectangle on the
+  ground for each stance of the reference feet, left blue and right red; the stances in
   progress bright, the past ones dim, the coming ones faint;
 * the measured CoM (magenta sphere) and a rod down to its ground projection (magenta disk);
 * the measured ZMP (green disk; none where it is nan: no vertical load);
@@ -52,14 +52,14 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hmpc.errors import InputError  # noqa: E402
+from hmpc.loop import log_schema  # noqa: E402
+from hmpc.loop.log_schema import Footstep  # noqa: E402
 from hmpc.loop.sim import Simulation  # noqa: E402
 from hmpc.robot.meta import SIDES  # noqa: E402
 from hmpc.robot.model import Robot  # noqa: E402
 from hmpc.robot.state import RobotState  # noqa: E402
 
-_REQUIRED = ("t", "base_pos", "base_quat", "theta")
 _GROUND_Z = 0.002  # m, height of the footstep rectangles' centre (clear of the floor plane)
-_STANCE_Z = 0.002  # m, a reference foot lower than this is on the ground
 _SIDE_RGB = {"left": np.array([0.15, 0.40, 0.95]), "right": np.array([0.95, 0.25, 0.20])}
 _FLOOR_RGB = np.array([0.62, 0.64, 0.68])
 _GRID_RGBA = (0.42, 0.44, 0.48, 1.0)
@@ -86,38 +86,12 @@ class Camera:
     lift: float = -0.15  # m, the camera looks at this height above (below) the CoM, to keep the feet in view
 
 
-@dataclass(frozen=True)
-class Footstep:
-    """One stance of a reference foot: [t0, t1] [s], sole centre on the ground [m] (world) and yaw [rad]."""
-
-    side: str
-    t0: float
-    t1: float
-    center: np.ndarray
-    yaw: float
-
-
 # ---- the log ---------------------------------------------------------------------------
 def load_log(run_dir: Path, robot: Robot) -> dict[str, np.ndarray]:
-    """The arrays of ``run_dir/log.npz``, checked against `robot`; InputError where unusable."""
-    path = Path(run_dir) / "log.npz"
-    if not path.is_file():
-        raise InputError(path, "no such file (`hmpc dance --out DIR` writes DIR/log.npz)")
-    try:
-        with np.load(path, allow_pickle=False) as f:
-            log = {k: f[k] for k in f.files}
-    except Exception as exc:  # zipfile / pickle / value errors of a damaged file
-        raise InputError(path, f"cannot read it: {exc}") from None
-    missing = [k for k in _REQUIRED if k not in log]
-    if missing:
-        raise InputError(path, f"not a dance log: no {', '.join(missing)}")
-    if not len(log["t"]):
-        raise InputError(path, "the log is empty (the run stopped before its first cycle)")
-    if log["theta"].shape[1:] != (robot.n_dof,):
-        cols = log["theta"].shape[1:]
-        raise InputError(path, f"theta is {cols} per row; robot {robot.name} has {robot.n_dof} joints")
-    if "joint_names" in log and list(log["joint_names"]) != list(robot.joint_names):
-        raise InputError(path, f"logged joint names are not those of robot {robot.name}")
+    """The checked log of ``run_dir`` (`log_schema.load`) of `robot`, with at least one control cycle."""
+    path = Path(run_dir) / log_schema.LOG_NAME
+    log = log_schema.load(path, robot.joint_names)
+    log_schema.require_rows(log, path, "replay")
     return log
 
 
@@ -133,34 +107,6 @@ def frame_rows(t: np.ndarray, fps: float) -> np.ndarray:
     rows = np.clip(np.searchsorted(t, times), 0, len(t) - 1)
     prev = np.clip(rows - 1, 0, len(t) - 1)
     return np.where(np.abs(t[prev] - times) <= np.abs(t[rows] - times), prev, rows)
-
-
-def footsteps(log: dict[str, np.ndarray]) -> list[Footstep]:
-    """The stances of the reference feet: maximal runs of rows where ``ref_foot_pos`` is on the
-    ground. Their yaw is that of the logged reference foot orientation (``ref_foot_quat``) when
-    the log has it, else the measured one (``foot_pose_rot``) mid-stance, else 0."""
-    if "ref_foot_pos" not in log:
-        return []
-    t, ref = log["t"], log["ref_foot_pos"]
-    out = []
-    for k, side in enumerate(SIDES):
-        down = ref[:, k, 2] < _STANCE_Z
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], down.astype(int), [0]])))
-        for a, b in zip(edges[::2], edges[1::2]):
-            mid = (a + b - 1) // 2
-            center = ref[a:b, k].mean(axis=0)
-            out.append(Footstep(side, float(t[a]), float(t[b - 1]), center, _foot_yaw(log, mid, k)))
-    return sorted(out, key=lambda s: s.t0)
-
-
-def _foot_yaw(log: dict[str, np.ndarray], i: int, k: int) -> float:
-    if "ref_foot_quat" in log:
-        w, x, y, z = log["ref_foot_quat"][i, k]
-        return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
-    if "foot_pose_rot" in log:
-        rot = log["foot_pose_rot"][i, k]
-        return float(np.arctan2(rot[1, 0], rot[0, 0]))
-    return 0.0
 
 
 # ---- the scene --------------------------------------------------------------------------
@@ -192,39 +138,31 @@ def _disk(scene: mujoco.MjvScene, xy, radius: float, z: float, rgba) -> None:
     _add_geom(scene, mujoco.mjtGeom.mjGEOM_CYLINDER, (radius, radius, 0.001), (xy[0], xy[1], z), rgba)
 
 
-def _yaw_matrix(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 class _Decorations:
     """What `render_video` and `watch` draw over the robot, row by row of the log."""
 
     def __init__(self, log: dict[str, np.ndarray], robot: Robot):
         self.log = log
-        self.steps = footsteps(log)
+        self.steps = log_schema.footsteps(log)
         self.soles = {side: robot.meta.feet[side].sole for side in SIDES}
 
     def draw(self, scene: mujoco.MjvScene, i: int) -> None:
         log, t = self.log, float(self.log["t"][i])
-        com = log["com"][i] if "com" in log else log["base_pos"][i]
+        com, ref = log["com"][i], log["ref_com"][i]
         self._grid(scene, com)
         for step in self.steps:
             self._footstep(scene, step, t)
-        if "ref_com" in log:
-            ref = log["ref_com"][i]
-            _add_geom(scene, mujoco.mjtGeom.mjGEOM_SPHERE, (0.02,) * 3, ref, (1.0, 1.0, 1.0, 1.0))
-            _disk(scene, ref, 0.018, 0.005, (1.0, 1.0, 1.0, 1.0))
-        if "com" in log:
-            _add_geom(scene, mujoco.mjtGeom.mjGEOM_SPHERE, (0.035,) * 3, com, _COM_RGBA)
-            _add_rod(scene, com, (com[0], com[1], 0.004), _COM_RGBA)
-            _disk(scene, com, 0.03, 0.004, _COM_RGBA)
-        if "zmp" in log and np.all(np.isfinite(log["zmp"][i])):
+        _add_geom(scene, mujoco.mjtGeom.mjGEOM_SPHERE, (0.02,) * 3, ref, (1.0, 1.0, 1.0, 1.0))
+        _disk(scene, ref, 0.018, 0.005, (1.0, 1.0, 1.0, 1.0))
+        _add_geom(scene, mujoco.mjtGeom.mjGEOM_SPHERE, (0.035,) * 3, com, _COM_RGBA)
+        _add_rod(scene, com, (com[0], com[1], 0.004), _COM_RGBA)
+        _disk(scene, com, 0.03, 0.004, _COM_RGBA)
+        if np.all(np.isfinite(log["zmp"][i])):
             _disk(scene, log["zmp"][i], 0.022, 0.006, (0.1, 0.8, 0.2, 1.0))
 
     def _footstep(self, scene: mujoco.MjvScene, step: Footstep, t: float) -> None:
         x0, x1, y0, y1 = self.soles[step.side]
-        rot = _yaw_matrix(step.yaw)
+        rot = log_schema.yaw_matrix(step.yaw)
         center = step.center + rot @ np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
         center[2] = _GROUND_Z
         # opaque colours faded towards the floor's (transparency costs much in software GL)
@@ -402,7 +340,7 @@ def _render_row(renderer: mujoco.Renderer, sim: Simulation, deco: _Decorations, 
                 log: dict[str, np.ndarray], i: int, lift: float = 0.0) -> np.ndarray:
     """The image (height, width, 3) uint8 of log row `i`."""
     sim.reset(state_at(log, i))  # qpos from the logged state, then mj_forward
-    cam.lookat[:] = log["com"][i] if "com" in log else sim.data.xpos[sim.base_body]
+    cam.lookat[:] = log["com"][i]
     cam.lookat[2] += lift
     renderer.update_scene(sim.data, camera=cam)
     deco.draw(renderer.scene, i)
