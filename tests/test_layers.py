@@ -172,3 +172,19 @@ def test_private_use_check_sees_one(tmp_path):
     probe = tmp_path / "probe.py"
     probe.write_text("class A:\n    def f(self, other):\n        self._x = other._x\n        return ctrl._solve(1)\n")
     assert private_uses(probe) == [(4, "ctrl", "_solve")]
+
+
+def test_no_lazy_export_is_named_like_a_submodule():
+    """Importing a submodule sets it as an attribute of its package, which would replace an exported
+    object of the same name (say, a function `dance` of the module `dance`)."""
+    import importlib
+
+    clashes = []
+    for name, path in modules().items():
+        if path.name != "__init__.py" or not name.startswith("hmpc"):
+            continue
+        package = importlib.import_module(name)
+        submodules = {p.stem for p in path.parent.glob("*.py")} | {p.name for p in path.parent.iterdir() if
+                                                                   (p / "__init__.py").is_file()}
+        clashes += [f"{name}.{n}" for n in getattr(package, "__all__", []) if n in submodules]
+    assert not clashes, f"exported names that are also submodules: {clashes}"

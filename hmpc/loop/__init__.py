@@ -5,7 +5,6 @@ ZMP (`support`), what a run records (`run_log`) and the dance loop itself (`danc
 from hmpc._lazy import lazy_exports
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, {
-    'dance': 'hmpc.loop.dance',
     'DanceResult': 'hmpc.loop.dance',
     'HybridController': 'hmpc.loop.hybrid',
     'HybridOptions': 'hmpc.loop.hybrid',

@@ -7,6 +7,5 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     'draw_run': 'hmpc.study.report',
     'timing_table': 'hmpc.study.report',
     'render_video': 'hmpc.study.video',
-    'reproduce': 'hmpc.study.reproduce',
     'ReproduceOptions': 'hmpc.study.reproduce',
 })
