@@ -15,6 +15,7 @@ import traceback
 from collections.abc import Callable
 from pathlib import Path
 
+from hmpc import stop
 from hmpc.errors import InputError, output_folder
 from hmpc.fmt import number
 
@@ -490,7 +491,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        info, text = args.func(args)
+        with stop.on_signals():  # Ctrl-C and SIGTERM: a dance stops and keeps its log
+            info, text = args.func(args)
     except InputError as exc:
         print(f"hmpc: error: {exc}", file=sys.stderr)
         return 2

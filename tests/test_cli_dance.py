@@ -90,3 +90,29 @@ def test_an_output_folder_that_cannot_be_is_bad_input_before_any_work(tmp_path, 
     assert_bad_input(hmpc(*command, "--out", a_file), str(a_file), "exists and is not a folder")
     beneath_a_file = a_file / "run"
     assert_bad_input(hmpc(*command, "--out", beneath_a_file), str(beneath_a_file), "cannot create the output folder")
+
+
+def test_sigterm_keeps_the_log(tmp_path):
+    """SIGTERM during the dance (a real signal to a real process): exit 130, the log and summary of what was
+    danced so far written, as on Ctrl-C."""
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "term"
+    proc = subprocess.Popen([sys.executable, "-m", "hmpc", "dance", "--duration", "30", "--out", str(out),
+                             "--no-figures"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stderr:  # the first progress line: the loop is running
+            if "dancing [" in line:
+                break
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=300)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, (stdout, stderr)
+    assert "Traceback" not in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] and not summary["fell"] and 0.0 < summary["sim_time"] < 30.0
+    log = np.load(out / "log.npz")
+    assert len(log["t"]) == round(summary["sim_time"] / 0.001)

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # two packages of one layer are independent of each other.
 LAYERS: list[tuple[str, list[str]]] = [
     ("lazy exports", ["hmpc._lazy"]),
-    ("foundation", ["hmpc.errors", "hmpc.fmt", "hmpc.rotations", "hmpc.timing", "hmpc.native", "codegen"]),
+    ("foundation", ["hmpc.errors", "hmpc.fmt", "hmpc.rotations", "hmpc.timing", "hmpc.stop", "hmpc.native", "codegen"]),
     ("robot", ["hmpc.robot"]),
     ("robot models", ["robots"]),
     ("choreography", ["hmpc.choreography", "choreography"]),

@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hmpc import stop
 from hmpc.choreography.reference import ReferenceMotion
 from hmpc.loop import log_schema
 from hmpc.loop.hybrid import HybridController, HybridOptions
@@ -97,6 +98,7 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
     bar = _Progress(n_cycles, enabled=progress)
     try:
         for i in range(n_cycles):
+            stop.raise_if_requested()  # a signal caught where it could not raise (inside a CasADi call)
             t = float(t_grid[i])
             if mode == "realtime" and ctrl.applied is not None:
                 pacer = pacer or Pacer(t, speed)
@@ -116,6 +118,7 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
             bar.update(i + 1)
     except KeyboardInterrupt:
         interrupted = True
+        stop.taken()
     finally:
         if driver is not ctrl:
             driver.close()
