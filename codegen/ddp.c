@@ -500,6 +500,14 @@ static double lower_mu(const hmpc_ddp_options *o, double mu) {
     return mu >= o->mu_min ? mu : 0.0;
 }
 
+/* The figures of iteration it to the caller's callback, if there is one [Reporter; iteration 0 is not reported]. */
+static void report(const hmpc_ddp_options *o, int it, double cost, double defect, double stationarity, double step,
+                   double mu) {
+    if (!o->callback || it == 0) return;
+    const double figures[HMPC_DDP_FIGURES] = {it, cost, defect, stationarity, step, mu};
+    o->callback(o->user, figures);
+}
+
 /* ------------------------------------------------------------------ one solve [DDP.solve] */
 
 int hmpc_ddp_solve(const hmpc_ddp_problem *pb, const hmpc_ddp_options *opt, const double *x0,
@@ -508,10 +516,10 @@ int hmpc_ddp_solve(const hmpc_ddp_problem *pb, const hmpc_ddp_options *opt, cons
     const int N = pb->N, nx = pb->nx, nu = pb->nu;
     work_t wk;
     layout(pb, (char *)work, &wk);
-    double mu = opt->mu0, nu_merit = 0.0, max_defect = 0.0, alpha = 1.0;
+    double mu = opt->mu0, nu_merit = 0.0, max_defect = 0.0, alpha = 0.0; /* the step of the iteration */
     int it = 0, status = HMPC_DDP_MAX_ITER, has_policy = 0, fresh = 0;
     wk.cost = wk.stationarity = NAN; /* until the first linearization and backward pass */
-    res->n_alphas = res->n_log = 0;
+    res->n_alphas = 0;
     for (;;) {
         /* 1. linearize (skipped after a failed line search: the iterate has not changed) */
         if (!fresh) {
@@ -532,13 +540,11 @@ int hmpc_ddp_solve(const hmpc_ddp_problem *pb, const hmpc_ddp_options *opt, cons
         if (failed) {
             status = HMPC_DDP_REGULARIZATION_EXCEEDED;
             has_policy = 0;
+            report(opt, it, wk.cost, max_defect, NAN, alpha, mu);
             break;
         }
         has_policy = 1;
-        if (res->log) {
-            double *row = res->log + (size_t)res->n_log++ * HMPC_DDP_LOG_COLS;
-            row[0] = it, row[1] = wk.cost, row[2] = max_defect, row[3] = wk.stationarity, row[4] = mu;
-        }
+        report(opt, it, wk.cost, max_defect, wk.stationarity, alpha, mu);
         /* 3. stopping test */
         if (max_defect <= opt->tol && wk.stationarity <= opt->tol * fmax(1.0, fabs(wk.cost))) {
             status = HMPC_DDP_CONVERGED;
@@ -546,6 +552,7 @@ int hmpc_ddp_solve(const hmpc_ddp_problem *pb, const hmpc_ddp_options *opt, cons
         }
         if (it >= opt->max_iter) break;
         ++it;
+        alpha = 0.0; /* until a step is accepted */
         /* 4. forward pass: line search on the merit */
         double step_cost;
         const int step = line_search(pb, opt, params, refs, weights, xs, us, &wk, &nu_merit, &alpha, &step_cost);
@@ -557,6 +564,7 @@ int hmpc_ddp_solve(const hmpc_ddp_problem *pb, const hmpc_ddp_options *opt, cons
             mu = raise_mu(opt, mu);
             if (mu > opt->mu_max) {
                 status = HMPC_DDP_LINE_SEARCH_FAILED;
+                report(opt, it, wk.cost, max_defect, wk.stationarity, alpha, mu);
                 break;
             }
             continue;
@@ -568,6 +576,7 @@ int hmpc_ddp_solve(const hmpc_ddp_problem *pb, const hmpc_ddp_options *opt, cons
         mu = lower_mu(opt, mu);
         if (it >= opt->max_iter && !opt->final_expansion) { /* the step's policy stands; no expansion at it */
             wk.cost = step_cost, max_defect = (1.0 - alpha) * max_defect, wk.stationarity = NAN;
+            report(opt, it, wk.cost, max_defect, wk.stationarity, alpha, mu);
             break;
         }
     }

@@ -58,11 +58,20 @@ typedef struct {
     hmpc_int sz_arg, sz_res, sz_iw, sz_w; /* maxima of the generated functions' work sizes */
 } hmpc_ddp_problem;
 
+/* The figures of one iteration given to a callback, in this order (hmpc.solvers.callbacks.Iteration). */
+enum { HMPC_DDP_FIGURES = 6 }; /* iteration (1, 2, ...), cost, max |defect|, max |Q_u| (NaN: no backward pass
+                                  at the iterate), step length (0: rejected), mu */
+
+/* Called at the end of every iteration with HMPC_DDP_FIGURES numbers of the iterate it produced. */
+typedef void (*hmpc_ddp_callback)(void *user, const double *figures);
+
 /* hmpc.solvers.ddp.DDPOptions (max_iter and tol as given to one solve). */
 typedef struct {
     int max_iter;
     double tol, mu0, mu_min, mu_max, mu_factor, alpha_min, accept_ratio, merit_rho;
     int final_expansion; /* 0: a solve that ends on max_iter keeps the last backward pass's gains */
+    hmpc_ddp_callback callback; /* NULL (no call), or called once per iteration */
+    void *user;                 /* passed to callback */
 } hmpc_ddp_options;
 
 enum {
@@ -73,16 +82,12 @@ enum {
     HMPC_DDP_LINE_SEARCH_FAILED = 3
 };
 
-/* Columns of one row of the log: one row each time the stopping test is evaluated. */
-enum { HMPC_DDP_LOG_COLS = 5 }; /* iteration, cost, max |defect|, max |Q_u|, mu */
-
 typedef struct {
     int status, iterations;
     int has_policy;      /* 0: the last backward pass failed (gains and stationarity undefined) */
-    int n_alphas, n_log;
+    int n_alphas;
     double cost, max_defect, stationarity, mu, merit_nu;
     double *alphas;      /* caller's buffer of max_iter entries: accepted step sizes */
-    double *log;         /* caller's buffer of (max_iter + 1) x HMPC_DDP_LOG_COLS, or NULL */
 } hmpc_ddp_result;
 
 /* Bytes of workspace one solve of this problem needs. */

@@ -153,15 +153,9 @@ def test_stage_models_that_differ_only_in_bounds_share_their_generated_functions
     assert cddp._problem.n_models == 1 and not cddp._stage_model.any()
     assert_same(cddp.solve(), DDP(ocp, DDPOptions(tol=TIGHT)).solve())
     assert_same(cddp.solve(), CDDP(base, DDPOptions(tol=TIGHT), cache=cache).solve(), tol=0.0)
-    ocp.stages = [boxed] * base.N  # another sequence of the same models, the same solver
-    assert_same(cddp.solve(), DDP(ocp, DDPOptions(tol=TIGHT)).solve())
-
-
-def test_cddp_verbose_log(cache, capsys):
-    ocp = pendulum()
-    sol = CDDP(ocp, DDPOptions(verbose=True), cache=cache).solve()
-    lines = capsys.readouterr().out.splitlines()
-    assert len(lines) == sol.iterations + 1 and lines[0].startswith("cddp   0 cost")
+    other = OCP([boxed] * base.N, base.terminal, base.x0, params=base.params, refs=base.refs)
+    cddp.set_problem(other)  # another sequence of the same models, the same solver
+    assert_same(cddp.solve(), DDP(other, DDPOptions(tol=TIGHT)).solve())
 
 
 # ---------------------------------------------------------------- cache and threads

@@ -28,10 +28,9 @@ from hmpc.choreography.reference import ReferenceMotion
 from hmpc.ocp import OCP
 from hmpc.robot.meta import SIDES
 from hmpc.rotations import matrix_to_rpy, quat_log, quat_to_matrix
-from hmpc.solvers import make_solver
+from hmpc.solvers import Solver, make_solver
 
 PAD_INTERVAL = 1.0  # s, spacing of the hold key frames after the last one
-BOUND_FREE_SOLVERS = ("ddp", "cddp")  # they ignore the models' bounds (hmpc.solvers.ddp)
 
 
 @dataclass(frozen=True)
@@ -127,7 +126,7 @@ class CentroidalMPC:
         # the hold after the last key frame: feet in contact there stay in stance
         self.stance = np.concatenate([c.stance(), np.repeat(c.contact[-1:], opt.horizon, 0)])
         self._plan: CDPlan | None = None
-        self._solvers: dict[tuple, object] = {}
+        self._solver: Solver | None = None
 
     @property
     def n_keyframes(self) -> int:
@@ -191,18 +190,20 @@ class CentroidalMPC:
             self._plan = plan
         return self._plan or plan
 
-    def _solver_for(self, ocp: OCP):
-        """The solver of a window, built once and given each new window's data. The stage models of the
-        contact modes share their Functions (the contact flags are parameters) and differ only in their
-        bounds: a DDP, which ignores bounds, serves every window, so a dance builds one; a solver that
-        enforces bounds (ipopt, fatrop) is built per sequence of contact modes."""
-        bound_free = self.options.solver in BOUND_FREE_SOLVERS
-        key = ("all windows",) if bound_free else tuple(id(s) for s in ocp.stages)
-        solver = self._solvers.get(key)
-        if solver is None:
-            solver = self._solvers[key] = make_solver(ocp, self.options.solver)
-        solver.ocp = ocp
-        return solver
+    @property
+    def solver(self) -> Solver | None:
+        """The solver of the windows (None before the first solve); e.g. to set its callbacks."""
+        return self._solver
+
+    def _solver_for(self, ocp: OCP) -> Solver:
+        """The solver of the windows, built on the first and given each new one (`Solver.set_problem`). The stage
+        models of the contact modes share their Functions (the contact flags are parameters) and differ only in
+        their bounds, which every back-end reads as data (the DDPs ignore them): a dance builds one solver."""
+        if self._solver is None:
+            self._solver = make_solver(ocp, self.options.solver)
+        else:
+            self._solver.set_problem(ocp)
+        return self._solver
 
     def switch_time(self, plan: CDPlan | None, k: int) -> float:
         """When the CD-MPC is triggered for key frame k [s]: at its time in `plan`, the latest (the CD-MPC's own

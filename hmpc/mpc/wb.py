@@ -40,7 +40,7 @@ from hmpc.ocp import OCP
 from hmpc.robot.meta import SIDES
 from hmpc.robot.state import RobotState
 from hmpc.rotations import matrix_to_quat, quat_exp, quat_log, quat_multiply
-from hmpc.solvers import DDPOptions, make_solver
+from hmpc.solvers import DDPOptions, Solver, make_solver
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,7 @@ class WBMPCOptions:
     horizon: int = 10  # steps (paper Table I(a))
     dt: float = 0.02  # s per step
     iterations: int = 2  # per solve
+    tol: float = 1e-10  # the solver's tolerance: far below what 2 iterations reach, so a solve takes all of them
     solver: str = "cddp"
     # The DDP back-ends apply the gains of their last backward pass and skip the expansion at the final
     # iterate (DDPOptions.final_expansion): 2 linearizations a solve instead of 3.
@@ -175,7 +176,7 @@ class WholeBodyMPC:
         self.options = opt = options or WBMPCOptions()
         self.stage_model, self.terminal_model, self.layout = wb_mpc_models(self.robot, opt.dt, dict(opt.weights))
         self.mass = self.robot.mass
-        self._solvers: dict[int, object] = {}  # one per thread: every problem has the same stage models
+        self._solvers: dict[int, Solver] = {}  # one per thread: every problem has the same stage models
 
     # ---- references -------------------------------------------------------------------
     def stage_times(self, t0: float) -> np.ndarray:
@@ -238,17 +239,21 @@ class WholeBodyMPC:
 
     def prepare_threads(self, threads, ocp: OCP) -> None:
         """Build the solvers of `threads` for problems shaped like `ocp`: the first is compiled (or loaded from
-        the cache), the others share it (`for_thread`) where the back-end can."""
+        the cache), the others are its `for_thread` twins (sharing what the back-end can share)."""
         opt = self.options
         for thread in threads:
             if thread in self._solvers:
                 continue
             first = next(iter(self._solvers.values()), None)
-            if first is not None and hasattr(first, "for_thread"):
+            if first is not None:
                 self._solvers[thread] = first.for_thread()
             else:
                 options = DDPOptions(final_expansion=opt.final_expansion) if opt.solver in ("ddp", "cddp") else None
                 self._solvers[thread] = make_solver(ocp, opt.solver, options)
+
+    def solver(self, thread: int = 0) -> Solver:
+        """The solver of `thread` (built by `prepare_threads` or its first solve); e.g. to set its callbacks."""
+        return self._solvers[thread]
 
     def solve(self, t0: float, state: RobotState, plan: CDPlan, warm: WBSolution | None = None,
               thread: int = 0) -> WBSolution:
@@ -260,8 +265,8 @@ class WholeBodyMPC:
         start = time.perf_counter()
         problem = self.problem(t0, state, plan)
         xs, us = self.initial_guess(problem, t0, warm)
-        solver.ocp = problem.ocp
-        sol = solver.solve(xs, us, max_iter=opt.iterations, tol=1e-10)
+        solver.set_problem(problem.ocp)
+        sol = solver.solve(xs, us, max_iter=opt.iterations, tol=opt.tol)
         elapsed = 1e3 * (time.perf_counter() - start)
         ok = bool(np.all(np.isfinite(sol.xs)) and np.all(np.isfinite(sol.us)))
         gains = sol.gains if sol.gains is not None else np.zeros((opt.horizon, self.layout.nu, self.layout.nx))

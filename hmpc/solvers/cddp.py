@@ -1,8 +1,10 @@
 """The DDP of `hmpc.solvers.ddp` as one C call (codegen/ddp.c) that releases the GIL.
 
-`CDDP` has the interface, options and results of `DDP` and produces the same iterates (to round-off:
-the dense linear algebra is written out in C instead of numpy's). Staggered MPC threads overlap for
-real because a whole solve runs in C.
+`CDDP` has the interface (the `Solver` protocol), options and results of `DDP` and produces the same iterates
+(to round-off: the dense linear algebra is written out in C instead of numpy's). Staggered MPC threads overlap
+for real because a whole solve runs in C. With callbacks set, the C solver calls back into Python once per
+iteration (a ctypes function pointer, which takes the GIL for the call); without, it gets a NULL pointer and
+runs as before, the GIL released for the whole solve.
 
 Build and cache (two shared libraries, both content-hashed, so a second process compiles nothing):
 
@@ -38,17 +40,19 @@ import numpy as np
 
 from hmpc.native.build import DEFAULT_FLAGS, c_sources, cache_root, compile_functions, compiler, machine_tag
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
-from hmpc.solvers.ddp import DDPOptions, compiled, model_key, shift
+from hmpc.solvers.base import Solver, model_key
+from hmpc.solvers.ddp import DDPOptions, compiled
 from hmpc.timing import threads_speedup as measure
 
 FLAGS = (*DEFAULT_FLAGS, "-ffp-contract=off")  # generated model functions
 SOLVER_FLAGS = ("-O3", "-fPIC", "-shared", "-march=native", "-ffp-contract=off", "-std=c99", "-Wall", "-Wextra")
 SOURCE_DIR = c_sources()  # codegen/ddp.c, ddp.h
 STATUS = {0: "converged", 1: "max_iter", 2: "regularization_exceeded", 3: "line_search_failed"}
-LOG_COLS = 5  # iteration, cost, max |defect|, max |Q_u|, mu
 
 _fn = ct.c_void_p  # a C function pointer (hmpc_casadi_fn)
 _ptr = ct.c_void_p
+# hmpc_ddp_callback: (user, figures) with the HMPC_DDP_FIGURES = 6 figures of an iteration (codegen/ddp.h)
+_CALLBACK = ct.CFUNCTYPE(None, ct.c_void_p, ct.POINTER(ct.c_double))
 
 
 class _Model(ct.Structure):
@@ -67,13 +71,13 @@ class _Problem(ct.Structure):
 class _Options(ct.Structure):
     _fields_ = [("max_iter", ct.c_int), *((n, ct.c_double) for n in (
         "tol", "mu0", "mu_min", "mu_max", "mu_factor", "alpha_min", "accept_ratio", "merit_rho")),
-                ("final_expansion", ct.c_int)]
+                ("final_expansion", ct.c_int), ("callback", _CALLBACK), ("user", _ptr)]
 
 
 class _Result(ct.Structure):
-    _fields_ = [*((n, ct.c_int) for n in ("status", "iterations", "has_policy", "n_alphas", "n_log")),
+    _fields_ = [*((n, ct.c_int) for n in ("status", "iterations", "has_policy", "n_alphas")),
                 *((n, ct.c_double) for n in ("cost", "max_defect", "stationarity", "mu", "merit_nu")),
-                ("alphas", _ptr), ("log", _ptr)]
+                ("alphas", _ptr)]
 
 
 # ---------------------------------------------------------------- the two libraries
@@ -163,18 +167,14 @@ def _flat(values: list, sizes: list[int], what: str) -> np.ndarray:
 # ---------------------------------------------------------------- the solver
 
 
-class CDDP:
+class CDDP(Solver):
     """`DDP` of an `OCP` solved in C (see the module docstring); the OCP's data are read at every `solve`."""
 
     name = "cddp"
 
     def __init__(self, ocp: OCP, options: DDPOptions | None = None, cache: Path | None = None) -> None:
-        self.ocp = ocp
+        super().__init__(ocp)
         self.options = options or DDPOptions()
-        nus = {s.nu for s in ocp.stages}
-        if len(nus) != 1:
-            raise ValueError("CDDP: every stage must have the same input size")
-        self.nx, self.nu = ocp.nx, nus.pop()
         models: list[StageModel] = []  # one per pair of dynamics and output Functions, by first use
         index: dict[tuple[int, int], int] = {}
         for s in ocp.stages:
@@ -194,9 +194,6 @@ class CDDP:
         self.library = built.library
 
         sizes = np.array([_work_sizes(self._models_lib, f.name()) for f in fns]).max(axis=0)
-        everything: list[StageModel | TerminalModel] = [*ocp.stages, ocp.terminal]
-        self._npar = [m.npar for m in everything]
-        self._ny = [m.ny for m in everything]
         # arrays the problem struct points to: kept alive by this object
         lib = self._models_lib
         self._c_models = (_Model * len(models))(*(
@@ -218,26 +215,21 @@ class CDDP:
         self._local = threading.local()  # one workspace per thread, reused (no page faults per solve)
 
     def for_thread(self) -> CDDP:
-        """A solver of OCPs with this one's stage models for another thread, built at no cost: it shares the
-        loaded libraries and the problem description (read-only in a solve) and has its own OCP and workspace."""
+        """A solver of this one's models for another thread, built at no cost: it shares the loaded libraries and
+        the problem description (read-only in a solve) and has its own OCP and workspace."""
         twin = copy.copy(self)
         twin._local = threading.local()
         return twin
 
-    def _initial_guess(self, xs_init, us_init) -> tuple[np.ndarray, np.ndarray]:
-        N = self.ocp.N
-        x0 = np.asarray(self.ocp.x0, dtype=float)
-        xs = np.tile(x0, (N + 1, 1)) if xs_init is None else np.array(xs_init, dtype=float).reshape(N + 1, self.nx)
-        us = np.zeros((N, self.nu)) if us_init is None else np.array(us_init, dtype=float).reshape(N, self.nu)
-        return np.ascontiguousarray(xs), np.ascontiguousarray(us)
-
     def solve(self, xs_init=None, us_init=None, max_iter: int | None = None, tol: float | None = None) -> Solution:
-        """Solve from (xs_init, us_init) (default: every state x0, every input 0); as `DDP.solve`."""
-        o, ocp = self.options, self.ocp
-        max_iter = o.max_iter if max_iter is None else max_iter
-        tol = o.tol if tol is None else tol
+        """Solve from (xs_init, us_init) (default: every state x0, every input 0); as `DDP.solve`, callbacks
+        included."""
+        o = self.options
+        max_iter, tol = self._limits(max_iter, tol)
+        ocp = self._checked_ocp()
         t0 = time.perf_counter()
-        xs, us = self._initial_guess(xs_init, us_init)
+        report = self._reporter(t0)
+        xs, us = (np.ascontiguousarray(a) for a in self.initial_guess(xs_init, us_init))
         x0 = np.ascontiguousarray(ocp.x0, dtype=float).ravel()
         if x0.size != self.nx:
             raise ValueError(f"CDDP: x0 must have {self.nx} entries")
@@ -246,21 +238,20 @@ class CDDP:
         weights = _flat(ocp.weights, self._ny, "weights")
         gains = np.empty((ocp.N, self.nu, self.nx))
         alphas = np.empty(max(max_iter, 1))
-        log = np.empty((max(max_iter, 0) + 1, LOG_COLS))
         work = getattr(self._local, "work", None)
         if work is None:
             work = self._local.work = np.empty(-(-self.work_bytes // 8))
         opts = _Options(max_iter, tol, o.mu0, o.mu_min, o.mu_max, o.mu_factor, o.alpha_min, o.accept_ratio,
                         o.merit_rho, int(o.final_expansion))
-        res = _Result(alphas=alphas.ctypes.data, log=log.ctypes.data)
+        if report.callbacks:  # else NULL: the C solver calls nothing
+            opts.callback = _CALLBACK(lambda _user, f: report(int(f[0]), f[1], f[2], f[3], f[4], f[5]))
+        res = _Result(alphas=alphas.ctypes.data)
         buffers = (a.ctypes.data for a in (x0, params, refs, weights, xs, us, gains))
-        status = self._lib.hmpc_ddp_solve(  # ctypes releases the GIL for the whole solve
+        status = self._lib.hmpc_ddp_solve(  # ctypes releases the GIL for the whole solve (but the callbacks)
             ct.byref(self._problem), ct.byref(opts), *buffers, ct.byref(res), work.ctypes.data)
         if status not in STATUS:
             raise RuntimeError(f"CDDP: a generated model function failed (status {status})")
-        if o.verbose:
-            for it, cost, defect, qu, mu in log[: res.n_log]:
-                print(f"cddp {int(it):3d} cost {cost:.10e} defect {defect:.2e} Qu {qu:.2e} mu {mu:.1e}")
+        report.finish()
         info = {"status": STATUS[status], "mu": res.mu, "merit_nu": res.merit_nu,
                 "alphas": alphas[: res.n_alphas].tolist(),
                 "stationarity": res.stationarity if res.has_policy else None}
@@ -276,10 +267,6 @@ class CDDP:
             gains=gains if res.has_policy else None,
             info=info,
         )
-
-    def warm_start_shift(self, solution: Solution) -> tuple[np.ndarray, np.ndarray]:
-        """(xs, us) for the next receding-horizon solve: `shift` of the solution."""
-        return shift(solution.xs, solution.us)
 
 
 # ---------------------------------------------------------------- timing

@@ -51,6 +51,7 @@ import casadi as ca
 import numpy as np
 
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
+from hmpc.solvers.base import Solver, model_key
 
 
 @dataclass
@@ -73,7 +74,7 @@ class DDPOptions:
     # linearization and backward pass per solve: a third of a 2-iteration WB-MPC solve.
     final_expansion: bool = True
     parallelization: str = "serial"  # Function.map mode for the linearization ("serial" | "openmp" | "thread")
-    verbose: bool = False
+    verbose: bool = False  # print every iteration (a CallbackVerbose beside the solver's callbacks)
 
 
 # ---------------------------------------------------------------- compiled model functions
@@ -153,12 +154,6 @@ def _build_terminal(model: TerminalModel, sym: type) -> _TerminalFunctions:
     )
 
 
-def model_key(stage: StageModel) -> tuple[int, int]:
-    """What the DDP's functions of a stage model depend on: its dynamics and output Functions (not its bounds,
-    which the DDP ignores); stages with one key share their functions and their mapped calls."""
-    return id(stage.dynamics), id(stage.output)
-
-
 def _functions_key(model: StageModel | TerminalModel) -> tuple:
     return model_key(model) if isinstance(model, StageModel) else (id(model.output),)
 
@@ -234,23 +229,15 @@ class _Policy:
     stationarity: float  # max_k |Q_u,k|_inf
 
 
-def shift(xs: np.ndarray, us: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Warm start for the next MPC solve: drop the first stage and repeat the last."""
-    return np.concatenate([xs[1:], xs[-1:]]), np.concatenate([us[1:], us[-1:]])
-
-
-class DDP:
-    """Gauss-Newton multiple-shooting DDP of an `OCP`; the OCP's data are read at every `solve`."""
+class DDP(Solver):
+    """Gauss-Newton multiple-shooting DDP of an `OCP` (the `Solver` protocol); the OCP's data are read at every
+    `solve`. Stages of one `model_key` share their compiled functions and one mapped linearization call."""
 
     name = "ddp"
 
     def __init__(self, ocp: OCP, options: DDPOptions | None = None) -> None:
-        self.ocp = ocp
+        super().__init__(ocp)
         self.options = options or DDPOptions()
-        nus = {s.nu for s in ocp.stages}
-        if len(nus) != 1:
-            raise ValueError("DDP: every stage must have the same input size")
-        self.nx, self.nu = ocp.nx, nus.pop()
         self._segments = _segments(ocp.stages)  # runs of consecutive stages with one model, for the rollout
         groups: dict[tuple[int, int], list[int]] = {}  # all stages of each model_key, for the linearization
         for k, s in enumerate(ocp.stages):
@@ -380,24 +367,21 @@ class DDP:
         return mu if mu >= self.options.mu_min else 0.0
 
     def for_thread(self) -> DDP:
-        """A solver of OCPs with this one's stage models for another thread (it shares the compiled functions)."""
+        """A solver of this one's models for another thread (it shares the compiled functions)."""
         return copy.copy(self)
 
-    def _initial_guess(self, xs_init, us_init) -> tuple[np.ndarray, np.ndarray]:
-        N = self.ocp.N
-        x0 = np.asarray(self.ocp.x0, dtype=float)
-        xs = np.tile(x0, (N + 1, 1)) if xs_init is None else np.array(xs_init, dtype=float).reshape(N + 1, self.nx)
-        us = np.zeros((N, self.nu)) if us_init is None else np.array(us_init, dtype=float).reshape(N, self.nu)
-        return xs, us
-
     def solve(self, xs_init=None, us_init=None, max_iter: int | None = None, tol: float | None = None) -> Solution:
-        """Solve from (xs_init, us_init) (default: every state x0, every input 0)."""
+        """Solve from (xs_init, us_init) (default: every state x0, every input 0). The callbacks get each iteration's
+        iterate: cost, max |defect|, stationarity (NaN where no backward pass ran at it), the step's alpha (0:
+        rejected) and mu."""
         o = self.options
-        max_iter = o.max_iter if max_iter is None else max_iter
-        tol = o.tol if tol is None else tol
+        max_iter, tol = self._limits(max_iter, tol)
+        self._checked_ocp()
         t0 = time.perf_counter()
-        xs, us = self._initial_guess(xs_init, us_init)
-        mu, nu_merit, it, status, alphas = o.mu0, 0.0, 0, "max_iter", []
+        report = self._reporter(t0)
+        xs, us = self.initial_guess(xs_init, us_init)
+        mu, nu_merit, it, status, alphas, alpha = o.mu0, 0.0, 0, "max_iter", [], 0.0
+        nan = float("nan")
         while True:
             e = self._expand(xs, us)
             pol = self._backward(e, mu)
@@ -407,28 +391,32 @@ class DDP:
             max_defect = float(np.max(np.abs(e.d)))
             if pol is None:
                 status = "regularization_exceeded"
+                report(it, e.cost, max_defect, nan, alpha, mu)
                 break
-            if o.verbose:
-                print(f"ddp {it:3d} cost {e.cost:.10e} defect {max_defect:.2e} Qu {pol.stationarity:.2e} mu {mu:.1e}")
+            report(it, e.cost, max_defect, pol.stationarity, alpha, mu)
             if max_defect <= tol and pol.stationarity <= tol * max(1.0, abs(e.cost)):
                 status = "converged"
                 break
             if it >= max_iter:
                 break
             it += 1
+            alpha = 0.0  # until a step is accepted
             step = self._line_search(xs, us, e, pol, nu_merit)
             if step is None:
                 mu = self._raise_mu(mu)
                 if mu > o.mu_max:
                     status = "line_search_failed"
+                    report(it, e.cost, max_defect, pol.stationarity, alpha, mu)
                     break
                 continue
             xs, us, alpha, nu_merit, cost = step
             alphas.append(alpha)
             mu = self._lower_mu(mu)
             if it >= max_iter and not o.final_expansion:  # the step's policy stands; no expansion at it
-                e.cost, max_defect, pol.stationarity = cost, (1.0 - alpha) * max_defect, float("nan")
+                e.cost, max_defect, pol.stationarity = cost, (1.0 - alpha) * max_defect, nan
+                report(it, e.cost, max_defect, pol.stationarity, alpha, mu)
                 break
+        report.finish()
         info = {"status": status, "mu": mu, "merit_nu": nu_merit, "alphas": alphas}
         info["stationarity"] = None if pol is None else pol.stationarity
         return Solution(
@@ -443,7 +431,3 @@ class DDP:
             gains=None if pol is None else pol.K,
             info=info,
         )
-
-    def warm_start_shift(self, solution: Solution) -> tuple[np.ndarray, np.ndarray]:
-        """(xs, us) for the next receding-horizon solve: `shift` of the solution."""
-        return shift(solution.xs, solution.us)

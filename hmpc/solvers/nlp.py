@@ -6,7 +6,8 @@ g = (x_0 - x0, x_1 - F_0(x_0, u_0, p_0), ..., x_N - F_{N-1}(...)) = 0: the order
 with every constraint flagged as an equality; with the other sign it stops with "gap-closing
 constraints must be like this: x_{k+1}-F(xk,uk)"). Cost: sum_k 1/2 |w_k * (y_k - r_k)|^2, as
 `OCP.cost`. The OCP's data (x0, params, refs, weights) are NLP parameters, so one built solver
-serves every solve of an MPC; the models' x/u box bounds become variable bounds. The graph is MX
+serves every solve of an MPC; the models' x/u box bounds become variable bounds, read at every solve
+(so stage models that differ only in their bounds share one solver). The graph is MX
 with one call node per stage (compact to build); `expand=True` (default) turns it into SX inside
 nlpsol, which evaluates faster (measured about 2x on small models).
 
@@ -15,10 +16,19 @@ Hessian: "exact" (default; the Lagrangian Hessian by AD) or, for Ipopt only, "ga
 cheaper and convex, same optimum, linear convergence on large-residual problems). CasADi's FATROP
 interface has no `hess_lag` option. All solver output is off unless `verbose`; the default
 settings are max_iter 500, tol 1e-8 (the back-end's own `tol`), print_level 0.
+
+Callbacks (hmpc.solvers.callbacks) are served by an nlpsol instance of their own, built on the first solve
+with callbacks: Ipopt's with CasADi's `iteration_callback`; FATROP's with print_level 5, whose iteration table
+is read, while it solves, from what it writes to sys.stdout (its output is not shown unless it would be
+without callbacks; other threads' output, and the callbacks', pass through).
 """
 
 from __future__ import annotations
 
+import copy
+import string
+import sys
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -26,8 +36,11 @@ import casadi as ca
 import numpy as np
 
 from hmpc.ocp import OCP, Solution
+from hmpc.solvers.base import Solver
+from hmpc.solvers.callbacks import Reporter
 
 BACKENDS = ("ipopt", "fatrop")
+FATROP_TABLE_LEVEL = 5  # the lowest FATROP print_level that prints its iteration table
 
 
 @dataclass
@@ -38,17 +51,15 @@ class NLPOptions:
     tol: float = 1e-8
     hessian: str = "exact"  # "exact" | "gauss-newton"
     expand: bool = True
-    verbose: bool = False
+    verbose: bool = False  # the back-end's own output (print_level 5)
     plugin_options: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class _Transcription:
-    """The symbolic NLP and the fixed numeric data of its structure."""
+    """The symbolic NLP of an OCP's models."""
 
     nlp: dict  # x, p, f, g
-    lbw: np.ndarray
-    ubw: np.ndarray
     ng: int
     residuals: ca.MX  # all weighted residuals stacked, for a Gauss-Newton Hessian
 
@@ -69,23 +80,28 @@ def transcribe(ocp: OCP) -> _Transcription:
     par = [ca.MX.sym(f"p{k}", m.npar) for k, m in enumerate(models)]
     ref = [ca.MX.sym(f"r{k}", m.ny) for k, m in enumerate(models)]
     wgt = [ca.MX.sym(f"w{k}", m.ny) for k, m in enumerate(models)]
-    w, lb, ub, g, res = [], [], [], [x[0] - x0], []
+    w, g, res = [], [x[0] - x0], []
     for k, s in enumerate(ocp.stages):
         w += [x[k], u[k]]
-        for lo, hi in (_box(s.x_bounds, nx), _box(s.u_bounds, s.nu)):
-            lb.append(lo)
-            ub.append(hi)
         g.append(x[k + 1] - s.dynamics(x[k], u[k], par[k]))  # FATROP requires this sign
         res.append(wgt[k] * (s.output(x[k], u[k], par[k]) - ref[k]))
     w.append(x[N])
-    lo, hi = _box(ocp.terminal.x_bounds, nx)
-    lb.append(lo)
-    ub.append(hi)
     res.append(wgt[N] * (ocp.terminal.output(x[N], par[N]) - ref[N]))
     r = ca.vertcat(*res)
     p = ca.vertcat(x0, *[ca.vertcat(par[k], ref[k], wgt[k]) for k in range(N + 1)])
     nlp = {"x": ca.vertcat(*w), "p": p, "f": 0.5 * ca.sumsqr(r), "g": ca.vertcat(*g)}
-    return _Transcription(nlp, np.concatenate(lb), np.concatenate(ub), (N + 1) * nx, r)
+    return _Transcription(nlp, (N + 1) * nx, r)
+
+
+def variable_bounds(ocp: OCP) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds (lbw, ubw) of the NLP variables (the order of `transcribe`): the x/u boxes of the OCP's models."""
+    lb, ub = [], []
+    for s in ocp.stages:
+        for lo, hi in (_box(s.x_bounds, ocp.nx), _box(s.u_bounds, s.nu)):
+            lb.append(lo)
+            ub.append(hi)
+    lo, hi = _box(ocp.terminal.x_bounds, ocp.nx)
+    return np.concatenate([*lb, lo]), np.concatenate([*ub, hi])
 
 
 def parameters(ocp: OCP) -> np.ndarray:
@@ -120,35 +136,162 @@ def _plugin_options(backend: str, o: NLPOptions, max_iter: int, tol: float, ng: 
     return {"expand": o.expand, "print_time": o.verbose, backend: {**plugin, **o.plugin_options}, **extra}
 
 
-class NLPSolver:
-    """Multiple-shooting NLP of an `OCP` through casadi.nlpsol; built once, solved with the OCP's current data."""
+# ---------------------------------------------------------------- per-iteration figures of the back-ends
+
+
+class _IpoptIterations(ca.Callback):
+    """CasADi's `iteration_callback` of an Ipopt instance (Ipopt's intermediate callback, once per iteration): the
+    iterate's cost and max |g| exactly, and from the solver's statistics of that iteration its dual infeasibility,
+    primal step and regularization, to the reporter of the running solve."""
+
+    def __init__(self, t: _Transcription) -> None:
+        ca.Callback.__init__(self)
+        nw, n_p = t.nlp["x"].numel(), t.nlp["p"].numel()
+        self._sizes = {"x": nw, "f": 1, "g": t.ng, "lam_x": nw, "lam_g": t.ng, "lam_p": n_p}
+        self.solver: ca.Function | None = None  # the nlpsol instance it observes
+        self.report: Reporter | None = None  # set for the duration of a solve
+        self.construct("hmpc_ipopt_iterations", {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self._sizes[ca.nlpsol_out(i)], 1)
+
+    def eval(self, arg: list) -> list:
+        if self.report is not None and self.solver is not None:
+            stats = self.solver.stats()["iterations"]
+            defect = float(np.abs(arg[2].full()).max(initial=0.0))
+            self.report(len(stats["obj"]) - 1, float(arg[1]), defect, stats["inf_du"][-1], stats["alpha_pr"][-1],
+                        stats["regularization_size"][-1])
+        return [0]
+
+
+_STDOUT = threading.Lock()  # one FATROP table read at a time (it swaps sys.stdout)
+
+
+class _FatropTable:
+    """sys.stdout for the duration of a FATROP solve with callbacks: the rows of FATROP's iteration table (iter,
+    objective, inf_pr, inf_du, lg(mu), ||d||, lg(rg), alpha_du, alpha_pr, ls) go to the reporter as FATROP writes
+    them; FATROP's text goes on to the real stdout only if `forward`; other threads' writes, and the callbacks'
+    own, go there unchanged."""
+
+    def __init__(self, report: Reporter, forward: bool) -> None:
+        self._report, self._forward = report, forward
+        self._thread = threading.get_ident()
+        self._line, self._in_callback = "", False
+        self._real = sys.stdout
+
+    def __getattr__(self, name: str):
+        return getattr(self._real, name)  # encoding, isatty, ...: the real stream's
+
+    def __enter__(self) -> _FatropTable:
+        _STDOUT.acquire()
+        self._real, sys.stdout = sys.stdout, self
+        return self
+
+    def __exit__(self, *exc) -> None:
+        sys.stdout = self._real
+        _STDOUT.release()
+        self._row(self._line)
+
+    def write(self, text: str) -> int:
+        if threading.get_ident() != self._thread or self._in_callback:
+            return self._real.write(text)
+        if self._forward:
+            self._real.write(text)
+        self._line += text
+        while "\n" in self._line:
+            line, self._line = self._line.split("\n", 1)
+            self._row(line)
+        return len(text)
+
+    def flush(self) -> None:
+        self._real.flush()
+
+    def _row(self, line: str) -> None:
+        """Report `line` if it is a row of the iteration table (restoration rows end their number in r)."""
+        cols = line.split()
+        if len(cols) != 10 or not cols[0].rstrip("r").isdigit():
+            return
+        try:
+            cost, inf_pr, inf_du = map(float, cols[1:4])
+            reg = 0.0 if cols[6] == "-" else 10.0 ** float(cols[6])
+            step = float(cols[8].rstrip(string.ascii_letters))  # the letter: the kind of step
+        except ValueError:
+            return
+        self._in_callback = True
+        try:
+            self._report(int(cols[0].rstrip("r")), cost, inf_pr, inf_du, step, reg)
+        finally:
+            self._in_callback = False
+
+
+# ---------------------------------------------------------------- the solver
+
+
+class NLPSolver(Solver):
+    """Multiple-shooting NLP of an `OCP` through casadi.nlpsol (the `Solver` protocol); built once, solved with the
+    OCP's current data and bounds."""
+
+    prints_iterations = False  # options.verbose: the back-end's own output
 
     def __init__(self, ocp: OCP, backend: str = "ipopt", options: NLPOptions | None = None) -> None:
         if backend not in BACKENDS:
             raise ValueError(f"NLPSolver: backend must be one of {BACKENDS}, not {backend!r}")
         if not ca.has_nlpsol(backend):
             raise RuntimeError(f"NLPSolver: this casadi has no {backend!r} plugin")
-        nus = {s.nu for s in ocp.stages}
-        if len(nus) != 1:
-            raise ValueError("NLPSolver: every stage must have the same input size")
-        self.ocp, self.backend = ocp, backend
+        super().__init__(ocp)
+        self.backend = backend
         self.options = options or NLPOptions()
         if self.options.hessian not in ("exact", "gauss-newton"):
             raise ValueError(f"NLPSolver: unknown hessian {self.options.hessian!r}")
         if self.options.hessian == "gauss-newton" and backend != "ipopt":
             raise ValueError("NLPSolver: a Gauss-Newton Hessian is available with ipopt only (no hess_lag in fatrop)")
-        self.nx, self.nu = ocp.nx, nus.pop()
         self._t = transcribe(ocp)
-        self._solvers: dict[tuple[int, float], ca.Function] = {}
-        self.builds = 0  # how many nlpsol instances were built (one per (max_iter, tol))
+        self._solvers: dict[tuple[int, float, bool], ca.Function] = {}
+        self._observers: dict[tuple[int, float, bool], _IpoptIterations] = {}  # kept alive with their instance
+        self.builds = 0  # how many nlpsol instances were built (one per (max_iter, tol, with callbacks))
 
-    def _solver(self, max_iter: int, tol: float) -> ca.Function:
-        key = (max_iter, tol)
+    @property
+    def name(self) -> str:
+        return self.backend
+
+    def for_thread(self) -> NLPSolver:
+        """A solver of this one's models for another thread: it shares the transcription (symbolic, read-only) and
+        builds its own nlpsol instances (an instance's memory and back-end state are not shared)."""
+        twin = copy.copy(self)
+        twin._solvers, twin._observers, twin.builds = {}, {}, 0
+        return twin
+
+    def _forwards_output(self, max_iter: int, tol: float) -> bool:
+        """Whether the back-end prints at the settings of a solve without callbacks."""
+        return _plugin_options(self.backend, self.options, max_iter, tol, self._t.ng)[self.backend]["print_level"] > 0
+
+    def _solver(self, max_iter: int, tol: float, observed: bool) -> ca.Function:
+        """The nlpsol instance of (max_iter, tol), with the iteration figures read for callbacks if `observed`."""
+        key = (max_iter, tol, observed)
         if key not in self._solvers:
             opts = _plugin_options(self.backend, self.options, max_iter, tol, self._t.ng)
             if self.options.hessian == "gauss-newton":
                 opts["hess_lag"] = _gauss_newton_hessian(self._t)
+            if observed and self.backend == "ipopt":
+                opts["iteration_callback"] = self._observers[key] = _IpoptIterations(self._t)
+            elif observed:
+                plugin = opts[self.backend]
+                plugin["print_level"] = max(plugin["print_level"], FATROP_TABLE_LEVEL)
             self._solvers[key] = ca.nlpsol(f"hmpc_{self.backend}", self.backend, self._t.nlp, opts)
+            if key in self._observers:
+                self._observers[key].solver = self._solvers[key]
             self.builds += 1
         return self._solvers[key]
 
@@ -160,22 +303,35 @@ class NLPSolver:
         z = w[: N * (nx + self.nu)].reshape(N, nx + self.nu)
         return np.vstack([z[:, :nx], w[None, N * (nx + self.nu) :]]), z[:, nx:].copy()
 
+    def _call(self, key: tuple[int, float, bool], args: dict, report: Reporter) -> dict:
+        """One call of the nlpsol instance `key` (`_solver`), its iterations reported to `report` if observed."""
+        solver = self._solvers[key]
+        if not key[2]:
+            return solver(**args)
+        if self.backend == "fatrop":
+            with _FatropTable(report, self._forwards_output(*key[:2])):
+                return solver(**args)
+        observer = self._observers[key]
+        observer.report = report
+        try:
+            return solver(**args)
+        finally:
+            observer.report = None
+
     def solve(self, xs_init=None, us_init=None, max_iter: int | None = None, tol: float | None = None) -> Solution:
         """Solve with the OCP's current data from (xs_init, us_init) (default: every state x0, every input 0)."""
-        ocp, o = self.ocp, self.options
-        xs = np.tile(np.asarray(ocp.x0, float), (ocp.N + 1, 1)) if xs_init is None else np.asarray(xs_init, float)
-        us = np.zeros((ocp.N, self.nu)) if us_init is None else np.asarray(us_init, float)
-        solver = self._solver(o.max_iter if max_iter is None else max_iter, o.tol if tol is None else tol)
+        ocp = self._checked_ocp()
+        max_iter, tol = self._limits(max_iter, tol)
+        xs, us = self.initial_guess(xs_init, us_init)
+        lbw, ubw = variable_bounds(ocp)
+        key = (max_iter, tol, bool(self.callbacks))
+        solver = self._solver(*key)
         t0 = time.perf_counter()
-        out = solver(
-            x0=self._pack(xs.reshape(ocp.N + 1, self.nx), us.reshape(ocp.N, self.nu)),
-            p=parameters(ocp),
-            lbx=self._t.lbw,
-            ubx=self._t.ubw,
-            lbg=0.0,
-            ubg=0.0,
-        )
+        report = self._reporter(t0)
+        args = {"x0": self._pack(xs, us), "p": parameters(ocp), "lbx": lbw, "ubx": ubw, "lbg": 0.0, "ubg": 0.0}
+        out = self._call(key, args, report)
         elapsed = time.perf_counter() - t0
+        report.finish()
         stats = solver.stats()
         xs, us = self._unpack(np.asarray(out["x"]).ravel())
         return Solution(

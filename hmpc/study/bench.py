@@ -197,7 +197,7 @@ def solve_instances(instances: list[Instance], solvers: tuple[str, ...], tol: fl
             if new:
                 built[key] = make_solver(inst.ocp, name)
             solver = built[key]
-            solver.ocp = inst.ocp
+            solver.set_problem(inst.ocp)
             solver.solve(inst.xs, inst.us, max_iter=max_iter, tol=tol)  # untimed: loading, first touch
             setup_s = time.perf_counter() - start
             sol: Solution = solver.solve(inst.xs, inst.us, max_iter=max_iter, tol=tol)
@@ -465,7 +465,7 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
 
     def make_wb_solve():
         s = make_solver(problem.ocp, "cddp", DDPOptions(final_expansion=wb_opt.final_expansion))
-        return lambda: s.solve(xs, us, max_iter=wb_opt.iterations, tol=1e-10)
+        return lambda: s.solve(xs, us, max_iter=wb_opt.iterations, tol=wb_opt.tol)
 
     def make_wb_mpc_solve():
         m = WholeBodyMPC(reference, cd, wb_opt)
@@ -490,7 +490,7 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
             "ms_per_iteration": cd_solver_ms / max(cd_its_mean, 1.0), **parts(cd_solver_ms, cd_its_mean + 1, cd_parts),
             "window_and_ocp_ms": window_ms, "wall_ms_mean": float(np.mean(cd_wall)),
             "wall_ms_max": float(np.max(cd_wall)), "contact_sequences": len(sequences),
-            "solver_builds": len(cd._solvers),
+            "solver_builds": int(cd.solver is not None),
             "outside_solver_ms_total": float(np.sum(cd_wall) - np.sum(cd_ms)),
             "note": "solve_ms times the solver only; CentroidalMPC.solve also builds the window's references and "
                     "OCP, and builds its solver (CDDP: generated C source, hash, load) once (wall_ms)",
