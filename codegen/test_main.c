@@ -238,7 +238,8 @@ static int check_ddp(const char *prefix) {
                            (hmpc_casadi_fn)term_cost->eval, p_offset, y_offset, 0, 0, 0, 0};
     max_work(lin, &pb), max_work(roll, &pb), max_work(term_lin, &pb), max_work(term_cost, &pb);
     int max_iter = (int)o[0];
-    hmpc_ddp_options opt = {max_iter, o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], (int)o[9]};
+    hmpc_ddp_options opt = {max_iter, o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], (int)o[9],
+                            NULL, NULL}; /* no per-iteration callback */
     double *gains = alloc((size_t)(N * nu * nx), sizeof(double));
     double *alphas = alloc((size_t)max_iter + 1, sizeof(double));
     hmpc_ddp_result result;
