@@ -21,6 +21,10 @@ Callbacks (hmpc.solvers.callbacks) are served by an nlpsol instance of their own
 with callbacks: Ipopt's with CasADi's `iteration_callback`; FATROP's with print_level 5, whose iteration table
 is read, while it solves, from what it writes to sys.stdout (its output is not shown unless it would be
 without callbacks; other threads' output, and the callbacks', pass through).
+
+Two measured FATROP properties (casadi 3.8.2, FATROP 1.1.8): a solve starts from internal state that the
+previous solve of the same nlpsol instance left (on tests/test_solver_protocol.py's pendulum, 13 iterations
+against 14 for a first solve), and max_iter = m >= 1 stops after m + 1 iterations (0: after none).
 """
 
 from __future__ import annotations
