@@ -2,7 +2,7 @@
 
 Every command prints readable text by default and exactly one JSON object on stdout
 with --json. Exit codes: 0 success, 2 bad input (one line naming the file and the
-problem), 1 internal failure, 130 interrupted.
+problem), 1 internal failure, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
 """
 
 from __future__ import annotations
@@ -498,7 +498,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         print("hmpc: interrupted", file=sys.stderr)
-        return 130
+        return stop.exit_code()
     except Exception as exc:  # an internal failure: one line, the traceback on request
         if os.environ.get("HMPC_DEBUG"):
             traceback.print_exc()
@@ -507,7 +507,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     print(json.dumps(info, indent=2, default=_jsonable) if args.json else text)
     if info.get("interrupted"):
-        return 130
+        return stop.exit_code()
     return 1 if info.get("passed") is False else 0
 
 

@@ -13,6 +13,7 @@ import threading
 from collections.abc import Iterator
 
 _requested = threading.Event()
+_last_signal: list[int] = [signal.SIGINT]  # the signal of the latest request (Ctrl-C when none came)
 
 
 def raise_if_requested() -> None:
@@ -20,6 +21,12 @@ def raise_if_requested() -> None:
     if _requested.is_set():
         _requested.clear()
         raise KeyboardInterrupt
+
+
+def exit_code() -> int:
+    """The shell's exit code of a command stopped by the latest signal: 128 + its number (130 for Ctrl-C,
+    143 for SIGTERM)."""
+    return 128 + int(_last_signal[0])
 
 
 def taken() -> None:
@@ -36,10 +43,12 @@ def on_signals(*signums: int) -> Iterator[None]:
         return
 
     def request(signum, frame):
+        _last_signal[0] = signum
         _requested.set()
         raise KeyboardInterrupt
 
     signums = signums or (signal.SIGINT, signal.SIGTERM)
+    _last_signal[0] = signal.SIGINT
     previous = {s: signal.signal(s, request) for s in signums}
     try:
         yield

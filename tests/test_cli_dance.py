@@ -93,8 +93,8 @@ def test_an_output_folder_that_cannot_be_is_bad_input_before_any_work(tmp_path, 
 
 
 def test_sigterm_keeps_the_log(tmp_path):
-    """SIGTERM during the dance (a real signal to a real process): exit 130, the log and summary of what was
-    danced so far written, as on Ctrl-C."""
+    """SIGTERM during the dance (a real signal to a real process): exit 143 (128 + 15, as a shell reports it),
+    the log and summary of what was danced so far written, as on Ctrl-C."""
     import signal
     import subprocess
     import sys
@@ -110,7 +110,7 @@ def test_sigterm_keeps_the_log(tmp_path):
         stdout, stderr = proc.communicate(timeout=300)
     finally:
         proc.kill()
-    assert proc.returncode == 130, (stdout, stderr)
+    assert proc.returncode == 143, (stdout, stderr)
     assert "Traceback" not in stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] and not summary["fell"] and 0.0 < summary["sim_time"] < 30.0
