@@ -39,6 +39,8 @@ EXAMPLES = {
     "robot check": "hmpc robot check --samples 50 --json",
     "robot import-body": "hmpc robot import-body my_robot.body -o my_robot.xml\n"
                          "  hmpc robot info my_robot.xml",
+    "robot import-urdf": "hmpc robot import-urdf my_robot.urdf -o my_robot.xml --knee-bend 20\n"
+                         "  hmpc robot check my_robot.xml",
 }
 
 
@@ -97,10 +99,25 @@ def _robot_check(args: argparse.Namespace) -> tuple[dict, str]:
 def _robot_import_body(args: argparse.Namespace) -> tuple[dict, str]:
     from hmpc.robot.body_import import import_body
 
+    return _robot_import(import_body, args.body, args)
+
+
+def _robot_import_urdf(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc.robot.urdf_import import import_urdf
+
+    return _robot_import(import_urdf, args.urdf, args)
+
+
+def _robot_import(importer: Callable, source: str, args: argparse.Namespace) -> tuple[dict, str]:
+    """Run an importer (`import_body`, `import_urdf`) with the --feet and --knee-bend options."""
+    import math
+
     feet = tuple(args.feet.split(",")) if args.feet else None
     if feet is not None and len(feet) != 2:
         raise InputError(None, "--feet takes two link names, left and right: --feet L_FOOT,R_FOOT")
-    res = import_body(args.body, args.out, feet=feet)
+    if not (math.isfinite(args.knee_bend) and 0.0 <= args.knee_bend < 90.0):
+        raise InputError(None, f"--knee-bend must be an angle in [0, 90) degrees, got {args.knee_bend:g}")
+    res = importer(source, args.out, feet=feet, knee_bend=math.radians(args.knee_bend))
     info = {"out": str(res.out), "metadata": str(res.meta_path), "n_dof": res.n_dof, "mass": res.mass,
             "notes": res.notes}
     lines = [f"wrote {res.out} and {res.meta_path}: {res.n_dof} joints, {res.mass:.3f} kg"]
@@ -359,6 +376,15 @@ def _add_choreo_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default=None, metavar="ROBOT", help="robot name or path (default: humanoid32)")
 
 
+def _add_import_args(p: argparse.ArgumentParser, feet_default: str) -> None:
+    """The output and options of the robot importers."""
+    p.add_argument("-o", "--out", required=True, metavar="OUT.xml", help="MJCF to write (metadata goes beside it)")
+    p.add_argument("--feet", metavar="LEFT,RIGHT", help=f"foot link names (default: {feet_default})")
+    p.add_argument("--knee-bend", type=float, default=0.0, metavar="DEG",
+                   help="bend the nominal posture's knees by DEG degrees, the hips and ankles keeping the soles flat "
+                        "(default 0: the file's posture)")
+
+
 def _add_robot_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("robot", nargs="?", default=None, metavar="ROBOT",
                    help="registered name, MJCF path or .robot.yaml metadata path (default: humanoid32)")
@@ -400,10 +426,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--tol", type=float, default=1e-8, help="largest accepted absolute error (default 1e-8)")
     p = command(rsub, "import-body", "robot import-body", _robot_import_body,
-                "Convert a Choreonoid .body file (format 2.0) to MJCF plus hmpc robot metadata.")
+                "Convert a Choreonoid .body file (format 1.0 or 2.0) to MJCF plus hmpc robot metadata.")
     p.add_argument("body", metavar="FILE.body", help="Choreonoid body file")
-    p.add_argument("-o", "--out", required=True, metavar="OUT.xml", help="MJCF to write (metadata goes beside it)")
-    p.add_argument("--feet", metavar="LEFT,RIGHT", help="foot link names (default: footLinks or the lowest links)")
+    _add_import_args(p, "footLinks or the lowest links")
+    p = command(rsub, "import-urdf", "robot import-urdf", _robot_import_urdf,
+                "Convert a URDF file (read by pinocchio) to MJCF plus hmpc robot metadata, as import-body does.")
+    p.add_argument("urdf", metavar="FILE.urdf", help="URDF file")
+    _add_import_args(p, "the lowest links")
 
     p = command(sub, "dance", "dance", _dance,
                 "Dance a choreography in MuJoCo under the hybrid MPC (CD-MPC + staggered WB-MPC + inverse "

@@ -258,7 +258,6 @@ CYCLE = "\n  - {name: a, parent: b, joint_type: fixed}\n  - {name: b, parent: a,
     (MINI.replace("mass: 1.0", "mass: -1.0"), ("link thigh", "mass must be positive")),
     (MINI.replace("joint_type: revolute", "joint_type: spherical"), ("link thigh", "unknown joint_type")),
     (MINI.replace("joint_type: revolute", "joint_type: prismatic"), ("link thigh", "revolute joints only")),
-    (MINI.replace("    joint_axis: Y\n", ""), ("link thigh", "without joint_axis")),
     (MINI.replace("[0.02, 0, 0, 0, 0.02, 0, 0, 0, 0.02]", "[0.02, 0, 0, 0, -0.02, 0, 0, 0, 0.02]"),
      ("link thigh", "not positive definite")),
     (MINI.replace("[0.02, 0, 0, 0, 0.02, 0, 0, 0, 0.02]", "[0.02, 0, 0, 0, 0.02, 0, 0, 0]"),
@@ -269,7 +268,7 @@ CYCLE = "\n  - {name: a, parent: b, joint_type: fixed}\n  - {name: b, parent: a,
     (MINI.replace("parent: base", "parent: pelvis"), ("link thigh", "unknown parent pelvis")),
     (MINI + CYCLE, ("cycle", "a -> b -> a")),
     (MINI.replace("ChoreonoidBody", "OpenHRP"), ("format", "ChoreonoidBody")),
-    (MINI.replace("root_link: base\n", ""), ("root_link is missing",)),
+    (MINI.replace("root_link: base\n", "").replace("- name: base", "- nam: base"), ("root_link is missing",)),
     (MINI.split("links:")[0], ("no links",)),
     ("", ("empty file",)),
     (bytes(range(256)) * 4, ("binary file",)),
@@ -297,3 +296,397 @@ def test_missing_file_and_bad_output(tmp_path):
     body.write_text(MINI)
     with pytest.raises(InputError, match=r"\.xml"):
         import_body(body, tmp_path / "out.mjcf")
+
+
+# ---------------------------------------------------------------- what Choreonoid takes: format 1.0, defaults
+
+LEGACY = """\
+format: ChoreonoidBody
+formatVersion: 1.0
+angleUnit: degree
+name: legacy
+links:
+  - name: base
+    jointType: free
+    mass: 3.0
+    inertia: [0.03, 0.001, 0, 0.04, 0, 0.05]
+  - name: yaw
+    parent: base
+    translation: [0, 0, 0.1]
+    rotation: [0, 0, 1, 90]
+    jointType: revolute
+    jointId: 0
+    jointRange: [-45, 30]
+    jointAngle: 10
+    maxJointVelocity: 180
+    rotorInertia: 0.01
+    gearRatio: 10
+    mass: 1.0
+    centerOfMass: [0, 0, 0.05]
+    inertia: [0.01, 0, 0, 0, 0.01, 0, 0, 0, 0.01]
+  - name: pitch
+    parent: yaw
+    translation: [0.2, 0, 0]
+    jointType: revolute
+    jointAxis: -Y
+    jointId: 1
+    jointRange: 60
+    jointDisplacement: 0.5
+    jointAngle: 20
+    jointVelocityRange: [-90, 120]
+    mass: 0.5
+    inertia: [0.01, 0, 0, 0, 0.01, 0, 0, 0, 0.01]
+"""
+
+
+def test_format_1_degrees_and_stated_defaults(tmp_path):
+    from hmpc.robot.body_import import read_body
+
+    body = tmp_path / "legacy.body"
+    body.write_text(LEGACY)
+    parsed = read_body(body)
+    spec, notes = parsed.spec, parsed.notes
+    assert "no root_link: the first link, base, is the root (as in Choreonoid)" in notes
+    assert "revolute joints without joint_axis turn about z (Choreonoid's default): yaw" in notes
+    assert "joints without joint_axis_inertia or rotor_inertia get armature 0 kg m^2: pitch" in notes
+    yaw, pitch = spec.joints
+    assert yaw.axis == pytest.approx([0, 0, 1]) and pitch.axis == pytest.approx([0, -1, 0])
+    assert yaw.range == pytest.approx((-45 * DEG, 30 * DEG), abs=1e-15)  # jointRange in degrees
+    assert pitch.range == pytest.approx((-60 * DEG, 60 * DEG), abs=1e-15)  # a scalar r is [-r, r]
+    assert yaw.armature == pytest.approx(10 ** 2 * 0.01, abs=1e-15)  # gear ratio^2 x rotor inertia
+    assert yaw.velocity_limit == pytest.approx(np.pi, abs=1e-15)  # 180 deg/s
+    assert pitch.velocity_limit == pytest.approx(90 * DEG, abs=1e-15)  # the smaller bound of [-90, 120] deg/s
+    # initial angles: jointAngle in degrees, jointDisplacement in radians and first
+    assert parsed.initial_angles == pytest.approx({"yaw": 10 * DEG, "pitch": 0.5}, abs=1e-15)
+    assert (yaw.choreonoid_id, pitch.choreonoid_id) == (0, 1)
+    # the 6-number inertia is the upper triangle xx, xy, xz, yy, yz, zz
+    assert spec.root.inertial.inertia == pytest.approx(np.array([[0.03, 0.001, 0], [0.001, 0.04, 0],
+                                                                 [0, 0, 0.05]]), abs=1e-15)
+    # rotation: 90 degrees about z, so the pitch link sits at (0, 0.2, 0.1) with the yaw joint at 0
+    m = mujoco.MjModel.from_xml_string(spec.to_mjcf())
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    assert d.xpos[m.body("pitch").id] == pytest.approx([0, 0.2, 0.1], abs=1e-12)
+    assert m.dof_armature[m.joint("yaw").dofadr[0]] == pytest.approx(1.0)
+
+
+MATERIALS = """\
+format: ChoreonoidBody
+format_version: 2.0
+angle_unit: degree
+root_link: base
+links:
+  - name: base
+    mass: 1.0
+    inertia: [0.01, 0, 0, 0, 0.01, 0, 0, 0, 0.01]
+    elements:
+      - {type: Shape, geometry: {type: Sphere, radius: 0.01}, appearance: {material: {diffuse: [1, 0, 0]}}}
+      - {type: Shape, geometry: {type: Sphere, radius: 0.02},
+         appearance: {material: {diffuseColor: [0, 1, 0], transparency: 0.25}}}
+      - {type: Shape, geometry: {type: Sphere, radius: 0.03}, appearance: {material: {shininess: 0.5}}}
+      - {type: Shape, geometry: {type: Sphere, radius: 0.04}, appearance: {}}
+      - {type: Shape, geometry: {type: Sphere, radius: 0.05}}
+"""
+
+
+def test_materials_with_and_without_colours(tmp_path):
+    from hmpc.robot.body_import import read_body
+
+    body = tmp_path / "materials.body"
+    body.write_text(MATERIALS)
+    m = mujoco.MjModel.from_xml_string(read_body(body).spec.to_mjcf())
+    by_radius = {round(float(m.geom_size[g][0]), 3): tuple(m.geom_rgba[g]) for g in range(m.ngeom)}
+    grey = (0.7, 0.7, 0.75, 1.0)  # the importer's default colour
+    assert by_radius == {0.01: pytest.approx((1, 0, 0, 1)), 0.02: pytest.approx((0, 1, 0, 0.75)),
+                         0.03: pytest.approx(grey), 0.04: pytest.approx(grey), 0.05: pytest.approx(grey)}
+
+
+def _cube_obj(path: Path, lo, hi) -> None:
+    """An OBJ box from corner lo to corner hi [m]."""
+    corners = [(x, y, z) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    faces = [(1, 2, 4, 3), (5, 7, 8, 6), (1, 5, 6, 2), (3, 4, 8, 7), (1, 3, 7, 5), (2, 6, 8, 4)]
+    path.write_text("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in corners)
+                    + "".join("f " + " ".join(map(str, f)) + "\n" for f in faces))
+
+
+def _box_stl(path: Path, lo, hi) -> None:
+    """A binary STL box from corner lo to corner hi [m]."""
+    import struct
+
+    c = [(x, y, z) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    tris = [t for a, b, e, f in quads for t in ((a, b, e), (a, e, f))]
+    data = b"\0" * 80 + struct.pack("<I", len(tris))
+    for t in tris:
+        data += struct.pack("<3f", 0, 0, 0) + b"".join(struct.pack("<3f", *c[i]) for i in t) + b"\0\0"
+    path.write_bytes(data)
+
+
+MESHES = """\
+format: ChoreonoidBody
+format_version: 2.0
+angle_unit: degree
+root_link: base
+links:
+  - name: base
+    mass: 5.0
+    inertia: [0.05, 0, 0, 0, 0.05, 0, 0, 0, 0.05]
+    elements:
+      - {type: Visual, elements: {type: Resource, uri: cube.obj}}
+      - {type: Transform, translation: [0, 0, 0.3], scale: [2, 2, 2], elements: {type: Resource, uri: cube.obj}}
+      - {type: Collision, elements: {type: Shape, geometry: {type: Box, size: [0.2, 0.2, 0.2]}}}
+      - type: Camera
+        name: eye
+        translation: [0.1, 0, 0.1]
+        elements: {type: Shape, geometry: {type: Sphere, radius: 0.02}}
+      - {type: AccelerationSensor, name: acc}
+      - type: Shape
+        translation: [0, 0, 0.5]
+        rotation: [0, 0, 1, 90]
+        geometry: {type: IndexedFaceSet, vertices: [0, 0, 0, 0.1, 0, 0, 0, 0.1, 0, 0, 0, 0.1],
+                   faces: [0, 2, 1, -1, 0, 1, 3, -1, 0, 3, 2, -1, 1, 2, 3, -1]}
+  - name: lfoot
+    parent: base
+    translation: [0, 0.1, -0.5]
+    joint_type: revolute
+    joint_axis: Y
+    mass: 1.0
+    inertia: [0.01, 0, 0, 0, 0.01, 0, 0, 0, 0.01]
+    elements: {type: Collision, elements: {type: Resource, uri: foot.stl}}
+  - name: rfoot
+    parent: base
+    translation: [0, -0.1, -0.5]
+    joint_type: revolute
+    joint_axis: Y
+    mass: 1.0
+    inertia: [0.01, 0, 0, 0, 0.01, 0, 0, 0, 0.01]
+    elements: {type: Resource, uri: missing.stl}
+  - name: arm
+    parent: base
+    translation: [0, 0.2, 0.2]
+    joint_type: revolute
+    joint_axis: X
+    mass: 1.0
+    center_of_mass: [0, 0, -0.2]
+    inertia: [0.01, 0, 0, 0, 0.01, 0, 0, 0, 0.01]
+    elements: {type: Resource, uri: arm.wrl}
+"""
+
+
+@pytest.fixture(scope="module")
+def with_meshes(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("meshes")
+    _cube_obj(folder / "cube.obj", (-0.04, -0.03, -0.02), (0.06, 0.03, 0.02))
+    _box_stl(folder / "foot.stl", (-0.07, -0.05, -0.05), (0.13, 0.05, -0.03))
+    (folder / "arm.wrl").write_text("#VRML V2.0 utf8\nShape { geometry Box { size 0.1 0.1 0.1 } }\n")
+    body = folder / "meshes.body"
+    body.write_text(MESHES)
+    (folder / "out").mkdir()
+    res = import_body(body, folder / "out" / "meshes.xml")  # the MJCF one folder below the meshes
+    return res, Robot.load(res.out)
+
+
+def _world_vertices(m, d, geom: int) -> np.ndarray:
+    mesh = m.geom_dataid[geom]
+    v = m.mesh_vert[m.mesh_vertadr[mesh]:m.mesh_vertadr[mesh] + m.mesh_vertnum[mesh]]
+    return d.geom_xpos[geom] + v @ d.geom_xmat[geom].reshape(3, 3).T
+
+
+def test_mesh_files_become_mjcf_meshes(with_meshes):
+    res, robot = with_meshes
+    m, d = robot.mj_model, mujoco.MjData(robot.mj_model)
+    mujoco.mj_forward(m, d)  # the base at the origin, joints at 0
+    meshes = [g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
+    boxes = {}
+    for g in meshes:
+        v = _world_vertices(m, d, g)
+        boxes[m.body(m.geom_bodyid[g]).name, m.geom_contype[g]] = boxes.get((m.body(m.geom_bodyid[g]).name,
+                                                                            m.geom_contype[g]), []) + [v]
+    base_visual = sorted(boxes["base", 0] + boxes["base", 1], key=lambda v: v[:, 2].max())
+    assert len(boxes["base", 0]) == 1 and len(base_visual) == 3  # the Visual cube; the scaled cube and face set collide
+    cube, scaled, face_set = base_visual
+    assert cube.min(axis=0) == pytest.approx([-0.04, -0.03, -0.02], abs=1e-6)  # MuJoCo keeps vertices in float32
+    assert cube.max(axis=0) == pytest.approx([0.06, 0.03, 0.02], abs=1e-6)
+    assert scaled.min(axis=0) == pytest.approx([-0.08, -0.06, 0.26], abs=1e-6)  # x2 about the Transform's origin
+    assert scaled.max(axis=0) == pytest.approx([0.12, 0.06, 0.34], abs=1e-6)
+    # the tetrahedron turned 90 degrees about z: (0.1, 0, 0) -> (0, 0.1, 0), (0, 0.1, 0) -> (-0.1, 0, 0)
+    assert sorted(map(tuple, np.round(face_set, 6))) == sorted([(0, 0, 0.5), (0, 0.1, 0.5), (-0.1, 0, 0.5),
+                                                                (0, 0, 0.6)])
+    meta = robot.meta
+    # the foot's collision mesh: the sole is a box under it, the mesh stops colliding
+    assert ("lfoot", 1) not in boxes and len(boxes["lfoot", 0]) == 1
+    sole = m.geom("lfoot_sole_box")
+    assert m.geom_size[sole.id] == pytest.approx([0.1, 0.05, 0.01])  # 0.2 x 0.1, thickness min(0.03, 0.02)
+    assert m.site_pos[m.site("lfoot_sole").id] == pytest.approx([0.03, 0, -0.05])  # the mesh's bottom centre
+    assert meta.feet["left"].sole == pytest.approx((-0.1, 0.1, -0.05, 0.05))
+    assert any(n.startswith("foot link lfoot has no Box collision geometry: added a 0.2 x 0.1 x 0.02 m sole box")
+               for n in res.notes)
+    # a missing mesh: a note; the foot gets the sole box
+    assert "skipped mesh resource missing.stl on link rfoot" in res.notes
+    assert any(n.startswith("mesh file missing.stl not found") for n in res.notes)
+    assert m.geom_size[m.geom("rfoot_sole_box").id] == pytest.approx([0.125, 0.05, 0.015])
+    # VRML is not read: a note and a visual stand-in from the link origin to its CoM
+    assert "skipped mesh resource arm.wrl on link arm" in res.notes
+    assert any("arm.wrl: .wrl meshes are not read" in n for n in res.notes)
+    stand_in = m.geom("arm_stand_in")
+    assert m.geom_type[stand_in.id] == mujoco.mjtGeom.mjGEOM_CAPSULE and m.geom_contype[stand_in.id] == 0
+    assert m.geom_size[stand_in.id][1] == pytest.approx(0.1)  # half of the 0.2 m to the CoM
+    assert d.geom_xpos[stand_in.id] == pytest.approx([0, 0.2, 0.1])
+    # devices are ignored with a note, the shapes under them kept
+    assert ("sensors and devices are ignored (the shapes under them are kept): Camera eye (link base), "
+            "AccelerationSensor acc (link base)") in res.notes
+    spheres = [g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE]
+    assert len(spheres) == 1 and d.geom_xpos[spheres[0]] == pytest.approx([0.1, 0, 0.1])
+    # the MJCF names the mesh files relative to itself
+    text = res.out.read_text()
+    assert 'file="../cube.obj"' in text and 'scale="2 2 2"' in text
+
+
+# ---------------------------------------------------------------- joint roles
+
+def test_roles_of_humanoid32_are_its_joint_names():
+    """Inferred from humanoid32's tree and axes alone, every joint's role is its own name (which
+    was chosen as a role): an independent check of the inference on 32 joints."""
+    from hmpc.robot.roles import infer_roles
+    from robots.humanoid32 import build
+
+    spec, meta = build()
+    roles, _ = infer_roles(spec, meta.torso, meta.head, meta.arms, meta.legs)
+    assert roles == {j.name: j.name for j in spec.joints}
+
+
+def _joint_geometry(robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Origin [m] and axis (world) of every joint at the zero posture, the base at the origin, by pinocchio."""
+    m = robot.pin_model
+    d = m.createData()
+    q = pin.neutral(m)
+    pin.computeJointJacobians(m, d, q)
+    return {m.names[j]: (d.oMi[j].translation.copy(), pin.getJointJacobian(m, d, j, pin.WORLD)[3:, m.joints[j].idx_v])
+            for j in range(2, m.njoints)}
+
+
+def test_roles_of_the_sample_robot_follow_humanoid32(sample):
+    """humanoid32 takes its layout from the sample robot: the sample's joint of each role turns about
+    the axis of humanoid32's joint of that name and sits within 5 cm of it (humanoid32 moved the
+    elbows by 2 cm and the hands by 4 cm). The sample names its wrist roll WRIST_P."""
+    res, robot = sample
+    humanoid = Robot.load()
+    assert set(robot.meta.roles) == set(humanoid.joint_names)
+    ours, theirs = _joint_geometry(robot), _joint_geometry(humanoid)
+    for role, joint in robot.meta.roles.items():
+        assert ours[joint][1] == pytest.approx(theirs[role][1], abs=1e-12), role
+        assert np.linalg.norm(ours[joint][0] - theirs[role][0]) < 0.05, role
+    assert robot.meta.roles["l_wrist_roll"] == "L_WRIST_P" and robot.meta.roles["neck_pitch"] == "HEAD_P"
+
+
+def test_role_vocabulary_is_documented():
+    from hmpc.robot.roles import vocabulary
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "robots.md").read_text()
+    missing = [role for role in vocabulary() if f"`{role}`" not in text]
+    assert not missing, f"docs/robots.md does not list the roles {missing}"
+
+
+# ---------------------------------------------------------------- Choreonoid's SR1 (format 1.0, degrees)
+
+SR1 = CHOREONOID / "SR1"
+
+
+@pytest.fixture(scope="module")
+def sr1(tmp_path_factory):
+    body = SR1 / "SR1.body"
+    if not body.is_file():
+        pytest.skip(f"reference file {body} is absent")
+    res = import_body(body, tmp_path_factory.mktemp("sr1") / "SR1.xml")
+    return res, Robot.load(res.out)
+
+
+def test_sr1_body_figures(sr1):
+    res, robot = sr1
+    # figures read off SR1.body by hand: WAIST 27, WAIST_P 6, WAIST_R 30, CHEST 13, each arm
+    # 3 + 0.6 + 1 + 0.6 + 0.4 + 0.4 + 0.4, each leg 2.5 + 2 + 5.1 + 7 + 2.5 + 1.9
+    assert res.n_dof == robot.n_dof == 29
+    assert res.mass == robot.mass == pytest.approx(27 + 6 + 30 + 13 + 2 * 6.4 + 2 * 21.0, abs=1e-12)
+    assert robot.limb_mass == pytest.approx({"left_arm": 6.4, "right_arm": 6.4, "left_leg": 21.0,
+                                             "right_leg": 21.0}, abs=1e-12)
+    m = robot.mj_model
+    for name in ("CHEST", "LARM_SHOULDER_Y", "RLEG_HIP_Y"):  # no joint_axis: z, as the URDF says
+        assert m.jnt_axis[m.joint(name).id] == pytest.approx([0, 0, 1])
+    lo, hi = robot.joint_limits
+    assert (lo[robot.index["LLEG_KNEE"]], hi[robot.index["LLEG_KNEE"]]) == pytest.approx((0, 150 * DEG))
+    assert (lo[robot.index["RARM_SHOULDER_R"]], hi[robot.index["RARM_SHOULDER_R"]]) == pytest.approx(
+        (-180 * DEG, 45 * DEG))
+    ids = robot.meta.choreonoid_ids
+    assert (ids["RLEG_HIP_R"], ids["RARM_SHOULDER_P"], ids["LLEG_HIP_R"], ids["LARM_SHOULDER_P"], ids["CHEST"]) \
+        == (0, 6, 13, 19, 28)
+    # materials give `diffuse` colours; the cameras' shapes (cylinders of radius 0.02) are kept
+    rgba = {tuple(round(float(x), 3) for x in c) for c in m.geom_rgba}
+    assert (0.6, 1.0, 0.6, 1.0) in rgba and (1.0, 0.0, 0.0, 1.0) in rgba
+    assert sum(1 for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CYLINDER
+               and m.geom_size[g][0] == pytest.approx(0.02)) == 2
+    assert any(n.startswith("sensors and devices are ignored") and "IMU WaistIMU (link WAIST)" in n
+               for n in res.notes)
+
+
+def test_sr1_metadata_inferred(sr1):
+    """SR1's hips turn roll, pitch, yaw (humanoid32's yaw, roll, pitch), its arms have 7 joints and
+    no head: the groups, feet and roles follow its tree and axes."""
+    res, robot = sr1
+    meta = robot.meta
+    assert (meta.feet["left"].link, meta.feet["right"].link) == ("LLEG_ANKLE_R", "RLEG_ANKLE_R")
+    assert meta.legs["right"] == ["RLEG_HIP_R", "RLEG_HIP_P", "RLEG_HIP_Y", "RLEG_KNEE", "RLEG_ANKLE_P",
+                                  "RLEG_ANKLE_R"]
+    assert meta.arms["left"] == ["LARM_SHOULDER_P", "LARM_SHOULDER_R", "LARM_SHOULDER_Y", "LARM_ELBOW",
+                                 "LARM_WRIST_Y", "LARM_WRIST_P", "LARM_WRIST_R"]
+    assert meta.torso == ["WAIST_P", "WAIST_R", "CHEST"] and meta.head == []
+    roles = meta.roles
+    assert (roles["l_hip_roll"], roles["l_hip_pitch"], roles["l_hip_yaw"], roles["l_knee"]) == \
+        ("LLEG_HIP_R", "LLEG_HIP_P", "LLEG_HIP_Y", "LLEG_KNEE")
+    assert (roles["r_ankle_pitch"], roles["r_ankle_roll"]) == ("RLEG_ANKLE_P", "RLEG_ANKLE_R")
+    assert (roles["r_shoulder_yaw"], roles["r_elbow_pitch"], roles["r_wrist_yaw"], roles["r_wrist_roll"]) == \
+        ("RARM_SHOULDER_Y", "RARM_ELBOW", "RARM_WRIST_Y", "RARM_WRIST_R")
+    assert (roles["torso_pitch"], roles["torso_roll"], roles["torso_yaw"]) == ("WAIST_P", "WAIST_R", "CHEST")
+    assert len(roles) == 29
+    # foot_links sole_center [0.05, 0, -0.055] under the ankle, 0.3535 + 0.3 below the waist
+    assert robot.mj_model.site_pos[robot.mj_model.site("LLEG_ANKLE_R_sole").id] == pytest.approx([0.05, 0, -0.055])
+    assert meta.nominal_base_height == pytest.approx(0.3535 + 0.3 + 0.055, abs=1e-12)
+    assert meta.feet["left"].sole == pytest.approx((-0.12, 0.13, -0.07, 0.07))  # the 0.25 x 0.14 plate at x 0.055
+    for prefix in ("feet: left LLEG_ANKLE_R", "left leg from the base WAIST: 6 joints", "torso: 3 joints",
+                   "Choreonoid joint ids for .pseq import: 29 of 29", "joint roles", "nominal base height 0.7085"):
+        assert any(n.startswith(prefix) for n in res.notes), prefix
+
+
+def test_sr1_passes_the_self_check(sr1):
+    from hmpc.robot.check import check_robot
+
+    report = check_robot(sr1[1], samples=4, seed=1)
+    assert max(report["max_err"].values()) < 1e-8
+
+
+def test_knee_bend_keeps_the_soles_flat_under_the_hips(tmp_path):
+    """--knee-bend: against the closed form of a planar leg with thigh l1 = 0.3535 m and shank
+    l2 = 0.3 m (hip pitch to knee, knee to ankle pitch): the ankle stays under the hip when the hip
+    pitch is atan2(-l2 sin b, l1 + l2 cos b), and the sole stays flat when the ankle pitch is minus
+    hip plus knee."""
+    body = SR1 / "SR1.body"
+    if not body.is_file():
+        pytest.skip(f"reference file {body} is absent")
+    bend = 20 * DEG
+    res = import_body(body, tmp_path / "SR1.xml", knee_bend=bend)
+    robot = Robot.load(res.out)
+    l1, l2 = 0.3535, 0.3
+    hip = np.arctan2(-l2 * np.sin(bend), l1 + l2 * np.cos(bend))
+    nominal = robot.meta.nominal_joints
+    for side in ("LLEG", "RLEG"):
+        assert nominal[f"{side}_KNEE"] == pytest.approx(bend, abs=1e-12)
+        assert nominal[f"{side}_HIP_P"] == pytest.approx(hip, abs=1e-9)
+        assert nominal[f"{side}_ANKLE_P"] == pytest.approx(-(hip + bend), abs=1e-9)
+    assert robot.meta.nominal_base_height == pytest.approx(l1 * np.cos(hip) + l2 * np.cos(hip + bend) + 0.055,
+                                                           abs=1e-9)
+    m, d = robot.mj_model, mujoco.MjData(robot.mj_model)
+    d.qpos[:], _ = robot.to_mujoco(robot.nominal_state())
+    mujoco.mj_forward(m, d)
+    for side, y in (("LLEG", 0.09), ("RLEG", -0.09)):
+        site = m.site(f"{side}_ANKLE_R_sole").id
+        assert d.site_xmat[site].reshape(3, 3) == pytest.approx(np.eye(3), abs=1e-9)  # flat
+        assert d.site_xpos[site] == pytest.approx([0.05, y, 0.0], abs=1e-9)  # on z = 0, the ankle under the hip

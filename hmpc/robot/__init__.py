@@ -1,7 +1,8 @@
 """The robot layer: a format-free robot description and its MJCF writer (`spec`), metadata (`meta`),
 hmpc's whole-body state (`state`), the model in pinocchio and MuJoCo (`model`), symbolic kinematics
-(`kinematics`), the self-check (`check`), Choreonoid .body import (`body_import`) and leg inverse
-kinematics (`leg_ik`). Names are imported on first use: the kinematics never pull in MuJoCo."""
+(`kinematics`), the self-check (`check`), robot import (Choreonoid .body: `body_import`, `body_reader`;
+URDF: `urdf_import`; shared: `imported`, `meshes`, the metadata inference `infer` and joint `roles`) and
+leg inverse kinematics (`leg_ik`). Names are imported on first use: the kinematics never pull in MuJoCo."""
 
 from hmpc._lazy import lazy_exports
 
@@ -18,4 +19,5 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     'LegIK': 'hmpc.robot.leg_ik',
     'check_robot': 'hmpc.robot.check',
     'import_body': 'hmpc.robot.body_import',
+    'import_urdf': 'hmpc.robot.urdf_import',
 })

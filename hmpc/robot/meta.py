@@ -2,8 +2,9 @@
 
 The metadata file (``<stem>.robot.yaml`` beside the MJCF) names the base link, the
 feet (a site at each sole centre and the sole rectangle in that site's frame, m), the
-limb groups, each joint's Choreonoid joint id and a nominal standing posture
-(joint angles in rad; base height in m with both soles on the ground).
+limb groups, each joint's Choreonoid joint id, a nominal standing posture (joint angles
+in rad; base height in m with both soles on the ground) and, for imported robots, the
+joint roles (role -> joint, vocabulary in hmpc.robot.roles) and joint velocity limits (rad/s).
 """
 
 from __future__ import annotations
@@ -45,6 +46,16 @@ class RobotMeta:
     nominal_base_height: float
     path: Path | None = None
     notes: list[str] = field(default_factory=list)
+    roles: dict[str, str] = field(default_factory=dict)  # role -> joint; empty: the joint names are the roles
+    velocity_limits: dict[str, float] = field(default_factory=dict)  # joint -> [rad/s], where known
+
+    @property
+    def role_joints(self) -> dict[str, str]:
+        """role -> joint: the metadata's roles, or where it names none (humanoid32, whose joint names
+        are roles) every grouped joint as its own role."""
+        if self.roles:
+            return dict(self.roles)
+        return {j: j for joints in self.groups.values() for j in joints}
 
     @property
     def groups(self) -> dict[str, list[str]]:
@@ -78,6 +89,9 @@ class RobotMeta:
                 "base_height": float(self.nominal_base_height),
                 "joints": {k: float(v) for k, v in self.nominal_joints.items()},
             },
+            **({"roles": dict(self.roles)} if self.roles else {}),
+            **({"velocity_limits": {k: float(v) for k, v in self.velocity_limits.items()}}
+               if self.velocity_limits else {}),
         }
 
     def save(self, path: str | Path) -> None:
@@ -128,7 +142,27 @@ class RobotMeta:
             nominal_joints={str(k): float(v) for k, v in (nominal.get("joints") or {}).items()},
             nominal_base_height=float(nominal["base_height"]),
             path=path,
+            roles=_roles(raw.get("roles")),
+            velocity_limits={str(k): float(v)
+                             for k, v in _mapping(raw.get("velocity_limits"), "velocity_limits").items()},
         )
+
+
+def _roles(raw) -> dict[str, str]:
+    """role -> joint, each joint given at most one role."""
+    roles = {str(k): str(v) for k, v in _mapping(raw, "roles").items()}
+    if len(set(roles.values())) != len(roles):
+        raise ValueError("roles: a joint has two roles")
+    return roles
+
+
+def _mapping(raw, key: str) -> dict:
+    """An optional mapping of the metadata (absent: empty)."""
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict):
+        raise ValueError(f"{key} must be a mapping")
+    return raw
 
 
 def metadata_path_for(mjcf: str | Path) -> Path:

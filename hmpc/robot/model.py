@@ -84,7 +84,7 @@ class Robot:
             for j in joints:
                 if j not in self.index:
                     raise InputError(where, f"group {group}: {j!r} is not a joint of {self.mjcf_path.name}")
-        for j in list(meta.choreonoid_ids) + list(meta.nominal_joints):
+        for j in list(meta.choreonoid_ids) + list(meta.nominal_joints) + list(meta.roles.values()):
             if j not in self.index:
                 raise InputError(where, f"{j!r} is not a joint of {self.mjcf_path.name}")
         ids = list(meta.choreonoid_ids.values())

@@ -1,7 +1,7 @@
 """A robot description independent of file formats, and its MJCF writer.
 
 `RobotSpec` is the one intermediate form between robot sources (our own builder
-scripts, Choreonoid ``.body`` files) and the MJCF file that MuJoCo and pinocchio
+scripts, Choreonoid ``.body`` files, URDF) and the MJCF file that MuJoCo and pinocchio
 both load. Frames: every link frame is given relative to its parent link frame;
 inertial, geometry and site poses relative to their link frame. Units are SI,
 angles radians, quaternions (w, x, y, z) as in MJCF.
@@ -9,14 +9,16 @@ angles radians, quaternions (w, x, y, z) as in MJCF.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from hmpc.rotations import matrix_to_quat
 
-GEOM_TYPES = ("box", "sphere", "capsule", "cylinder")
+GEOM_TYPES = ("box", "sphere", "capsule", "cylinder", "mesh")
 
 
 @dataclass
@@ -44,9 +46,22 @@ class Inertial:
 
 
 @dataclass
+class Mesh:
+    """A mesh asset: a file MuJoCo reads (STL, OBJ, MSH) or inline `vertices` [m] (n x 3) and
+    triangles `faces` (m x 3 vertex indices), scaled per axis by `scale`. Its vertices are in
+    the frame of the geoms that use it (MuJoCo keeps a mesh geom where the file puts it)."""
+
+    name: str
+    file: Path | None = None
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+
+
+@dataclass
 class Geom:
-    """A primitive shape. size follows MJCF: box half-sizes, sphere (r,), capsule and
-    cylinder (r, half-length) along the geom's z axis."""
+    """A shape. size follows MJCF: box half-sizes, sphere (r,), capsule and cylinder
+    (r, half-length) along the geom's z axis; a mesh geom has no size and names its `mesh`."""
 
     type: str
     size: tuple[float, ...]
@@ -55,6 +70,7 @@ class Geom:
     collide: bool = True
     rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.75, 1.0)
     name: str | None = None
+    mesh: str | None = None
 
 
 @dataclass
@@ -77,6 +93,7 @@ class Joint:
     damping: float = 0.0  # viscous damping [N m s/rad]
     torque_limit: float = 100.0  # [N m]
     choreonoid_id: int | None = None
+    velocity_limit: float | None = None  # [rad/s], not part of the MJCF (metadata only)
 
 
 @dataclass
@@ -100,6 +117,7 @@ class RobotSpec:
     name: str
     links: list[Link]
     root_joint_name: str = "root"
+    meshes: list[Mesh] = field(default_factory=list)
 
     def link(self, name: str) -> Link:
         for link in self.links:
@@ -133,6 +151,9 @@ class RobotSpec:
             raise ValueError(f"duplicate link names {dup}")
         seen: set[str] = set()
         root = self.root
+        mesh_names = {mesh.name for mesh in self.meshes}
+        if len(mesh_names) != len(self.meshes):
+            raise ValueError("duplicate mesh names")
         for link in self.links:
             if link.parent is not None and link.parent not in seen:
                 raise ValueError(f"link {link.name!r}: parent {link.parent!r} is not listed before it")
@@ -150,14 +171,17 @@ class RobotSpec:
             for geom in link.geoms:
                 if geom.type not in GEOM_TYPES:
                     raise ValueError(f"link {link.name!r}: unknown geometry type {geom.type!r}")
-                if any(not (s > 0.0) for s in geom.size):
+                if geom.type == "mesh" and geom.mesh not in mesh_names:
+                    raise ValueError(f"link {link.name!r}: mesh geometry names no mesh asset ({geom.mesh!r})")
+                if geom.type != "mesh" and (not geom.size or any(not (s > 0.0) for s in geom.size)):
                     raise ValueError(f"link {link.name!r}: geometry sizes must be positive")
         joint_names = [j.name for j in self.joints]
         if len(set(joint_names)) != len(joint_names):
             raise ValueError("duplicate joint names")
 
-    def to_mjcf(self) -> str:
-        """The MJCF text: one free-floating tree, motor actuators, no floor."""
+    def to_mjcf(self, folder: str | Path | None = None) -> str:
+        """The MJCF text: one free-floating tree, motor actuators, no floor. Mesh files are
+        named relative to `folder` (where the MJCF is written), absolute without it."""
         self.validate()
         out = [
             f"<mujoco model={quoteattr(self.name)}>",
@@ -166,8 +190,12 @@ class RobotSpec:
             "    <!-- robot geoms collide with the world (floor) only, never with each other -->",
             '    <geom contype="1" conaffinity="0" condim="3" friction="1.0 0.02 0.001"/>',
             "  </default>",
-            "  <worldbody>",
         ]
+        if self.meshes:
+            out.append("  <asset>")
+            out += [f"    {_mesh_element(mesh, folder)}" for mesh in self.meshes]
+            out.append("  </asset>")
+        out.append("  <worldbody>")
         self._write_body(self.root, out, 2)
         out.append("  </worldbody>")
         out.append("  <actuator>")
@@ -199,8 +227,11 @@ class RobotSpec:
         fi = " ".join(_num(v) for v in (full[0, 0], full[1, 1], full[2, 2], full[0, 1], full[0, 2], full[1, 2]))
         out.append(f'{ind}  <inertial pos="{_vec(inr.com)}" mass="{_num(inr.mass)}" fullinertia="{fi}"/>')
         for geom in link.geoms:
-            size = " ".join(_num(s) for s in geom.size)
-            attrs = f'type="{geom.type}" size="{size}" {_pose_attrs(geom.pos, geom.rot)}'
+            if geom.type == "mesh":
+                attrs = f'type="mesh" mesh={quoteattr(geom.mesh or "")} {_pose_attrs(geom.pos, geom.rot)}'
+            else:
+                size = " ".join(_num(s) for s in geom.size)
+                attrs = f'type="{geom.type}" size="{size}" {_pose_attrs(geom.pos, geom.rot)}'
             if geom.name:
                 attrs = f"name={quoteattr(geom.name)} " + attrs
             if not geom.collide:
@@ -212,6 +243,20 @@ class RobotSpec:
         for child in self.children(link.name):
             self._write_body(child, out, depth + 1)
         out.append(f"{ind}</body>")
+
+
+def _mesh_element(mesh: Mesh, folder: str | Path | None) -> str:
+    """The ``<mesh>`` asset element: a file (relative to `folder` where given) or inline data."""
+    attrs = f"name={quoteattr(mesh.name)}"
+    if mesh.file is not None:
+        file = Path(mesh.file).resolve()
+        text = os.path.relpath(file, Path(folder).resolve()) if folder is not None else str(file)
+        attrs += f" file={quoteattr(Path(text).as_posix())}"
+    else:
+        attrs += f' vertex="{_vec(mesh.vertices)}" face="{" ".join(str(int(i)) for i in np.ravel(mesh.faces))}"'
+    if tuple(mesh.scale) != (1.0, 1.0, 1.0):
+        attrs += f' scale="{_vec(mesh.scale)}"'
+    return f"<mesh {attrs}/>"
 
 
 def _num(x: float) -> str:
