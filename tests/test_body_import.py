@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+from mesh_files import box_obj, box_stl
 
 from hmpc.errors import InputError
 from hmpc.robot.body_import import import_body
@@ -18,13 +19,19 @@ CHOREONOID = Path(__file__).resolve().parents[2] / "shared" / "reference" / "cho
 DEG = np.pi / 180.0
 
 
-@pytest.fixture(scope="module")
-def sample(tmp_path_factory):
-    body = CHOREONOID / "sample_robot1.body"
+def imported_reference(tmp_path_factory, relative: str, **options):
+    """A body file of ../shared/reference/choreonoid imported into a temporary folder, and its Robot
+    (skipped where the file is absent)."""
+    body = CHOREONOID / relative
     if not body.is_file():
         pytest.skip(f"reference file {body} is absent")
-    res = import_body(body, tmp_path_factory.mktemp("sample") / "sample_robot1.xml")
+    res = import_body(body, tmp_path_factory.mktemp(body.stem) / f"{body.stem}.xml", **options)
     return res, Robot.load(res.out)
+
+
+@pytest.fixture(scope="module")
+def sample(tmp_path_factory):
+    return imported_reference(tmp_path_factory, "sample_robot1.body")
 
 
 def test_sample_robot_figures(sample):
@@ -370,13 +377,15 @@ def test_format_1_degrees_and_stated_defaults(tmp_path):
     assert m.dof_armature[m.joint("yaw").dofadr[0]] == pytest.approx(1.0)
 
 
-MATERIALS = """\
+HEADER = """\
 format: ChoreonoidBody
 format_version: 2.0
 angle_unit: degree
 root_link: base
 links:
   - name: base
+"""  # a format 2.0 file up to its root link
+MATERIALS = HEADER + """\
     mass: 1.0
     inertia: [0.01, 0, 0, 0, 0.01, 0, 0, 0, 0.01]
     elements:
@@ -401,34 +410,7 @@ def test_materials_with_and_without_colours(tmp_path):
                          0.03: pytest.approx(grey), 0.04: pytest.approx(grey), 0.05: pytest.approx(grey)}
 
 
-def _cube_obj(path: Path, lo, hi) -> None:
-    """An OBJ box from corner lo to corner hi [m]."""
-    corners = [(x, y, z) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-    faces = [(1, 2, 4, 3), (5, 7, 8, 6), (1, 5, 6, 2), (3, 4, 8, 7), (1, 3, 7, 5), (2, 6, 8, 4)]
-    path.write_text("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in corners)
-                    + "".join("f " + " ".join(map(str, f)) + "\n" for f in faces))
-
-
-def _box_stl(path: Path, lo, hi) -> None:
-    """A binary STL box from corner lo to corner hi [m]."""
-    import struct
-
-    c = [(x, y, z) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    tris = [t for a, b, e, f in quads for t in ((a, b, e), (a, e, f))]
-    data = b"\0" * 80 + struct.pack("<I", len(tris))
-    for t in tris:
-        data += struct.pack("<3f", 0, 0, 0) + b"".join(struct.pack("<3f", *c[i]) for i in t) + b"\0\0"
-    path.write_bytes(data)
-
-
-MESHES = """\
-format: ChoreonoidBody
-format_version: 2.0
-angle_unit: degree
-root_link: base
-links:
-  - name: base
+MESHES = HEADER + """\
     mass: 5.0
     inertia: [0.05, 0, 0, 0, 0.05, 0, 0, 0, 0.05]
     elements:
@@ -476,8 +458,8 @@ links:
 @pytest.fixture(scope="module")
 def with_meshes(tmp_path_factory):
     folder = tmp_path_factory.mktemp("meshes")
-    _cube_obj(folder / "cube.obj", (-0.04, -0.03, -0.02), (0.06, 0.03, 0.02))
-    _box_stl(folder / "foot.stl", (-0.07, -0.05, -0.05), (0.13, 0.05, -0.03))
+    box_obj(folder / "cube.obj", (-0.04, -0.03, -0.02), (0.06, 0.03, 0.02))
+    box_stl(folder / "foot.stl", (-0.07, -0.05, -0.05), (0.13, 0.05, -0.03))
     (folder / "arm.wrl").write_text("#VRML V2.0 utf8\nShape { geometry Box { size 0.1 0.1 0.1 } }\n")
     body = folder / "meshes.body"
     body.write_text(MESHES)
@@ -589,16 +571,9 @@ def test_role_vocabulary_is_documented():
 
 # ---------------------------------------------------------------- Choreonoid's SR1 (format 1.0, degrees)
 
-SR1 = CHOREONOID / "SR1"
-
-
 @pytest.fixture(scope="module")
 def sr1(tmp_path_factory):
-    body = SR1 / "SR1.body"
-    if not body.is_file():
-        pytest.skip(f"reference file {body} is absent")
-    res = import_body(body, tmp_path_factory.mktemp("sr1") / "SR1.xml")
-    return res, Robot.load(res.out)
+    return imported_reference(tmp_path_factory, "SR1/SR1.body")
 
 
 def test_sr1_body_figures(sr1):
@@ -663,17 +638,13 @@ def test_sr1_passes_the_self_check(sr1):
     assert max(report["max_err"].values()) < 1e-8
 
 
-def test_knee_bend_keeps_the_soles_flat_under_the_hips(tmp_path):
+def test_knee_bend_keeps_the_soles_flat_under_the_hips(tmp_path_factory):
     """--knee-bend: against the closed form of a planar leg with thigh l1 = 0.3535 m and shank
     l2 = 0.3 m (hip pitch to knee, knee to ankle pitch): the ankle stays under the hip when the hip
     pitch is atan2(-l2 sin b, l1 + l2 cos b), and the sole stays flat when the ankle pitch is minus
     hip plus knee."""
-    body = SR1 / "SR1.body"
-    if not body.is_file():
-        pytest.skip(f"reference file {body} is absent")
     bend = 20 * DEG
-    res = import_body(body, tmp_path / "SR1.xml", knee_bend=bend)
-    robot = Robot.load(res.out)
+    _, robot = imported_reference(tmp_path_factory, "SR1/SR1.body", knee_bend=bend)
     l1, l2 = 0.3535, 0.3
     hip = np.arctan2(-l2 * np.sin(bend), l1 + l2 * np.cos(bend))
     nominal = robot.meta.nominal_joints

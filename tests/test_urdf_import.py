@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+from mesh_files import box_stl
 
 from hmpc.cli import main
 from hmpc.errors import InputError
@@ -66,24 +67,11 @@ BIPED = f"""<?xml version="1.0"?>
 """
 
 
-def _box_stl(path: Path, lo, hi) -> None:
-    """A binary STL box from corner lo to corner hi [m]."""
-    import struct
-
-    c = [(x, y, z) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    tris = [t for a, b, e, f in quads for t in ((a, b, e), (a, e, f))]
-    data = b"\0" * 80 + struct.pack("<I", len(tris))
-    for t in tris:
-        data += struct.pack("<3f", 0, 0, 0) + b"".join(struct.pack("<3f", *c[i]) for i in t) + b"\0\0"
-    path.write_bytes(data)
-
-
 @pytest.fixture(scope="module")
 def biped(tmp_path_factory):
     folder = tmp_path_factory.mktemp("biped")
     (folder / "meshes").mkdir()
-    _box_stl(folder / "meshes" / "foot.stl", (-0.07, -0.05, -0.06), (0.13, 0.05, -0.04))
+    box_stl(folder / "meshes" / "foot.stl", (-0.07, -0.05, -0.06), (0.13, 0.05, -0.04))
     urdf = folder / "biped.urdf"
     urdf.write_text(BIPED)
     res = import_urdf(urdf, folder / "biped.xml")

@@ -67,10 +67,10 @@ def robot_meta(parsed: ParsedRobot, out_xml: Path, feet: tuple[str, str] | None 
     """The metadata of a parsed robot (module docstring). Adds the sole sites, sole boxes and
     stand-ins to `parsed.spec`; notes go to `parsed.notes`."""
     spec = parsed.spec
-    nominal = _nominal_angles(spec, parsed.initial_angles, parsed.notes)
-    zero_posture = link_poses(spec, nominal)
-    left, right = _foot_links(parsed, feet, zero_posture)
-    torso, head, arms, legs = _limb_groups(spec, left, right, zero_posture, parsed.notes)
+    nominal = _nominal_angles(spec, parsed.initial_angles, parsed.notes, bent=bool(knee_bend))
+    unbent = link_poses(spec, nominal)
+    left, right = _foot_links(parsed, feet, unbent)
+    torso, head, arms, legs = _limb_groups(spec, left, right, unbent, parsed.notes)
     roles, role_notes = infer_roles(spec, torso, head, arms, legs)
     if knee_bend:
         nominal = _bend_knees(parsed, nominal, roles, knee_bend)
@@ -362,8 +362,9 @@ def _group_notes(spec: RobotSpec, torso: list[str], head: list[str], arms: dict[
     return notes
 
 
-def _nominal_angles(spec: RobotSpec, initial: dict[str, float], notes: list[str]) -> dict[str, float]:
-    """The file's initial angle of each joint, else 0 rad, clamped into its range."""
+def _nominal_angles(spec: RobotSpec, initial: dict[str, float], notes: list[str], bent: bool) -> dict[str, float]:
+    """The file's initial angle of each joint, else 0 rad, clamped into its range (`bent`: the knees
+    will be bent after)."""
     out = {}
     for joint in spec.joints:
         q0 = initial.get(joint.name, 0.0)
@@ -371,8 +372,10 @@ def _nominal_angles(spec: RobotSpec, initial: dict[str, float], notes: list[str]
         if q != q0:
             notes.append(f"joint {joint.name}: {q0:.6g} is outside its range, nominal angle {q:.6g} rad")
         out[joint.name] = q
-    if initial:
-        notes.append(f"nominal posture: the file's initial angles of {', '.join(initial)}, 0 for the other joints")
+    what = f"the file's initial angles of {', '.join(initial)}, 0 rad for the other joints" if initial else \
+        "every joint at 0 rad"
+    notes.append(f"nominal posture: {what}, clamped into the joint ranges"
+                 + ("" if bent else " (knees unbent: knee_bend, --knee-bend DEG, bends them)"))
     return out
 
 

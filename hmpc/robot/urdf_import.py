@@ -169,6 +169,8 @@ def _joint(path: Path, model: pin.Model, j: int, element: ET.Element | None, def
                                "continuous joints only)")
     specific = jm.extract()  # RX, RY, RZ (and their unbounded kinds) name their axis, the unaligned ones keep it
     axis = np.asarray(specific.getMotionAxis() if hasattr(specific, "getMotionAxis") else specific.axis, dtype=float)
+    if not np.linalg.norm(axis) > 1e-9:
+        raise InputError(path, f"joint {name}: the axis is the zero vector")
     iv = jm.idx_v
     rng = None
     if kind in REVOLUTE:
