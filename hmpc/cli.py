@@ -115,8 +115,8 @@ def _choreo_info(args: argparse.Namespace) -> tuple[dict, str]:
 
     robot = Robot.load(args.robot)
     choreo = choreography.load(args.choreo, robot)
-    ReferenceMotion(choreo, robot)  # every key frame kinematically valid: the legs reach the feet within limits
-    speed, fastest = choreography.max_joint_speed(choreo)
+    reference = ReferenceMotion(choreo, robot)  # every key frame valid: the legs reach the feet within limits
+    speed, fastest = choreography.max_joint_speed(choreo, reference)  # legs included (by IK)
     lifts = choreo.lift_offs()
     info = {
         "name": choreo.name,

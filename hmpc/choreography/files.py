@@ -1,5 +1,9 @@
 """Reading a user's choreography file: YAML parsed with one-line errors, and the validation helpers
-(numbers, vectors, rotation matrices) every reader of a choreography format shares."""
+(numbers, vectors, rotation matrices) every reader of a choreography format shares.
+
+Rotation matrices: within ROTATION_TOL (1e-6) of a rotation they are taken as they are; within
+ROTATION_PROJECT_TOL (1e-3), as written with few significant digits, they are replaced by the
+nearest rotation (the orthogonal polar factor, det +1), with a note; beyond that they are refused."""
 
 from __future__ import annotations
 
@@ -12,7 +16,8 @@ import yaml
 from hmpc.errors import InputError
 from hmpc.rotations import rotation_error
 
-ROTATION_TOL = 1e-6
+ROTATION_TOL = 1e-6  # a rotation matrix or quaternion this close to one is taken as it is
+ROTATION_PROJECT_TOL = 1e-3  # a rotation matrix this close to one is projected onto the nearest rotation
 
 
 def read_yaml(path: Path, what: str):
@@ -36,6 +41,10 @@ def read_yaml(path: Path, what: str):
         problem = getattr(exc, "problem", None) or "syntax error"
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
         raise InputError(path, f"YAML syntax error: {problem}{where}") from None
+    except RecursionError:
+        raise InputError(path, "YAML error: nested too deeply") from None
+    except (ValueError, TypeError, AttributeError, OverflowError) as exc:  # PyYAML's constructors, e.g. a date
+        raise InputError(path, f"YAML error: a value cannot be read ({exc})") from None  # 2001-13-01 or !!int x
 
 
 class FileReader:
@@ -45,13 +54,17 @@ class FileReader:
     def __init__(self, path: Path, robot):
         self.path, self.robot = path, robot
         self.where = ""
+        self.notes: list[str] = []
+        self.projected: list[float] = []  # errors of the rotation matrices projected onto rotations
 
     def fail(self, problem: str) -> InputError:
         return InputError(self.path, f"{self.where}{problem}")
 
     def number(self, value, what: str) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(f"{what} must be a number, got {value!r}")
+            raise self.fail(f"{what} must be a number, got {short_repr(value)}")
+        if isinstance(value, int) and not -1e300 < value < 1e300:
+            raise self.fail(f"{what} is too large ({short_repr(value)})")
         if not math.isfinite(value):
             raise self.fail(f"{what} is {value} (NaN or inf)")
         return float(value)
@@ -64,11 +77,37 @@ class FileReader:
         return np.array([self.number(v, what) for v in value])
 
     def rotation_matrix(self, value, what: str) -> np.ndarray:
-        """A 3x3 rotation from 9 numbers, row-major, within ROTATION_TOL."""
+        """A 3x3 rotation from 9 numbers, row-major: as given within ROTATION_TOL, projected onto
+        the nearest rotation within ROTATION_PROJECT_TOL (counted in `projected`)."""
         rot = self.vector(value, 9, what).reshape(3, 3)
-        err = float(rotation_error(rot))
-        if err > ROTATION_TOL:
-            raise self.fail(f"{what} is not a rotation matrix (error {err:.3g}, tolerance 1e-6)")
-        return rot
+        with np.errstate(all="ignore"):
+            err = float(rotation_error(rot))
+        if err <= ROTATION_TOL:
+            return rot
+        if not err <= ROTATION_PROJECT_TOL:  # NaN too (overflow of huge entries)
+            raise self.fail(f"{what} is not a rotation matrix (error {err:.3g}, tolerance {ROTATION_PROJECT_TOL:g})")
+        self.projected.append(err)
+        return nearest_rotation(rot)
+
+    def projection_note(self) -> list[str]:
+        """The note on the rotation matrices projected onto rotations, if any."""
+        if not self.projected:
+            return []
+        return [f"{len(self.projected)} rotation matrices off orthonormal by {ROTATION_TOL:g} to "
+                f"{ROTATION_PROJECT_TOL:g} (largest error {max(self.projected):.3g}): projected onto the nearest "
+                "rotation"]
 
 
+def short_repr(value, limit: int = 60) -> str:
+    """repr of a value of a user file, cut to `limit` characters (an error message stays one short line)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def nearest_rotation(rot: np.ndarray) -> np.ndarray:
+    """The rotation nearest to a 3x3 matrix in the Frobenius norm: U diag(1, 1, det(U V^T)) V^T of its
+    singular value decomposition U S V^T (the orthogonal polar factor, with det +1)."""
+    u, _, vt = np.linalg.svd(rot)
+    d = np.ones(3)
+    d[2] = np.sign(np.linalg.det(u @ vt)) or 1.0
+    return (u * d) @ vt

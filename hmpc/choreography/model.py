@@ -165,8 +165,22 @@ def concatenate(parts: list[Choreography], gap: float, name: str, source: Path |
     )
 
 
-def max_joint_speed(choreo: Choreography) -> tuple[float, str]:
-    """Peak speed [rad/s] of the linearly interpolated key-framed joints, and which joint."""
-    speed = np.abs(np.diff(choreo.joints, axis=0)) / choreo.transition[1:, None]
+def max_joint_speed(choreo: Choreography, reference=None, rate: float = 1000.0) -> tuple[float, str]:
+    """Peak joint speed [rad/s] and which joint.
+
+    Without `reference`: of the key-framed (non-leg) joints, linearly interpolated (exact). With
+    `reference`, a hmpc.choreography.reference.ReferenceMotion of `choreo`: of every joint of its
+    whole-body reference, the leg joints' rates by inverse kinematics included, sampled at `rate`
+    [Hz] and, in every interval's motion, just after it starts, in its middle and just before it
+    ends (a leg's rate is often largest where its motion starts or ends)."""
+    if reference is None:
+        speed = np.abs(np.diff(choreo.joints, axis=0)) / choreo.transition[1:, None]
+        names = choreo.joint_names
+    else:
+        end, length = choreo.times[1:], choreo.transition[1:]
+        inside = end[:, None] - length[:, None] * np.array([1.0 - 1e-6, 0.5, 1e-6])
+        t = np.union1d(reference.grid(1.0 / rate, 0.0), inside.ravel())
+        speed = np.abs(reference.whole_body(t).dtheta)
+        names = reference.robot.joint_names
     k, j = np.unravel_index(int(np.argmax(speed)), speed.shape)
-    return float(speed[k, j]), choreo.joint_names[j]
+    return float(speed[k, j]), names[j]

@@ -1,21 +1,29 @@
 """Import of Choreonoid pose sequences (``.pseq``, YAML "PoseSeq") into a Choreography.
 
-What a .pseq key ("ref") says and how it maps (DESIGN §4):
+What a .pseq key ("ref") says and how it maps (DESIGN §4; docs/choreography.md lists every field):
 
-* ``refer.joints`` / ``refer.q``: Choreonoid joint ids and angles [rad], mapped to the
-  robot's joints through the ``choreonoid_ids`` of its metadata. Leg joints are read
-  but not kept: the legs follow the feet by inverse kinematics.
-* ``refer.ikLinks``: world poses of links. The base is the link marked ``isBaseLink``
-  somewhere in the sequence; the feet are the links marked ``isTouching`` somewhere
-  (so sequences for robots with other link names import too), left being the one on
-  the base's +y side. A foot's link pose becomes its sole-frame pose through the
-  robot's own link-to-sole offset. A foot is in contact in a key that marks it
-  touching.
-* Keys may list a subset of the items: an item a key does not list is interpolated
-  between the nearest keys before and after that list it (held after its last key).
-  ``maxTransitionTime`` of a key means the items it lists hold their previous values
-  until that many seconds before it, then move; it becomes the key frame's
-  ``transition`` when shorter than the interval.
+* ``refer.joints`` / ``refer.q``: Choreonoid joint ids and angles, mapped to the robot's joints
+  through the ``choreonoid_ids`` of its metadata. Angles are radians, or degrees under an
+  ``angleUnit: degree`` header (the key Choreonoid's own YAML files use; ``angle_unit`` too).
+  Leg joints are read but not kept: the legs follow the feet by inverse kinematics.
+* ``refer.ikLinks``: world poses of links (translation [m], rotation: 3x3 row-major). The base
+  is the link marked ``isBaseLink`` in most keys; the feet are the links marked ``isTouching``
+  somewhere (so sequences for robots with other link names import too), left being the one on
+  the base's +y side. A foot's link pose becomes its sole-frame pose through the robot's own
+  link-to-sole offset. A foot is in contact in a key that marks it touching. Rotations off
+  orthonormal by up to 1e-3 are projected onto the nearest rotation (hmpc.choreography.files).
+* Every joint and every ikLink has its own timeline, as in Choreonoid: an item a key does not
+  list is interpolated between the nearest keys before and after that list it (held before its
+  first and after its last key). ``maxTransitionTime`` of a key (0 or absent: none) means the
+  items it lists hold their previous values until that many seconds before it, then move; it
+  becomes the key frame's ``transition`` when shorter than the interval.
+* Keys at the same time (within SAME_TIME) merge into one key frame: it keys the union of what
+  they key, each item keeping its own key's maxTransitionTime; where two of them key the same
+  item the later one in the file wins (a note says so). Where their transitions differ, key
+  frames are added at the times the later-starting items start moving, so that every item holds
+  and moves as its own key says.
+* ``refer`` may name an earlier key's pose (the ``name`` of its refer) instead of giving one, as
+  older Choreonoid files do. Keys of type PronunSymbol (lip sync) are ignored with a note.
 
 Contact clean-up, reported in the choreography's notes: a touching foot is put flat on
 the ground (z = 0, level) when within 5 mm and 0.05 rad of it, and a touching foot
@@ -33,25 +41,29 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from hmpc.choreography.files import FileReader, read_yaml
+from hmpc.choreography.files import FileReader, read_yaml, short_repr
 from hmpc.choreography.model import Choreography, upper_body_joints
 from hmpc.errors import InputError
 from hmpc.robot.meta import SIDES
 from hmpc.rotations import matrix_to_quat, quat_to_matrix, slerp
 
+SAME_TIME = 1e-6  # s: keys closer in time than this are at the same time (Choreonoid's zero-length segments)
+FORMAT_VERSIONS = (1.0, 2.0)
+ANGLE_UNITS = {"radian": 1.0, "degree": math.pi / 180.0}  # rad per unit of the joint values q
 GROUND_SNAP = (0.005, 0.05)  # m, rad: a touching foot this close to flat on the ground is put there
 STANCE_JITTER = (0.005, 0.02)  # m, rad: a touching foot moving less than this stays where it was
 
 
 @dataclass
 class _Listing:
-    """One key's value of an item (a joint angle or a link pose)."""
+    """One key's value of an item (a joint angle or a link pose) in key frame `frame`."""
 
-    key: int
-    time: float
-    transition: float | None
-    value: np.ndarray  # joint: (1,); link: position (3) + quaternion (4)
+    frame: int
+    time: float  # s
+    transition: float | None  # s, the key's maxTransitionTime (None: none)
+    value: np.ndarray  # joint: (1,) rad; link: position (3) m + quaternion (4), world
     touching: bool = False
+    ref: int = 0  # the key's place in the file's refs (for messages)
 
 
 @dataclass
@@ -86,6 +98,29 @@ def import_pseq(path: str | Path, robot) -> Choreography:
     return _PseqReader(path, robot).read()
 
 
+@dataclass
+class _Key:
+    """One key of the file (an entry of `refs`) as read: its place in the file, time [s],
+    maxTransitionTime [s] (None: none) and what it keys: joint values [rad] by Choreonoid
+    joint id, ikLink values (position + quaternion) with their touching and base flags by name."""
+
+    ref: int
+    time: float
+    transition: float | None
+    joints: dict[int, np.ndarray] = field(default_factory=dict)
+    links: dict[str, tuple[np.ndarray, bool, bool]] = field(default_factory=dict)
+
+
+@dataclass
+class _Frame:
+    """A key frame of the choreography: the keys of the file at its time (several where keys share
+    a time), or none (a frame added where a merged key's parts start moving at different times)."""
+
+    time: float
+    transition: float  # s, the motion into this frame fills its last `transition` seconds
+    keys: list[_Key] = field(default_factory=list)
+
+
 class _PseqReader(FileReader):
 
     # ---- parsing and validation ---------------------------------------------------
@@ -93,48 +128,92 @@ class _PseqReader(FileReader):
         raw = read_yaml(self.path, "pose sequence")
         if not isinstance(raw, dict) or raw.get("type") != "PoseSeq":
             raise self.fail("not a Choreonoid pose sequence (expected a mapping with type: PoseSeq)")
+        angle = self.header(raw)
         refs = raw.get("refs")
         if not isinstance(refs, list) or len(refs) < 2:
             raise self.fail("'refs' must list at least two keys")
-        ids = self.robot.choreonoid_index()
+        keys = self.read_keys(refs, angle)
+        frames = self.frames(keys)
+        self.where = ""
         joints: dict[int, _Item] = {}
         links: dict[str, _Item] = {}
         base_votes: dict[str, int] = {}
-        times: list[float] = []
-        transitions: list[float | None] = []
-        for k, ref in enumerate(refs):
-            self.where = f"key {k}: "
-            if not isinstance(ref, dict):
-                raise self.fail("must be a mapping")
-            t = self.number(ref.get("time"), "time")
-            self.where = f"key {k} (t = {t:g} s): "
-            if times and not t > times[-1]:
-                raise self.fail(f"time {t:g} s does not increase (previous key at {times[-1]:g} s)")
-            mtt = ref.get("maxTransitionTime")
-            mtt = None if mtt is None else self.number(mtt, "maxTransitionTime")
-            if mtt is not None and mtt <= 0.0:
-                raise self.fail(f"maxTransitionTime {mtt:g} must be positive")
-            times.append(t)
-            transitions.append(mtt)
-            refer = ref.get("refer")
-            if not isinstance(refer, dict) or refer.get("type", "Pose") != "Pose":
-                raise self.fail("'refer' must be a Pose")
-            self.read_joints(refer, k, t, mtt, ids, joints)
-            for link in refer.get("ikLinks") or []:
-                name, listing, is_base = self.read_link(link, k, t, mtt)
-                links.setdefault(name, _Item()).listings.append(listing)
-                if is_base:
-                    base_votes[name] = base_votes.get(name, 0) + 1
-        self.where = ""
+        for k, frame in enumerate(frames):
+            for key in frame.keys:
+                for j, value in key.joints.items():
+                    joints.setdefault(j, _Item()).listings.append(_Listing(k, frame.time, key.transition, value))
+                for name, (value, touching, is_base) in key.links.items():
+                    listing = _Listing(k, frame.time, key.transition, value, touching, key.ref)
+                    links.setdefault(name, _Item()).listings.append(listing)
+                    if is_base:
+                        base_votes[name] = base_votes.get(name, 0) + 1
         if not base_votes:
             raise self.fail("no ikLink is marked isBaseLink: the base pose is unknown")
         base = max(base_votes, key=base_votes.get)
         feet = [n for n, item in links.items() if n != base and any(ls.touching for ls in item.listings)]
         if len(feet) != 2:
             raise self.fail(f"expected two feet (ikLinks marked isTouching), found {len(feet)}: {feet}")
-        return self.build(np.array(times), transitions, joints, links[base], self.sides(feet, links, links[base]))
+        return self.build(frames, joints, links[base], self.sides(feet, links, links[base]))
 
-    def read_joints(self, refer: dict, k: int, t: float, mtt, ids: dict[int, int], joints: dict) -> None:
+    def header(self, raw: dict) -> float:
+        """Check the format version (1.0 and 2.0 read alike) and return the factor [rad] of the
+        angle unit of the joint values (`angleUnit`, or `angle_unit`: radian, the default, or degree)."""
+        for key in ("formatVersion", "format_version"):
+            version = raw.get(key)
+            if key in raw and (isinstance(version, bool) or version not in FORMAT_VERSIONS):
+                raise self.fail(f"{key} {version!r} is not supported (expected 1.0 or 2.0)")
+        units = [raw[key] for key in ("angleUnit", "angle_unit") if key in raw]
+        if len(units) > 1 or not all(isinstance(u, str) and u in ANGLE_UNITS for u in units):
+            raise self.fail(f"angleUnit must be radian or degree, got {', '.join(short_repr(u) for u in units)}")
+        return ANGLE_UNITS[units[0]] if units else 1.0
+
+    def read_keys(self, refs: list, angle: float) -> list[_Key]:
+        """The keys of `refs` in file order; named poses (an earlier `refer` with a name, referred
+        to by that name) resolved, PronunSymbol keys (lip sync) left out with a note."""
+        ids = self.robot.choreonoid_index()
+        named: dict[str, dict] = {}
+        keys: list[_Key] = []
+        skipped = 0
+        for k, ref in enumerate(refs):
+            self.where = f"key {k}: "
+            if not isinstance(ref, dict):
+                raise self.fail("must be a mapping")
+            t = self.number(ref.get("time"), "time")
+            self.where = f"key {k} (t = {t:g} s): "
+            if keys and t < keys[-1].time - SAME_TIME:
+                raise self.fail(f"time {t:g} s does not increase (previous key at {keys[-1].time:g} s)")
+            mtt = ref.get("maxTransitionTime")
+            mtt = None if mtt is None else self.number(mtt, "maxTransitionTime")
+            if mtt is not None and mtt < 0.0:
+                raise self.fail(f"maxTransitionTime {mtt:g} must be positive (or 0: none)")
+            refer = self.referred(ref.get("refer"), named)
+            if refer.get("type", "Pose") == "PronunSymbol":
+                skipped += 1
+                continue
+            if refer.get("type", "Pose") != "Pose":
+                raise self.fail(f"'refer' must be a Pose, got type {refer.get('type')!r}")
+            key = _Key(k, t, mtt or None)
+            self.read_joints(refer, ids, angle, key)
+            self.read_links(refer, key)
+            keys.append(key)
+        if skipped:
+            self.notes.append(f"{skipped} PronunSymbol keys (lip sync) ignored")
+        return keys
+
+    def referred(self, refer, named: dict[str, dict]) -> dict:
+        """The pose a key refers to: its mapping, or the earlier named pose it names."""
+        if isinstance(refer, str):
+            if refer not in named:
+                raise self.fail(f"'refer' names pose {refer!r}, which no earlier key defines")
+            return named[refer]
+        if not isinstance(refer, dict):
+            raise self.fail("'refer' must be a Pose")
+        name = refer.get("name")
+        if isinstance(name, str) and name:
+            named[name] = refer
+        return refer
+
+    def read_joints(self, refer: dict, ids: dict[int, int], angle: float, key: _Key) -> None:
         jid, q = refer.get("joints") or [], refer.get("q") or []
         if not isinstance(jid, list) or not isinstance(q, list):
             raise self.fail("'joints' and 'q' must be lists")
@@ -145,17 +224,81 @@ class _PseqReader(FileReader):
                 raise self.fail(f"joint id {j!r} is not an integer")
             if j not in ids:
                 raise self.fail(f"joint id {j} is not a joint of robot {self.robot.name}")
-            joints.setdefault(j, _Item()).listings.append(
-                _Listing(k, t, mtt, np.array([self.number(value, f"q of joint {j}")])))
+            if j in key.joints:
+                self.notes.append(f"key {key.ref} (t = {key.time:g} s) lists joint {j} twice: the later value is used")
+            q_j = self.number(value, f"q of joint {j}")
+            key.joints[j] = np.array([q_j if angle == 1.0 else q_j * angle])
 
-    def read_link(self, link, k: int, t: float, mtt) -> tuple[str, _Listing, bool]:
-        if not isinstance(link, dict) or not isinstance(link.get("name"), str):
-            raise self.fail("an ikLink needs a name")
-        name = link["name"]
-        pos = self.vector(link.get("translation", [0, 0, 0]), 3, f"ikLink {name} translation")
-        rot = self.rotation_matrix(link.get("rotation", [1, 0, 0, 0, 1, 0, 0, 0, 1]), f"ikLink {name} rotation")
-        value = np.concatenate([pos, matrix_to_quat(rot)])
-        return name, _Listing(k, t, mtt, value, bool(link.get("isTouching", False))), bool(link.get("isBaseLink"))
+    def read_links(self, refer: dict, key: _Key) -> None:
+        links = refer.get("ikLinks") or []
+        if not isinstance(links, list):
+            raise self.fail("'ikLinks' must be a list")
+        for link in links:
+            if not isinstance(link, dict):
+                raise self.fail("an ikLink must be a mapping")
+            name = link.get("name")
+            if not isinstance(name, str) or not name:
+                raise self.fail("an ikLink needs a name")
+            if "translation" not in link or "rotation" not in link:
+                self.notes.append(f"key {key.ref} (t = {key.time:g} s): ikLink {name} without translation and "
+                                  "rotation ignored (as Choreonoid does)")
+                continue
+            pos = self.vector(link["translation"], 3, f"ikLink {name} translation")
+            rot = self.rotation_matrix(link["rotation"], f"ikLink {name} rotation")
+            flags = [link.get(flag, False) for flag in ("isTouching", "isBaseLink")]
+            if not all(isinstance(f, bool) for f in flags):
+                raise self.fail(f"ikLink {name}: isTouching and isBaseLink must be true or false")
+            if name in key.links:
+                self.notes.append(f"key {key.ref} (t = {key.time:g} s) lists ikLink {name} twice: the later is used")
+            key.links[name] = (np.concatenate([pos, matrix_to_quat(rot)]), flags[0], flags[1])
+
+    # ---- keys at the same time ----------------------------------------------------------
+    def frames(self, keys: list[_Key]) -> list[_Frame]:
+        """Key frames from the keys: keys at the same time (within SAME_TIME) merge into one frame
+        keying the union of what they key, each item keeping its own key's maxTransitionTime (the
+        later key wins an item both key, with a note). Where the merged keys' transitions differ,
+        frames are added at the times their items start moving, so each moves as its key says."""
+        groups: list[list[_Key]] = []
+        for key in keys:
+            if groups and key.time - groups[-1][0].time <= SAME_TIME:
+                groups[-1].append(key)
+            else:
+                groups.append([key])
+        if len(groups) < 2:
+            raise self.fail("the keys must span two times at least")
+        frames = [_Frame(groups[0][0].time, 0.0, self.merged(groups[0]))]
+        for group in groups[1:]:
+            t, previous = group[0].time, frames[-1].time
+            interval = t - previous
+            durations = sorted({interval if key.transition is None or key.transition >= interval else key.transition
+                                for key in group}, reverse=True)
+            for longer, shorter in zip(durations, durations[1:]):  # parts starting later: a frame where each starts
+                frames.append(_Frame(t - shorter, longer - shorter))
+            frames.append(_Frame(t, durations[-1], self.merged(group)))
+            if len(durations) > 1:
+                self.notes.append(f"keys at t = {t:g} s move their items over {', '.join(f'{d:g}' for d in durations)}"
+                                  f" s: {len(durations) - 1} key frames added where the later ones start")
+        return frames
+
+    def merged(self, group: list[_Key]) -> list[_Key]:
+        """The keys of one time, each keeping only the items no later key of that time keys."""
+        if len(group) == 1:
+            return group
+        names = {cid: self.robot.joint_names[i] for cid, i in self.robot.choreonoid_index().items()}
+        out: list[_Key] = []
+        for key in reversed(group):
+            later = out
+            twice = [f"joint {names[j]} (id {j})" for j in key.joints if any(j in k.joints for k in later)]
+            twice += [f"ikLink {n}" for n in key.links if any(n in k.links for k in later)]
+            if twice:
+                self.notes.append(f"key {key.ref} (t = {key.time:g} s): {', '.join(twice)} also keyed by a later key "
+                                  "at that time, which is used")
+            out.append(_Key(key.ref, key.time, key.transition,
+                            {j: v for j, v in key.joints.items() if not any(j in k.joints for k in later)},
+                            {n: v for n, v in key.links.items() if not any(n in k.links for k in later)}))
+        self.notes.append(f"keys {', '.join(str(k.ref) for k in group)} at t = {group[0].time:g} s merged into "
+                          "one key frame")
+        return out[::-1]
 
     def sides(self, feet: list[str], links: dict[str, _Item], base: _Item) -> dict[str, _Item]:
         """Left is the foot on the base's +y side, on average over the keys that list it."""
@@ -181,15 +324,15 @@ class _PseqReader(FileReader):
             out[side] = link.placement.inverse() * sole.placement
         return out
 
-    def build(self, times, transitions, joints, base: _Item, feet: dict[str, _Item]) -> Choreography:
-        robot, notes = self.robot, []
+    def build(self, frames: list[_Frame], joints: dict[int, _Item], base: _Item,
+              feet: dict[str, _Item]) -> Choreography:
+        robot, notes = self.robot, self.notes + self.projection_note()
         names = upper_body_joints(robot)
         nominal = robot.nominal_theta()
         by_id = {cid: robot.joint_names[i] for cid, i in robot.choreonoid_index().items()}
         keyed = {by_id[j]: item for j, item in joints.items()}
-        transition = np.array([0.0] + [
-            (times[k] - times[k - 1]) if mtt is None or mtt >= times[k] - times[k - 1] else mtt
-            for k, mtt in enumerate(transitions) if k > 0])
+        times = np.array([f.time for f in frames])
+        transition = np.array([f.transition for f in frames])
         joint_values = np.array([[keyed[n].value_at(t)[0] if n in keyed else nominal[robot.index[n]]
                                   for n in names] for t in times])
         base_values = np.array([base.value_at(t) for t in times])
@@ -199,7 +342,7 @@ class _PseqReader(FileReader):
         for i, side in enumerate(SIDES):
             item = feet[side]
             self.to_soles(item, offsets[side], side, notes)
-            listed = {ls.key: ls for ls in item.listings}
+            listed = {ls.frame: ls for ls in item.listings}
             for k, t in enumerate(times):
                 value = item.value_at(t)
                 foot_values[k, i] = value
@@ -228,7 +371,7 @@ class _PseqReader(FileReader):
             if ls.touching:
                 tilt = float(np.arccos(np.clip(rot[2, 2], -1.0, 1.0)))
                 if abs(pos[2]) > GROUND_SNAP[0] or tilt > GROUND_SNAP[1]:
-                    self.where = f"key {ls.key} (t = {ls.time:g} s): "
+                    self.where = f"key {ls.ref} (t = {ls.time:g} s): "
                     raise self.fail(f"{side} foot is touching but not on the ground (sole height {pos[2]:.4f} m, "
                                     f"tilt {tilt:.3f} rad)")
                 yaw = math.atan2(rot[1, 0], rot[0, 0])

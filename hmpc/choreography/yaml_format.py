@@ -14,8 +14,9 @@ The format (``format: hmpc-choreography``, ``version: 1``)::
 
 Rotations are given as ``rpy`` (roll, pitch, yaw [rad], R = Rz Ry Rx), ``quat``
 (w, x, y, z, unit within 1e-6) or ``matrix`` (9 numbers row-major, a rotation within
-1e-6). A joint a key frame does not list keeps its value from the key frame before
-(the first key frame: the robot's nominal posture). A foot in contact lies flat on
+1e-6; within 1e-3, projected onto the nearest rotation with a note). A joint a key
+frame does not list keeps its value from the key frame before (the first key frame:
+the robot's nominal posture). A foot in contact lies flat on
 the ground: its sole at z = 0 and level, within 1e-6.
 """
 
@@ -90,7 +91,7 @@ class YamlReader(FileReader):
                 out[key].append(value)
         arrays = {k: np.array(v, dtype=bool if k == "contact" else float) for k, v in out.items()}
         return Choreography(name=str(raw.get("name") or self.path.stem), joint_names=names, source=self.path,
-                            **arrays)
+                            notes=self.projection_note(), **arrays)
 
     def pose(self, raw, what: str) -> tuple[np.ndarray, np.ndarray]:
         if not isinstance(raw, dict) or "pos" not in raw:
