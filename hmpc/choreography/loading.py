@@ -107,11 +107,14 @@ def _load_parts(path: Path, raw: dict, robot, within: tuple[Path, ...]) -> Chore
     whole: Choreography | None = None
     for i, entry in enumerate(parts):
         part = _part_entry(reader, i, entry)
-        resolved = part.path.resolve()
+        try:
+            resolved, is_file = part.path.resolve(), part.path.is_file()
+        except (OSError, ValueError) as exc:  # a NUL character, a name too long
+            raise reader.fail(f"not a usable file name ({exc})") from None
         if resolved in within:
             raise reader.fail("a part cannot be the file itself" if resolved == within[-1] else
                               "it includes a file that includes it (a cycle of parts)")
-        if not part.path.is_file():
+        if not is_file:
             raise reader.fail(f"no such choreography file {str(part.path)!r}")
         loaded = _load(part.path, robot, within)
         own_start = loaded.times[0]

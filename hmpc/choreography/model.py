@@ -22,6 +22,7 @@ from hmpc.rotations import quat_multiply, quat_to_matrix
 FORMAT = "hmpc-choreography"  # our YAML format (hmpc.choreography.yaml_format reads it)
 VERSION = 1
 GROUND_TOL = 1e-6
+MAX_SAMPLES = 10 ** 6  # of max_joint_speed's regular grid
 FOOT_KEYS = {"left": "left_foot", "right": "right_foot"}
 
 
@@ -171,15 +172,15 @@ def max_joint_speed(choreo: Choreography, reference=None, rate: float = 1000.0) 
     Without `reference`: of the key-framed (non-leg) joints, linearly interpolated (exact). With
     `reference`, a hmpc.choreography.reference.ReferenceMotion of `choreo`: of every joint of its
     whole-body reference, the leg joints' rates by inverse kinematics included, sampled at `rate`
-    [Hz] and, in every interval's motion, just after it starts, in its middle and just before it
-    ends (a leg's rate is often largest where its motion starts or ends)."""
+    [Hz] (at most MAX_SAMPLES samples) and, in every interval's motion, just after it starts, in its
+    middle and just before it ends (a leg's rate is often largest where its motion starts or ends)."""
     if reference is None:
         speed = np.abs(np.diff(choreo.joints, axis=0)) / choreo.transition[1:, None]
         names = choreo.joint_names
     else:
         end, length = choreo.times[1:], choreo.transition[1:]
         inside = end[:, None] - length[:, None] * np.array([1.0 - 1e-6, 0.5, 1e-6])
-        t = np.union1d(reference.grid(1.0 / rate, 0.0), inside.ravel())
+        t = np.union1d(reference.grid(max(1.0 / rate, choreo.duration / MAX_SAMPLES), 0.0), inside.ravel())
         speed = np.abs(reference.whole_body(t).dtheta)
         names = reference.robot.joint_names
     k, j = np.unravel_index(int(np.argmax(speed)), speed.shape)

@@ -184,8 +184,8 @@ class _PseqReader(FileReader):
                 raise self.fail(f"time {t:g} s does not increase (previous key at {keys[-1].time:g} s)")
             mtt = ref.get("maxTransitionTime")
             mtt = None if mtt is None else self.number(mtt, "maxTransitionTime")
-            if mtt is not None and mtt < 0.0:
-                raise self.fail(f"maxTransitionTime {mtt:g} must be positive (or 0: none)")
+            if mtt is not None and (mtt < 0.0 or 0.0 < mtt < SAME_TIME):
+                raise self.fail(f"maxTransitionTime {mtt:g} must be 0 (none) or at least {SAME_TIME:g} s")
             refer = self.referred(ref.get("refer"), named)
             if refer.get("type", "Pose") == "PronunSymbol":
                 skipped += 1
@@ -372,7 +372,7 @@ class _PseqReader(FileReader):
                 tilt = float(np.arccos(np.clip(rot[2, 2], -1.0, 1.0)))
                 if abs(pos[2]) > GROUND_SNAP[0] or tilt > GROUND_SNAP[1]:
                     self.where = f"key {ls.ref} (t = {ls.time:g} s): "
-                    raise self.fail(f"{side} foot is touching but not on the ground (sole height {pos[2]:.4f} m, "
+                    raise self.fail(f"{side} foot is touching but not on the ground (sole height {pos[2]:.4g} m, "
                                     f"tilt {tilt:.3f} rad)")
                 yaw = math.atan2(rot[1, 0], rot[0, 0])
                 flat = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
