@@ -173,6 +173,18 @@ def test_shared_pseq_imports(tmp_path, robot, name):
     assert np.array_equal(again.contact, choreo.contact)
 
 
+@pytest.mark.parametrize("name", sorted(SHARED_PSEQ))
+def test_shared_pseq_need_no_merging_or_projection(robot, name):
+    """Their keys have distinct times and their rotations are within 1e-6 of orthonormal: the
+    rules for equal times and near-orthonormal rotations leave them as they read before, one key
+    frame per key (checked against the raw file)."""
+    path = _shared(name)
+    refs = yaml.safe_load(path.read_text())["refs"]
+    choreo = import_pseq(path, robot)
+    assert choreo.times.tolist() == [float(r["time"]) for r in refs]
+    assert not any("merged" in n or "projected" in n for n in choreo.notes), choreo.notes
+
+
 def test_mikumiku_1a_figures(robot):
     choreo = import_pseq(_shared("mikumiku_1a.pseq"), robot)
     assert len(choreo.lift_offs()) == 21  # the independent count above, written down

@@ -82,6 +82,16 @@ def test_equal_time_keys_merge_each_item_keeping_its_transition(robot):
     assert choreo.lift_offs() == [] and choreo.contact.all()
 
 
+def test_merged_keys_convert_to_our_yaml_and_back(robot, tmp_path):
+    choreo = import_pseq(PSEQ / "equal_time.pseq", robot)
+    res = hmpc("choreo", "import", PSEQ / "equal_time.pseq", "-o", tmp_path / "out.yaml", "--json")
+    assert res.code == 0 and res.json["n_keyframes"] == 5, res.stderr
+    again = choreography.load(tmp_path / "out.yaml", robot)
+    for attr in ("times", "transition", "base_pos", "base_quat", "joints", "foot_pos", "foot_quat"):
+        assert np.abs(getattr(again, attr) - getattr(choreo, attr)).max() <= 1e-12, attr
+    assert np.array_equal(again.contact, choreo.contact)
+
+
 def test_equal_time_keys_with_one_transition_add_no_key_frame(robot, tmp_path):
     path = _edited(tmp_path, "equal_time.pseq", ("maxTransitionTime: 0.2", "maxTransitionTime: 0.4"),
                    ("    time: 1\n    refer:", "    time: 1\n    maxTransitionTime: 0.4\n    refer:"))

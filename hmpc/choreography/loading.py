@@ -199,7 +199,7 @@ def _after(whole: Choreography, part: Choreography, reader: FileReader) -> Chore
         raise reader.fail(f"starts at {part.times[0]:g} s, before the parts before it end ({end:g} s)")
     notes = whole.notes + part.notes
     if part.times[0] <= end + SAME_TIME:
-        into = whole.transition[-1]
+        into = min(whole.transition[-1], part.times[0] - whole.times[-2])  # within the interval it now ends
         whole = _rows(whole, slice(None, -1))
         notes.append(f"{reader.where}starts where the parts before it end ({end:g} s): its first key frame replaces "
                      "their last")
