@@ -22,6 +22,7 @@ import numpy as np
 
 from hmpc.choreography.reference import ReferenceMotion
 from hmpc.loop.control import InverseDynamics, TorqueCommand, Wrench
+from hmpc.loop.cycle import NativeCycle
 from hmpc.mpc.cd import CDMPCOptions, CDPlan, CentroidalMPC
 from hmpc.mpc.schedule import HybridSchedule, SolveRecord
 from hmpc.mpc.wb import WBMPCOptions, WBSolution, WholeBodyMPC
@@ -55,6 +56,7 @@ class HybridController:
         self.cd = CentroidalMPC(reference, opt.cd)
         self.wb = WholeBodyMPC(reference, self.cd, opt.wb)
         self.inverse_dynamics = InverseDynamics(self.robot)
+        self.cycle = NativeCycle(self.inverse_dynamics, self.wb.layout)  # compiled before any cycle is timed
         reference.table()  # the reference grid every WB-MPC problem reads: built before any solve is timed
         self.key_times = reference.choreo.times
         self.schedule = HybridSchedule(self.cd, opt.n_threads, opt.update_period, opt.delay, speed)
@@ -102,7 +104,15 @@ class HybridController:
 
     # ---- control ------------------------------------------------------------------------
     def command(self, t: float, state: RobotState) -> TorqueCommand:
-        """Joint torques at time t from the applied WB-MPC solution and its feedback gains."""
+        """Joint torques at time t from the applied WB-MPC solution and its feedback gains: the compiled cycle
+        (`hmpc.loop.cycle.NativeCycle`), bound to a solution when it is applied."""
+        sol = self.applied
+        if sol is not self.cycle.solution:
+            self.cycle.apply(sol)
+        return self.cycle.command(t, state)
+
+    def reference_command(self, t: float, state: RobotState) -> TorqueCommand:
+        """`command` in readable Python (numpy and pinocchio): the reference the native cycle is checked against."""
         sol, lay = self.applied, self.wb.layout
         x = lay.pack_state(state, sol.r_bar)
         u = sol.control(t, x)

@@ -180,6 +180,41 @@ class CFunction:
         return out
 
 
+class BoundCall:
+    """One generated function of `library` called on fixed buffers: the addresses of the `inputs` and `outputs`
+    (contiguous float64 arrays, dense, column-major like CFunction's) and the work arrays are bound once, so a
+    call is the C function plus one ctypes call (about a microsecond). `point` re-points an input at another
+    buffer (e.g. one row of a larger array) without a copy; the caller keeps that buffer alive. With
+    `release_gil` False (PyDLL) a call of microseconds keeps the GIL (see CFunction)."""
+
+    def __init__(self, library: Path, name: str, inputs: list[np.ndarray], outputs: list[np.ndarray],
+                 release_gil: bool = False):
+        import ctypes as ct
+
+        lib = (ct.CDLL if release_gil else ct.PyDLL)(str(library))
+        self._fn = getattr(lib, name)
+        self._fn.restype = ct.c_int
+        sizes = [ct.c_longlong() for _ in range(4)]
+        getattr(lib, f"{name}_work")(*(ct.byref(v) for v in sizes))
+        n_arg, n_res, n_iw, n_w = (max(int(v.value), 1) for v in sizes)
+        for a in [*inputs, *outputs]:
+            if a.dtype != np.float64 or not (a.flags.c_contiguous or a.flags.f_contiguous):
+                raise ValueError(f"{name}: bound buffers must be contiguous float64 arrays")
+        self._keep = [*inputs, *outputs, np.empty(n_iw, dtype=np.int64), np.empty(n_w)]
+        self.arg = (ct.c_void_p * n_arg)(*[a.ctypes.data for a in inputs])
+        self.res = (ct.c_void_p * n_res)(*[o.ctypes.data for o in outputs])
+        self._iw, self._w = ct.c_void_p(self._keep[-2].ctypes.data), ct.c_void_p(self._keep[-1].ctypes.data)
+        self.name = name
+
+    def point(self, i: int, address: int) -> None:
+        """Input i reads from `address` (a float64 buffer of its size) from now on."""
+        self.arg[i] = address
+
+    def __call__(self) -> int:
+        """Evaluate; the status (0: success)."""
+        return self._fn(self.arg, self.res, self._iw, self._w, 0)
+
+
 class BatchFunction:
     """Evaluate a one-sample CasADi Function on many samples through compiled C.
 

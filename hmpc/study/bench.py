@@ -33,7 +33,6 @@ the C DDP.
 
 from __future__ import annotations
 
-import ctypes as ct
 import json
 import os
 import platform
@@ -52,6 +51,7 @@ from hmpc.choreography.reference import ReferenceMotion, ReferenceTable
 from hmpc.mpc.cd import CDMPCOptions, CDPlan, CentroidalMPC
 from hmpc.mpc.schedule import HybridSchedule, SolveRecord, WBStart
 from hmpc.mpc.wb import WBMPCOptions, WBSolution, WholeBodyMPC
+from hmpc.native.build import BoundCall
 from hmpc.ocp import OCP, Solution
 from hmpc.robot.model import Robot
 from hmpc.robot.state import RobotState
@@ -367,25 +367,9 @@ def _best_ms(fn, repeat: int = 20) -> float:
 def _c_call(library: Path, name: str, args: tuple) -> Callable[[], int]:
     """A call of the generated function `name` of `library` on fixed inputs, with its buffers bound once
     (so a timing sees the C function and a ctypes call, about a microsecond, not the set-up of CFunction)."""
-    lib = ct.CDLL(str(library))
-    fn = getattr(lib, name)
-    fn.restype = ct.c_int
-    sizes = [ct.c_longlong() for _ in range(4)]
-    getattr(lib, f"{name}_work")(*(ct.byref(v) for v in sizes))
-    n_arg, n_res, n_iw, n_w = (max(int(v.value), 1) for v in sizes)
     f = ca.external(name, str(library))
-    keep = [np.ascontiguousarray(a, dtype=float).ravel() for a in args]
-    keep += [np.empty(f.nnz_out(i)) for i in range(f.n_out())]
-    arg = (ct.c_void_p * n_arg)(*[a.ctypes.data for a in keep[: len(args)]])
-    res = (ct.c_void_p * n_res)(*[o.ctypes.data for o in keep[len(args):]])
-    iw, w = np.empty(n_iw, dtype=np.int64), np.empty(n_w)
-    keep += [iw, w]
-    iw_p, w_p = ct.c_void_p(iw.ctypes.data), ct.c_void_p(w.ctypes.data)
-
-    def call() -> int:
-        return fn(arg, res, iw_p, w_p, 0) + 0 * len(keep)  # keep: the buffers live as long as the call
-
-    return call
+    inputs = [np.ascontiguousarray(a, dtype=float).ravel() for a in args]
+    return BoundCall(library, name, inputs, [np.empty(f.nnz_out(i)) for i in range(f.n_out())], release_gil=True)
 
 
 def solver_parts_ms(ocp: OCP, xs: np.ndarray, us: np.ndarray, tol: float = 1e-10) -> dict:
