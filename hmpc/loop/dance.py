@@ -92,7 +92,7 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
     table = reference.table(sim.config.control_period)
     driver = RealtimeController(ctrl) if mode == "realtime" else ctrl
     pacer = None
-    rec, fell, reason, interrupted = RunRecorder(), False, "", False
+    rec, fell, reason, interrupted = RunRecorder(n_cycles), False, "", False
     wall0 = time.perf_counter()
     loop0 = None  # when start-up ended: the first cycle's update builds the solvers (a first run compiles them)
     bar = _Progress(n_cycles, enabled=progress)
@@ -152,9 +152,9 @@ def _record(rec: RunRecorder, t: float, state, cmd, ctrl: HybridController, sim:
     """One control cycle's raw record: the measured state and contacts, the command, the applied plans."""
     wrenches = sim.foot_wrenches()
     sol = ctrl.applied
-    rec.record(t, state, cmd.tau, cmd.saturated, np.array([wrenches[s].force for s in SIDES]),
-               np.array([wrenches[s].cop for s in SIDES]), sol.state_at(t), sol.us[sol.stage(t)[0]], sol.r_bar,
-               ctrl.plan)
+    k, _ = ctrl.cycle.stage(t)  # the stage the command used (WBSolution.stage, in float arithmetic)
+    rec.record(t, state, cmd.tau, cmd.saturated, [wrenches[s].force for s in SIDES],
+               [wrenches[s].cop for s in SIDES], sol.state_at(t), sol.us[k], sol.r_bar, ctrl.plan)
 
 
 def _summary(arrays: dict, ctrl: HybridController, robot: Robot, choreo, mode: str, fell: bool, reason: str,

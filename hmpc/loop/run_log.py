@@ -15,8 +15,6 @@ checks the log."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from hmpc.choreography.reference import ReferenceTable
@@ -29,29 +27,40 @@ from hmpc.robot.state import RobotState
 from hmpc.rotations import matrix_to_quat, quat_exp, quat_multiply, quat_to_matrix
 
 
-@dataclass
 class RunRecorder:
-    """Raw records of a run, one row per control cycle (cheap: arrays copied, nothing computed)."""
+    """Raw records of a run, one row per control cycle, written into preallocated arrays (cheap: values
+    copied, nothing computed). `capacity`: the rows expected (e.g. the run's control cycles); the arrays
+    double when a run records more."""
 
-    rows: dict[str, list] = field(default_factory=dict)
-    plans: list[CDPlan] = field(default_factory=list)
+    def __init__(self, capacity: int = 1024):
+        self.capacity = max(int(capacity), 1)
+        self.columns: dict[str, np.ndarray] = {}
+        self.plans: list[CDPlan] = []
+        self.n = 0
 
     def record(self, t: float, state: RobotState, tau: np.ndarray, saturated: bool, forces: np.ndarray,
                cops: np.ndarray, wb_x: np.ndarray, wb_u: np.ndarray, r_bar: np.ndarray, plan: CDPlan) -> None:
         if not self.plans or self.plans[-1] is not plan:
             self.plans.append(plan)
-        values = dict(t=t, base_pos=state.pos, base_quat=state.quat, theta=state.theta, base_vel=state.vel,
-                      base_omega=state.omega, dtheta=state.dtheta, tau=tau, saturated=saturated,
-                      foot_force=forces, foot_cop=cops, wb_x=wb_x, wb_u=wb_u, wb_r_bar=r_bar,
-                      cd_plan=len(self.plans) - 1)
-        for name, value in values.items():
-            self.rows.setdefault(name, []).append(np.array(value, dtype=float))
+        values = (("t", t), ("base_pos", state.pos), ("base_quat", state.quat), ("theta", state.theta),
+                  ("base_vel", state.vel), ("base_omega", state.omega), ("dtheta", state.dtheta), ("tau", tau),
+                  ("saturated", saturated), ("foot_force", forces), ("foot_cop", cops), ("wb_x", wb_x),
+                  ("wb_u", wb_u), ("wb_r_bar", r_bar), ("cd_plan", len(self.plans) - 1))
+        if self.n == 0:
+            self.columns = {name: np.empty((self.capacity, *np.shape(value))) for name, value in values}
+        elif self.n == len(self.columns["t"]):
+            self.columns = {name: np.concatenate([c, np.empty_like(c)]) for name, c in self.columns.items()}
+        row = self.n
+        for name, value in values:
+            self.columns[name][row] = value
+        self.n += 1
 
     def __len__(self) -> int:
-        return len(self.rows.get("t", []))
+        return self.n
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {name: np.array(values) for name, values in self.rows.items()}
+        """The records so far, one row per cycle (copies)."""
+        return {name: c[: self.n].copy() for name, c in self.columns.items()}
 
 
 def zmp(positions: np.ndarray, forces: np.ndarray, moments: np.ndarray) -> np.ndarray:
