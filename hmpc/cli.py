@@ -25,6 +25,7 @@ if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
 EXAMPLES = {
     "bench solvers": "hmpc bench solvers --json\n  hmpc bench solvers --problem cd --instances 2 --out runs/bench",
     "bench reference": "hmpc bench reference --json\n  hmpc bench reference choreography/part1.yaml --repeat 10",
+    "bench loop": "hmpc bench loop --json\n  hmpc bench loop --seconds 1",
     "bench mpc": "hmpc bench mpc --json\n  hmpc bench mpc --seconds 5 --out runs/bench",
     "codegen": "hmpc codegen --out build/c_tree --json\n  cd build/c_tree && make -j2 test",
     "dance": "hmpc dance --duration 5 --out runs/first\n"
@@ -345,6 +346,18 @@ def _bench_mpc(args: argparse.Namespace) -> tuple[dict, str]:
     return result, bench.mpc_text(result)
 
 
+def _bench_loop(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc import choreography
+    from hmpc.robot.model import Robot
+    from hmpc.study import bench
+
+    if not args.seconds > 0:
+        raise InputError(None, "--seconds must be a positive number of seconds")
+    robot = Robot.load(args.robot)
+    result = bench.bench_loop(robot, choreography.load(args.choreo, robot), seconds=args.seconds)
+    return result, bench.loop_text(result)
+
+
 def _bench_reference(args: argparse.Namespace) -> tuple[dict, str]:
     from hmpc import choreography
     from hmpc.robot.model import Robot
@@ -509,6 +522,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_choreo_args(p)
     p.add_argument("--seconds", type=float, default=None, metavar="S", help="seconds of the dance (default: all)")
     p.add_argument("--out", default="runs/bench", metavar="DIR", help="output folder (default runs/bench)")
+    p = command(bsub, "loop", "bench loop", _bench_loop,
+                "Time the 1 kHz control cycle (MuJoCo state, the native cycle, the log record, MuJoCo's substeps) "
+                "in closed loop over the first seconds of the dance, real WB-MPC solutions applied.")
+    _add_choreo_args(p)
+    p.add_argument("--seconds", type=float, default=2.0, metavar="S", help="seconds of the dance (default 2)")
     p = command(bsub, "reference", "bench reference", _bench_reference,
                 "Time sampling the reference motion of a choreography at 1 kHz (interpolation, leg IK and joint "
                 "rates, then the centroidal references), warm; median and max of --repeat runs.")

@@ -109,7 +109,7 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
                 loop0 = time.perf_counter()
                 bar.restart()
             cmd = driver.command(t, state)
-            _record(rec, t, state, cmd, ctrl, sim)
+            record_cycle(rec, t, state, cmd, ctrl, sim)
             sim.step(cmd.tau)
             why = sim.fall()
             if why:
@@ -148,7 +148,7 @@ def _write(out: Path, log: dict, summary: dict) -> dict[str, Path]:
     return {"summary": summary_path, "log": log_schema.write(out / log_schema.LOG_NAME, log)}
 
 
-def _record(rec: RunRecorder, t: float, state, cmd, ctrl: HybridController, sim: Simulation) -> None:
+def record_cycle(rec: RunRecorder, t: float, state, cmd, ctrl: HybridController, sim: Simulation) -> None:
     """One control cycle's raw record: the measured state and contacts, the command, the applied plans."""
     wrenches = sim.foot_wrenches()
     sol = ctrl.applied

@@ -616,3 +616,66 @@ def bench_reference(robot: Robot, choreo: Choreography, dt: float = 0.001, repea
     return {"samples": len(t), "duration_s": float(t[-1] - t[0]), "dt": dt, "repeat": repeat,
             "whole_body_ms": stats(whole), "centroidal_ms": stats(cen),
             "total_ms": stats([a + b for a, b in zip(whole, cen)]), "machine": machine_info()}
+
+
+# ---------------------------------------------------------------- the control loop
+
+LOOP_PARTS = ("mujoco_state", "cycle", "record", "mujoco_step")
+
+
+def bench_loop(robot: Robot, choreo: Choreography, seconds: float = 2.0) -> dict:
+    """Time the 1 kHz control cycle over the first `seconds` of the dance in closed loop (simulation mode, real
+    WB-MPC solutions applied; the solves themselves are not timed). Parts, per cycle [ms]: `mujoco_state`
+    (MuJoCo's qpos/qvel to a RobotState), `cycle` (the one native call: state conversion, feedback law and
+    inverse dynamics), `record` (the log row, with MuJoCo's contact wrenches) and `mujoco_step` (its 4
+    substeps). `cycle_ms`: their sum per cycle."""
+    from hmpc.loop.dance import record_cycle
+    from hmpc.loop.hybrid import HybridController
+    from hmpc.loop.run_log import RunRecorder
+    from hmpc.loop.sim import Simulation
+
+    if not seconds > 0:
+        raise ValueError("bench_loop: seconds must be positive")
+    ctrl = HybridController(ReferenceMotion(choreo, robot))
+    sim = Simulation(robot)
+    sim.reset(ctrl.initial_state())
+    n = int(round(min(seconds, choreo.times[-1] - choreo.times[0]) / sim.config.control_period))
+    rec = RunRecorder(n)
+    ms = np.zeros((n, len(LOOP_PARTS)))
+    clock = time.perf_counter
+    for i in range(n):
+        t = choreo.times[0] + sim.config.control_period * i
+        c0 = clock()
+        state = sim.state()
+        c1 = clock()
+        ctrl.update(t, state)  # the solves due now (not part of the cycle)
+        c2 = clock()
+        cmd = ctrl.command(t, state)
+        c3 = clock()
+        record_cycle(rec, t, state, cmd, ctrl, sim)
+        c4 = clock()
+        sim.step(cmd.tau)
+        c5 = clock()
+        ms[i] = 1e3 * np.array([c1 - c0, c3 - c2, c4 - c3, c5 - c4])
+        if sim.fall():
+            ms = ms[: i + 1]
+            break
+    total = ms.sum(1)
+    return {"seconds": len(ms) * sim.config.control_period, "cycles": len(ms),
+            "cycle_ms": {"mean": float(total.mean()), "median": float(np.median(total)), "max": float(total.max())},
+            "parts": {name: float(ms[:, j].mean()) for j, name in enumerate(LOOP_PARTS)},
+            "parts_median": {name: float(np.median(ms[:, j])) for j, name in enumerate(LOOP_PARTS)},
+            "parts_max": {name: float(ms[:, j].max()) for j, name in enumerate(LOOP_PARTS)},
+            "target_ms": 0.2, "machine": machine_info()}
+
+
+def loop_text(result: dict) -> str:
+    """The loop benchmark as a few lines."""
+    c = result["cycle_ms"]
+    lines = [f"control cycle over {result['seconds']:.3f} s ({result['cycles']} cycles): mean {c['mean']:.3f} ms, "
+             f"median {c['median']:.3f} ms, max {c['max']:.3f} ms (target {result['target_ms']} ms)"]
+    lines += [f"  {name:<12} mean {result['parts'][name]:.4f} ms  median {result['parts_median'][name]:.4f} ms  "
+              f"max {result['parts_max'][name]:.4f} ms" for name in LOOP_PARTS]
+    m = result["machine"]
+    lines.append(f"machine: {m['cpu']}, {m['usable_cores']} usable cores, load {m['load_average']}")
+    return "\n".join(lines)
