@@ -205,6 +205,7 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
     if not args.speed > 0:
         raise InputError(None, "--speed must be positive")
     profile = load_weight_profile(args.weights) if args.weights else None
+    scenario = _scenario(args)
     robot = Robot.load(args.robot)
     choreo = choreography.load(args.choreo, robot)
     options = HybridOptions.debug() if args.debug else HybridOptions()
@@ -212,7 +213,7 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
         options = with_weights(options, profile)
     out = output_folder(args.out)
     result = dance(robot, choreo, out, duration=args.duration, options=options, progress=not args.quiet,
-                   mode=args.mode, speed=args.speed)
+                   mode=args.mode, speed=args.speed, scenario=scenario)
     s = result.summary
     status = s["fall"] if s["fell"] else ("interrupted" if s["interrupted"] else "danced to the end")
     peak, zmp = s["L_peak"], s["zmp_in_support"]
@@ -234,6 +235,8 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
                  f"(deadline {s['deadline_ms']:.0f} ms), solve failures: {s['solve_failures']}")
     if "realtime" in s:
         lines.append(_pace_line(s["realtime"], round(s["sim_time"] * 1000)))
+    if s["perturbations"]:
+        lines.append(_robustness_line(s))
     lines.append(f"  wrote {result.summary_path} and {result.log_path}")
     s = dict(s, files=[str(result.summary_path), str(result.log_path)])
     if s["sim_time"] > 0:
@@ -241,6 +244,40 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
     else:
         lines.append("  no figures: the run stopped before its first control cycle")
     return s, "\n".join(lines)
+
+
+def _scenario(args: argparse.Namespace):
+    """The perturbations of `hmpc dance`: the --scenario file, with the simple options overriding its fields
+    (--push adding pushes)."""
+    from dataclasses import replace
+
+    from hmpc.loop.perturb import ModelError, Scenario, load_scenario, parse_push_option, parse_scenario
+
+    scenario = load_scenario(args.scenario) if args.scenario else Scenario()
+    kw = {}
+    for key, value in (("friction", args.friction), ("seed", args.seed)):
+        if value is not None:  # the file's checks, naming the option
+            kw[key] = getattr(parse_scenario({key: value}, f"--{key}"), key)
+    if args.push:
+        kw["pushes"] = scenario.pushes + tuple(parse_push_option(p) for p in args.push)
+    if args.mass_scale is not None:
+        me = parse_scenario({"model_error": {"mass_scale": args.mass_scale}}, "--mass-scale").model_error
+        kw["model_error"] = replace(scenario.model_error or ModelError(), mass_scale=me.mass_scale)
+    if args.extra_latency_ms is not None:
+        kw["latency"] = parse_scenario({"latency": {"extra_ms": args.extra_latency_ms,
+                                                    "jitter_ms": (scenario.latency.jitter_ms if scenario.latency
+                                                                  else 0.0)}}, "--extra-latency-ms").latency
+    return replace(scenario, **kw)
+
+
+def _robustness_line(s: dict) -> str:
+    """The robustness figures of a perturbed run, in one line."""
+    r = s["robustness"] or {}
+    rec = ", ".join("never" if x is None else f"{x:.2f} s" for x in r.get("recovery_s", []))
+    return (f"  perturbed ({', '.join(k for k in s['perturbations'] if k != 'seed')}): CoM peak deviation "
+            f"{number(r.get('com_peak_dev'), 3, ' m')}, ZMP margin min {number(r.get('zmp_margin_min'), 3, ' m')}"
+            + (f", recovery after each push: {rec}" if rec else "")
+            + (f", fell at {s['fall_time']:.3f} s" if s["fall_time"] is not None else ""))
 
 
 def _studies(args: argparse.Namespace, robot, out: Path, info: dict, lines: list[str]) -> None:
@@ -442,6 +479,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--weights", default=None, metavar="FILE",
                    help="YAML weight profile {cd: {name: value}, wb: {name: value}} overriding the MPCs' weights by "
                         "name (docs/weights.md); summary.json records the weights used")
+    g = p.add_argument_group("perturbations (docs/scenarios.md)")
+    g.add_argument("--scenario", default=None, metavar="FILE",
+                   help="YAML scenario file: pushes, model error, noise, latency, friction, torque scale, faults")
+    g.add_argument("--push", action="append", default=[], metavar="TIME:IMPULSE:DIRECTION",
+                   help="a push on the base link for 0.1 s: TIME s (or random), IMPULSE N s, DIRECTION deg from "
+                        "the world x axis (90: +y); repeatable, added to the scenario's")
+    g.add_argument("--mass-scale", type=float, default=None, metavar="X",
+                   help="the simulated robot's link masses x X (the MPCs keep the nominal model)")
+    g.add_argument("--extra-latency-ms", type=float, default=None, metavar="MS",
+                   help="every WB-MPC solve released MS ms later")
+    g.add_argument("--friction", type=float, default=None, metavar="MU", help="floor friction (default 1.0)")
+    g.add_argument("--seed", type=int, default=None, metavar="N", help="seed of the perturbations' draws (default 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip the figures and timing tables")
     _add_video_args(p)

@@ -48,7 +48,7 @@ def synthetic_log(n: int = 400, cd_starts: tuple[float, ...] = (0.0, 0.2), fligh
         "theta": theta, "base_vel": np.zeros((n, 3)), "base_omega": np.zeros((n, 3)), "dtheta": np.zeros((n, j)),
         "tau": np.zeros((n, j)), "saturated": np.zeros(n), "foot_force": np.tile([0.0, 0.0, 300.0], (n, 2, 1)),
         "foot_cop": feet.copy(), "wb_u": np.zeros((n, NU)), "wb_x": np.zeros((n, NX)),
-        "wb_r_bar": np.tile(np.eye(3), (n, 1, 1)), "cd_plan": np.zeros(n),
+        "wb_r_bar": np.tile(np.eye(3), (n, 1, 1)), "cd_plan": np.zeros(n), "push_force": np.zeros((n, 3)),
         "com": com, "L": wave, "L_hat": 0.5 * wave, "zmp": zmp, "contact": np.ones((n, 2), dtype=bool),
         "foot_pose_pos": feet, "foot_pose_rot": rot,
         "ref_com": com + 0.001, "ref_L": 1.1 * wave, "ref_L_hat": 0.4 * wave, "ref_theta": theta + 0.01,

@@ -22,6 +22,13 @@ signals. Given an `out` folder it also writes there:
   first run, the first solves); and com_rms_err_cd: the CoM's RMS distance from the CD-MPC's
   plan (com_rms_err, from the choreography's, includes the key frames' shifts by timing
   adaptation).
+
+Perturbed (a `hmpc.loop.perturb.Scenario`): pushes, model error, torque limits and friction act on the
+simulation, noise on what the controller measures (the log records the true, simulated state), latency and
+faults on the schedule. The summary always has `perturbations` (as applied: random push times drawn; {} for
+none), `robustness` (`hmpc.loop.perturb.robustness`) and `fall_time` [s] (None without a fall); the log's
+``push_force`` is the pushes' force per cycle and run_info lists them. Without a perturbation nothing is
+drawn or changed: the run is the unperturbed one bit for bit.
 """
 
 from __future__ import annotations
@@ -29,7 +36,7 @@ from __future__ import annotations
 import json
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -39,9 +46,10 @@ from hmpc.choreography.reference import ReferenceMotion
 from hmpc.loop import log_schema
 from hmpc.loop.hybrid import HybridController, HybridOptions
 from hmpc.loop.log_schema import Signals
+from hmpc.loop.perturb import Measurement, Scenario, SolveFaults, robustness
 from hmpc.loop.realtime import Pacer, RealtimeController
 from hmpc.loop.run_log import RunRecorder, SignalDeriver, derive_signals
-from hmpc.loop.sim import Simulation
+from hmpc.loop.sim import SimConfig, Simulation
 from hmpc.mpc.weights import effective_weights
 from hmpc.robot.meta import SIDES
 from hmpc.robot.model import Robot
@@ -72,20 +80,27 @@ class DanceResult:
 
 def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None = None,
           options: HybridOptions | None = None, progress: bool = True, mode: str = "sim",
-          speed: float = 1.0) -> DanceResult:
+          speed: float = 1.0, scenario: Scenario | None = None) -> DanceResult:
     """Dance `choreo` (a Choreography) for `duration` s (None: to its end) in `mode` ("sim" or
-    "realtime", the wall clock running at `speed` x simulation time), writing log.npz and
-    summary.json into `out` (None: nothing written); see the module docstring."""
+    "realtime", the wall clock running at `speed` x simulation time) under the perturbations of `scenario`
+    (None: none), writing log.npz and summary.json into `out` (None: nothing written); see the module
+    docstring."""
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; expected one of {MODES}")
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
+    t0 = choreo.times[0]
+    t_end = choreo.times[-1] if duration is None else min(t0 + duration, choreo.times[-1])
+    applied = (scenario or Scenario()).resolved(t0, t_end)
+    faults = SolveFaults(applied) if applied.faults is not None or applied.latency is not None else None
     reference = ReferenceMotion(choreo, robot)
-    ctrl = HybridController(reference, options, speed if mode == "realtime" else None)
-    sim = Simulation(robot)
+    ctrl = HybridController(reference, options, speed if mode == "realtime" else None, faults)
+    config = SimConfig() if applied.friction is None else SimConfig(friction=applied.friction)
+    sim = Simulation(robot, config, tuple(replace(p, time=p.time - t0) for p in applied.pushes),  # sim clock: 0 at t0
+                     applied.model_error, 1.0 if applied.torque_scale is None else applied.torque_scale)
+    measure = Measurement(applied)
     deriver = SignalDeriver(robot)  # compiled before the clock starts
-    t_end = choreo.times[-1] if duration is None else min(choreo.times[0] + duration, choreo.times[-1])
     sim.reset(ctrl.initial_state())
     n_cycles = int(round((t_end - choreo.times[0]) / sim.config.control_period))
     t_grid = choreo.times[0] + sim.config.control_period * np.arange(n_cycles)
@@ -93,6 +108,7 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
     driver = RealtimeController(ctrl) if mode == "realtime" else ctrl
     pacer = None
     rec, fell, reason, interrupted = RunRecorder(), False, "", False
+    push_force, fall_time = [], None
     wall0 = time.perf_counter()
     loop0 = None  # when start-up ended: the first cycle's update builds the solvers (a first run compiles them)
     bar = _Progress(n_cycles, enabled=progress)
@@ -104,16 +120,18 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
                 pacer = pacer or Pacer(t, speed)
                 pacer.wait(t)
             state = sim.state()
-            driver.update(t, state)
+            seen = measure(state)  # what the controller measures (the state itself without noise)
+            driver.update(t, seen)
             if loop0 is None:
                 loop0 = time.perf_counter()
                 bar.restart()
-            cmd = driver.command(t, state)
+            cmd = driver.command(t, seen)
             _record(rec, t, state, cmd, ctrl, sim)
             sim.step(cmd.tau)
+            push_force.append(sim.push_force)
             why = sim.fall()
             if why:
-                fell, reason = True, f"fell at t = {sim.time:.3f} s: {why}"
+                fell, reason, fall_time = True, f"fell at t = {sim.time:.3f} s: {why}", t0 + sim.time
                 break
             bar.update(i + 1)
     except KeyboardInterrupt:
@@ -128,17 +146,30 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
         startup, wall = loop_start - wall0, end - loop_start
         raw = rec.arrays()
         layout = ctrl.wb.layout
-        identity = log_schema.run_identity(robot, choreo, mode=mode, speed=speed, duration=duration)
+        as_applied = {} if applied.empty else applied.as_applied(robot.meta.base_link)
+        extra = {} if applied.empty else {"perturbations": as_applied}
+        identity = log_schema.run_identity(robot, choreo, mode=mode, speed=speed, duration=duration, **extra)
+        raw["push_force"] = _rows(push_force, len(raw.get("t", ())))
         arrays = (raw | derive_signals(raw, rec.plans, deriver, ctrl.cd, layout, table)
                   | log_schema.solve_columns(ctrl.records)
                   | log_schema.run_columns(choreo.times, robot.joint_names, ctrl.options, identity))
         summary = _summary(arrays, ctrl, robot, choreo, mode, fell, reason, interrupted, wall, startup)
+        soles = {side: robot.meta.feet[side].sole for side in SIDES}
+        summary |= {"fall_time": fall_time, "perturbations": as_applied,
+                    "robustness": robustness(arrays, soles, applied.pushes) if "com" in arrays else None}
         if pacer is not None:
             summary["realtime"] = {"speed": speed, "late_cycles": pacer.late_cycles, "max_lag_s": pacer.max_lag,
                                    "skipped_turns": driver.skipped_turns}
         log = log_schema.complete(arrays, {"j": robot.n_dof, "nu": layout.nu, "nx": layout.nx})
         paths = {} if out is None else _write(out, log, summary)
     return DanceResult(summary, log_schema.signals(log), log, paths)
+
+
+def _rows(forces: list[np.ndarray], n: int) -> np.ndarray:
+    """The pushes' force [N] (n, 3) of the n recorded cycles (a cycle interrupted before its step: zero)."""
+    out = np.zeros((n, 3))
+    out[:min(n, len(forces))] = forces[:n]
+    return out
 
 
 def _write(out: Path, log: dict, summary: dict) -> dict[str, Path]:

@@ -23,7 +23,7 @@ import numpy as np
 from hmpc.choreography.reference import ReferenceMotion
 from hmpc.loop.control import InverseDynamics, TorqueCommand, Wrench
 from hmpc.mpc.cd import CDMPCOptions, CDPlan, CentroidalMPC
-from hmpc.mpc.schedule import HybridSchedule, SolveRecord
+from hmpc.mpc.schedule import FaultSource, HybridSchedule, SolveRecord
 from hmpc.mpc.wb import WBMPCOptions, WBSolution, WholeBodyMPC
 from hmpc.robot.meta import SIDES
 from hmpc.robot.state import RobotState
@@ -46,9 +46,11 @@ class HybridOptions:
 class HybridController:
     """CD-MPC + staggered WB-MPC + inverse dynamics for one robot and one reference motion."""
 
-    def __init__(self, reference: ReferenceMotion, options: HybridOptions | None = None, speed: float | None = None):
+    def __init__(self, reference: ReferenceMotion, options: HybridOptions | None = None, speed: float | None = None,
+                 faults: FaultSource | None = None):
         """`speed`: None for simulation time (driven by `update`); x for solves on threads against the wall
-        clock, simulation time running at x times wall time (driven by `RealtimeController`)."""
+        clock, simulation time running at x times wall time (driven by `RealtimeController`). `faults`: injected
+        solve faults and extra latency (`hmpc.loop.perturb.SolveFaults`; None: none)."""
         self.options = opt = options or HybridOptions()
         self.reference = reference
         self.robot = reference.robot
@@ -57,7 +59,7 @@ class HybridController:
         self.inverse_dynamics = InverseDynamics(self.robot)
         reference.table()  # the reference grid every WB-MPC problem reads: built before any solve is timed
         self.key_times = reference.choreo.times
-        self.schedule = HybridSchedule(self.cd, opt.n_threads, opt.update_period, opt.delay, speed)
+        self.schedule = HybridSchedule(self.cd, opt.n_threads, opt.update_period, opt.delay, speed, faults)
 
     # ---- the schedule's state -----------------------------------------------------------
     @property

@@ -91,7 +91,9 @@ KEYS: tuple[Key, ...] = tuple(
           ("wb_u", ("nu",), "f4", "SI", "applied WB-MPC input u*(t): joint accelerations, sole forces and moments"),
           ("wb_x", ("nx",), "f8", "SI", "applied WB-MPC state x*(t) (its q relative to wb_r_bar)", False),
           ("wb_r_bar", (3, 3), "f8", "1", "base rotation R̄ the applied WB-MPC state's q is relative to", False),
-          ("cd_plan", (), "i4", "1", "index of the CD-MPC plan current in the cycle (0: the first solve)")) +
+          ("cd_plan", (), "i4", "1", "index of the CD-MPC plan current in the cycle (0: the first solve)"),
+          ("push_force", (3,), "f4", "N", "external force of the pushes (hmpc.loop.perturb), world, averaged over "
+                                          "the cycle: its impulse / 1 ms (zero without a push)")) +
     _keys(SIGNAL, N,
           ("com", (3,), "f4", "m", "measured CoM, world"),
           ("L", (3,), "f4", "kg m^2/s", "measured angular momentum about the CoM, world axes"),
@@ -127,7 +129,8 @@ KEYS: tuple[Key, ...] = tuple(
           ("joint_names", ("j",), "U", "", "the robot's joints, in the order of theta"),
           ("schema_version", (), "i8", "1", f"this table's version ({SCHEMA_VERSION})"),
           ("options", (), "U", "JSON", "effective HybridOptions (dataclasses.asdict), weights included"),
-          ("run_info", (), "U", "JSON", "robot, choreography (name, source, content digest), mode, hmpc version"))
+          ("run_info", (), "U", "JSON", "robot, choreography (name, source, content digest), mode, hmpc version, "
+                                        "perturbations as applied (hmpc.loop.perturb; absent without)"))
 )
 SPECS: dict[str, Key] = {k.name: k for k in KEYS}
 STORED = tuple(k.name for k in KEYS if k.stored)
@@ -368,6 +371,36 @@ def zmp_in_support(log: Mapping[str, np.ndarray], soles: Mapping[str, tuple]) ->
         return None
     hits = sum(inside(log["zmp"][k], support_polygon(log, k, soles)) for k in range(len(log["zmp"])))
     return hits / len(log["zmp"])
+
+
+def signed_distance(point: np.ndarray, hull: np.ndarray) -> float:
+    """Signed distance [m] of a ground point (2,) from the boundary of a counter-clockwise convex polygon
+    (m, 2), m >= 3: positive inside, negative outside (nan for a polygon of fewer corners: flight)."""
+    if len(hull) < 3 or not np.all(np.isfinite(point)):
+        return float("nan")
+    a, b = hull, np.roll(hull, -1, axis=0)
+    edge = b - a
+    length = np.linalg.norm(edge, axis=1)
+    rel = point - a
+    # distance to each edge's line, positive on its inner (left) side
+    line = (edge[:, 0] * rel[:, 1] - edge[:, 1] * rel[:, 0]) / length
+    if np.all(line >= 0.0):
+        return float(line.min())
+    s = np.clip(np.sum(rel * edge, axis=1) / length**2, 0.0, 1.0)
+    return -float(np.min(np.linalg.norm(rel - s[:, None] * edge, axis=1)))
+
+
+def zmp_margins(log: Mapping[str, np.ndarray], soles: Mapping[str, tuple]) -> np.ndarray:
+    """Per row, the measured ZMP's signed distance [m] from the support polygon's edge (`signed_distance`:
+    negative outside; nan in flight or without a ZMP)."""
+    return np.array([signed_distance(np.asarray(log["zmp"][k], dtype=float), support_polygon(log, k, soles))
+                     for k in range(len(log["zmp"]))])
+
+
+def push_windows(log: Mapping[str, np.ndarray]) -> list[dict]:
+    """The pushes of a run as applied (`run_info` "perturbations" "push": time [s], duration [s], force [N],
+    world, impulse [N s], direction [deg], body), [] for an unperturbed run."""
+    return list(read_json(log, "run_info").get("perturbations", {}).get("push", []))
 
 
 def key_table(keys: Iterable[Key] = KEYS) -> str:

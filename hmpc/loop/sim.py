@@ -4,6 +4,11 @@ Physics steps of 0.25 ms, a control cycle of 1 ms with the joint torques held
 between cycles (the paper's setting). The simulator knows nothing of controllers or
 solvers: it takes torques [N m] in hmpc joint order and gives back the full state
 (hmpc.robot.model.RobotState), the contact wrenches on the feet and a fall verdict.
+
+Perturbations (`hmpc.loop.perturb`): pushes as external forces on a body's CoM (MuJoCo ``xfrc_applied``)
+over the physics steps their window covers, a model error applied to the simulated links' masses, inertias
+and CoMs, and scaled torque limits. The floor's friction is `SimConfig.friction`. Without them the
+simulation is what it was, step for step.
 """
 
 from __future__ import annotations
@@ -13,6 +18,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from hmpc.errors import InputError
+from hmpc.loop.perturb import ModelError, Push
 from hmpc.robot.meta import SIDES
 from hmpc.robot.model import Robot
 from hmpc.robot.state import RobotState
@@ -37,9 +44,11 @@ class FootWrench:
 
 
 class Simulation:
-    """One robot on a floor at z = 0."""
+    """One robot on a floor at z = 0; optionally perturbed: `pushes` (their times in this simulation's clock,
+    s since `reset`), `model_error` of the simulated robot, torque limits scaled by `torque_scale`."""
 
-    def __init__(self, robot: Robot, config: SimConfig | None = None):
+    def __init__(self, robot: Robot, config: SimConfig | None = None, pushes: tuple[Push, ...] = (),
+                 model_error: ModelError | None = None, torque_scale: float = 1.0):
         self.robot = robot
         self.config = config = config or SimConfig()
         steps = config.control_period / config.timestep
@@ -65,7 +74,37 @@ class Simulation:
         self.qpos_index = np.array([m.jnt_qposadr[m.joint(n).id] for n in robot.joint_names])
         self.dof_index = np.array([m.jnt_dofadr[m.joint(n).id] for n in robot.joint_names])
         self.actuator_index = np.array([m.actuator(n).id for n in robot.joint_names])
-        self.torque_limit = robot.torque_limit.copy()
+        self.torque_limit = robot.torque_limit * torque_scale  # N m (x 1.0: exactly the limits)
+        if any(p.time is None for p in pushes):
+            raise ValueError("Simulation: a push needs its time (Scenario.resolved draws random ones)")
+        self.pushes = tuple(pushes)
+        self.push_bodies = [self._body(p.body or robot.meta.base_link, "push body") for p in self.pushes]
+        self.push_force = np.zeros(3)  # N, world: the pushes' force averaged over the last control cycle
+        if model_error is not None:
+            self._apply_model_error(model_error)
+
+    def _body(self, name: str, what: str) -> int:
+        """The id of the body `name` (an InputError naming `what` where the robot has none)."""
+        try:
+            return self.model.body(name).id
+        except KeyError:
+            raise InputError(None, f"{what} {name!r}: not a link of {self.robot.name}") from None
+
+    def _apply_model_error(self, error: ModelError) -> None:
+        """Scale every link's mass and inertia and move its CoM (world axes at the nominal posture; a link of
+        `error.links`: its own scale and an offset in its frame), then recompute MuJoCo's derived constants."""
+        m = self.model
+        self.reset(self.robot.nominal_state())
+        overrides = {self._body(name, "model_error link"): e for name, e in error.links.items()}
+        offset = np.asarray(error.com_offset, dtype=float)
+        for b in range(1, m.nbody):
+            link = overrides.get(b)
+            scale = error.mass_scale if link is None else link.mass_scale
+            shift = self.data.xmat[b].reshape(3, 3).T @ offset if link is None else np.asarray(link.com_offset)
+            m.body_mass[b] *= scale
+            m.body_inertia[b] *= scale
+            m.body_ipos[b] += shift
+        mujoco.mj_setConst(m, self.data)
 
     @property
     def time(self) -> float:
@@ -81,7 +120,22 @@ class Simulation:
     def step(self, torque: np.ndarray) -> None:
         """Advance one control cycle with `torque` [N m] (hmpc order), clipped to the limits."""
         self.data.ctrl[self.actuator_index] = np.clip(torque, -self.torque_limit, self.torque_limit)
-        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        t, period = self.time, self.config.control_period
+        if not any(p.time < t + period and t < p.time + p.duration for p in self.pushes):
+            self.push_force = np.zeros(3)
+            mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+            return
+        impulse = np.zeros(3)
+        for _ in range(self.substeps):  # a push starts and ends on physics steps
+            xfrc = self.data.xfrc_applied
+            xfrc[:] = 0.0
+            for p, body in zip(self.pushes, self.push_bodies):
+                if p.active(self.time):
+                    xfrc[body, :3] += p.force
+                    impulse += p.force * self.config.timestep
+            mujoco.mj_step(self.model, self.data)
+        self.data.xfrc_applied[:] = 0.0
+        self.push_force = impulse / period
 
     def state(self) -> RobotState:
         """The full robot state, as the controller's feedback."""

@@ -12,6 +12,10 @@ and reads no clock: a driver tells it what time it is and what finished.
 * Release: a finished solve is applied if it started later than the applied one (the newest by
   start time wins); a failed one keeps the previous. In simulation time (`speed` None) a solve is
   released `delay` after its start; on the wall clock (`speed` x) as soon as it is reported.
+* Perturbations (`faults`, None: none; `hmpc.loop.perturb.SolveFaults` is one): a WB-MPC solve after the
+  start-up one may be made to fail (recorded as failed, never applied) or to arrive late (released a second
+  `delay` later, a deadline miss), every one released an extra delay later; a CD-MPC solve after the first
+  may fail (recorded as failed, its plan discarded: the previous one stays the latest).
 * Bookkeeping: a `SolveRecord` per solve (in the order reported), failures, skipped turns, and
   deadline misses: a solve that took longer than `delay` of simulation time (its measured time
   in simulation time, x `speed` on the wall clock; none in the zero-latency simulation mode,
@@ -58,6 +62,22 @@ class WBResult(Protocol):
     ok: bool
 
 
+class FaultSource(Protocol):
+    """The injected faults and latency of a perturbed run (`hmpc.loop.perturb.SolveFaults`)."""
+
+    def wb(self) -> str:
+        """The fate of the next WB-MPC solve: "ok", "fail" or "late"."""
+        ...
+
+    def extra_delay(self) -> float:
+        """The extra release delay [s] of the next WB-MPC solve."""
+        ...
+
+    def cd_fails(self, start: float) -> bool:
+        """Whether the CD-MPC solve started at `start` [s] fails."""
+        ...
+
+
 @dataclass
 class SolveRecord:
     """One MPC solve: when it started [s, simulation time], how long it took [ms], how it went."""
@@ -84,6 +104,7 @@ class _Pending:
     release: float  # s, simulation time from which it may be applied
     start: float
     solution: WBResult
+    ok: bool = True  # False: failed (by the solver or injected), never applied
 
 
 @dataclass(eq=False)
@@ -97,6 +118,7 @@ class HybridSchedule:
     update_period: float = 0.004  # s between WB-MPC starts
     delay: float = 0.020  # s from a start to its release (simulation time) or its deadline (wall clock)
     speed: float | None = None
+    faults: FaultSource | None = None  # injected faults and latency (None: none)
     plan: CDResult | None = field(default=None, init=False)  # the latest CD-MPC plan
     applied: WBResult | None = field(default=None, init=False)  # the WB-MPC solution in force
     records: list[SolveRecord] = field(default_factory=list, init=False)
@@ -131,9 +153,12 @@ class HybridSchedule:
         return None
 
     def cd_finished(self, start: float, plan: CDResult) -> None:
-        """A CD-MPC solve started at `start` [s] finished with `plan`, from now on the latest."""
-        self.records.append(SolveRecord("cd", start, plan.solve_ms, plan.iterations, plan.converged))
-        self.plan = plan
+        """A CD-MPC solve started at `start` [s] finished with `plan`, from now on the latest (unless an
+        injected fault fails it: the previous plan stays; never the first)."""
+        failed = self.faults is not None and self.plan is not None and self.faults.cd_fails(start)
+        self.records.append(SolveRecord("cd", start, plan.solve_ms, plan.iterations, plan.converged and not failed))
+        if not failed:
+            self.plan = plan
 
     # ---- WB-MPC ---------------------------------------------------------------------------
     def wb_starts(self, t: float) -> list[WBStart]:
@@ -152,17 +177,20 @@ class HybridSchedule:
     def wb_finished(self, job: WBStart, solution: WBResult) -> None:
         """The solve `job` finished with `solution`: recorded, counted, and released (at once if it is the
         start-up solve, which must succeed: there is nothing to keep instead)."""
-        self.records.append(SolveRecord("wb", job.start, solution.solve_ms, solution.iterations, solution.ok,
-                                        job.thread))
-        self.failures += not solution.ok
-        self.deadline_misses += self._late(solution.solve_ms)
+        fate = "ok" if self.faults is None or job.first else self.faults.wb()
+        ok = solution.ok and fate != "fail"
+        self.records.append(SolveRecord("wb", job.start, solution.solve_ms, solution.iterations, ok, job.thread))
+        self.failures += not ok
+        self.deadline_misses += self._late(solution.solve_ms) or fate == "late"
         if job.first:
             if not solution.ok:
                 raise RuntimeError("the first WB-MPC solve failed")
             self.applied, self._applied_start = solution, job.start
         else:
             release = job.start + self.delay if self.speed is None else job.start
-            self._pending.append(_Pending(release, job.start, solution))
+            if self.faults is not None:
+                release += self.faults.extra_delay() + (self.delay if fate == "late" else 0.0)
+            self._pending.append(_Pending(release, job.start, solution, ok))
 
     def wb_skipped(self, job: WBStart) -> None:
         """`job`'s thread was still busy: its turn is lost, a deadline miss."""
@@ -174,7 +202,7 @@ class HybridSchedule:
         due = [p for p in self._pending if p.release <= t + SLACK]
         self._pending = [p for p in self._pending if p.release > t + SLACK]
         for p in sorted(due, key=lambda p: p.start):
-            if p.solution.ok and (self.applied is None or p.start >= self._applied_start):
+            if p.ok and (self.applied is None or p.start >= self._applied_start):
                 self.applied, self._applied_start = p.solution, p.start
 
     def _late(self, solve_ms: float) -> bool:
