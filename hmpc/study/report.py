@@ -192,6 +192,33 @@ def _key_lines(ax: Axes, log: Mapping[str, np.ndarray]) -> None:
             ax.axvline(tk, color="0.6", lw=0.5, alpha=0.4, zorder=0)
 
 
+PUSH_COLOR = "tab:red"
+
+
+def _push_marks(ax: Axes, log: Mapping[str, np.ndarray], signal: str, column: int | None) -> None:
+    """Each push of the run (`log_schema.push_windows`) on a plot of the measured `signal`: over time
+    (`column` the axis: x 0, y 1), a line at its start and an arrow along its force's component there; on the
+    ground plane (`column` None), an arrow from the signal's point at its start along the force."""
+    t = log["t"]
+    for p in log_schema.push_windows(log):
+        if not len(t) or not t[0] <= p["time"] <= t[-1]:
+            continue
+        k = int(np.searchsorted(t, p["time"]))
+        point = np.asarray(log[signal][min(k, len(t) - 1)], dtype=float)
+        unit = np.asarray(p["force"][:2], dtype=float) / max(np.linalg.norm(p["force"][:2]), 1e-12)
+        label = f"push {p['impulse']:g} N s, {p['direction']:g} deg"
+        if column is None:
+            start, tip = point[:2], point[:2] + 0.1 * unit  # 10 cm long on the ground
+        else:
+            ax.axvline(p["time"], color=PUSH_COLOR, lw=0.8, ls="--", zorder=1)
+            span = np.diff(ax.get_ylim())[0]
+            start, tip = (p["time"], point[column]), (p["time"], point[column] + 0.25 * span * unit[column])
+        ax.plot(*start, "o", color=PUSH_COLOR, ms=4, zorder=4)
+        ax.annotate("", xy=tip, xytext=start, zorder=4, arrowprops={"arrowstyle": "-|>", "color": PUSH_COLOR,
+                                                                    "lw": 1.2, "shrinkA": 0, "shrinkB": 0})
+        ax.text(*tip, f" {label}", fontsize=7, color=PUSH_COLOR, zorder=4)
+
+
 def _time_axes(fig: Figure, rows: int, cols: int) -> np.ndarray:
     axes = fig.subplots(rows, cols, sharex=True, squeeze=False)
     for ax in axes[-1]:
@@ -211,6 +238,7 @@ def _footsteps_figure(log: Mapping[str, np.ndarray], soles: Mapping[str, tuple])
         ax.add_patch(Polygon(corners, closed=True, fc=to_rgba(FOOT_COLORS[side], 0.12), ec=FOOT_COLORS[side], lw=0.8))
     _plot_sources(ax, log, "com", _ground_path)
     _plot_sources(ax, log, "zmp", _ground_path, ls=":")
+    _push_marks(ax, log, "com", None)
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale_view()
     ax.set(xlabel="x [m] (world)", ylabel="y [m] (world)", title="Footsteps (reference stance phases), CoM and ZMP")
@@ -230,6 +258,7 @@ def _com_zmp_figure(log: Mapping[str, np.ndarray]) -> Figure:
             ax = axes[row, col]
             _plot_sources(ax, log, signal, _over_time(log, row))
             _key_lines(ax, log)
+            _push_marks(ax, log, signal, row)
             ax.set(ylabel=f"{name} {axis} [m]", title=f"{name} {axis} (world)")
     axes[0, 1].legend(fontsize=8)
     return fig

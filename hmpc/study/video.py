@@ -64,6 +64,7 @@ _SIDE_RGB = {"left": np.array([0.15, 0.40, 0.95]), "right": np.array([0.95, 0.25
 _FLOOR_RGB = np.array([0.62, 0.64, 0.68])
 _GRID_RGBA = (0.42, 0.44, 0.48, 1.0)
 _COM_RGBA = (0.9, 0.15, 0.85, 1.0)  # magenta: the feet and hands of humanoid32 are orange
+_PUSH_RGBA = (0.9, 0.1, 0.1, 1.0)  # a push's arrow
 _SOLE_MARGIN = 0.015  # m, footstep rectangles are this much larger than the sole, to show around the foot
 _HEADLESS = ("egl", "osmesa")
 _DISABLED = ("disable", "disabled", "off", "false", "0")
@@ -145,8 +146,11 @@ class _Decorations:
         self.log = log
         self.steps = log_schema.footsteps(log)
         self.soles = {side: robot.meta.feet[side].sole for side in SIDES}
+        self.pushes = log_schema.push_windows(log)
 
-    def draw(self, scene: mujoco.MjvScene, i: int) -> None:
+    def draw(self, scene: mujoco.MjvScene, i: int, sim: Simulation | None = None) -> None:
+        """Row i's decorations; `sim` (set to the row's state) places a push's arrow on its body (without: on
+        the base)."""
         log, t = self.log, float(self.log["t"][i])
         com, ref = log["com"][i], log["ref_com"][i]
         self._grid(scene, com)
@@ -159,6 +163,19 @@ class _Decorations:
         _disk(scene, com, 0.03, 0.004, _COM_RGBA)
         if np.all(np.isfinite(log["zmp"][i])):
             _disk(scene, log["zmp"][i], 0.022, 0.006, (0.1, 0.8, 0.2, 1.0))
+        for push in self.pushes:
+            if push["time"] - 1e-9 <= t < push["time"] + push["duration"]:
+                self._push(scene, push, log["base_pos"][i] if sim is None else sim.data.xipos[sim.model.body(
+                    push["body"]).id])
+
+    @staticmethod
+    def _push(scene: mujoco.MjvScene, push: dict, at: np.ndarray, length: float = 0.4) -> None:
+        """A red arrow ending at the pushed body's CoM `at` [m], along the push's force."""
+        force = np.asarray(push["force"], dtype=float)
+        tail = np.asarray(at, dtype=float) - length * force / max(np.linalg.norm(force), 1e-12)
+        geom = _add_geom(scene, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), _PUSH_RGBA)
+        if geom is not None:
+            mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, 0.02, tail, np.asarray(at, dtype=float))
 
     def _footstep(self, scene: mujoco.MjvScene, step: Footstep, t: float) -> None:
         x0, x1, y0, y1 = self.soles[step.side]
@@ -343,7 +360,7 @@ def _render_row(renderer: mujoco.Renderer, sim: Simulation, deco: _Decorations, 
     cam.lookat[:] = log["com"][i]
     cam.lookat[2] += lift
     renderer.update_scene(sim.data, camera=cam)
-    deco.draw(renderer.scene, i)
+    deco.draw(renderer.scene, i, sim)
     return renderer.render()
 
 
