@@ -3,17 +3,26 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
+from pathlib import Path
 
 import numpy as np
 import pytest
-from cli import assert_bad_input, hmpc
+from cli import Result, assert_bad_input, hmpc, hmpc_process, hmpc_signalled
 
 FIGURES = ("footsteps.png", "com_zmp.png", "angular_momentum.png", "joint_tracking.png", "solve_times.png")
 
 
-def test_dance_writes_log_summary_figures_and_tables_then_plot_redraws_them(tmp_path):
-    run = tmp_path / "run"
-    res = hmpc("dance", "part1", "--duration", "0.08", "--out", run, "--json", "--quiet")
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory) -> tuple[Path, Result]:
+    """`hmpc dance part1 --duration 0.08 --json --quiet` (80 control cycles, figures drawn): its folder and result."""
+    run = tmp_path_factory.mktemp("cli_dance") / "run"
+    return run, hmpc("dance", "part1", "--duration", "0.08", "--out", run, "--json", "--quiet")
+
+
+def test_dance_writes_log_summary_figures_and_tables(short_run):
+    run, res = short_run
     assert res.code == 0, res.stderr
     info = res.json
     assert not info["fell"] and info["sim_time"] > 0.079
@@ -25,11 +34,18 @@ def test_dance_writes_log_summary_figures_and_tables_then_plot_redraws_them(tmp_
     assert int(wb[rows[0].split(",").index("solves")]) == summary["n_wb_solves"]
     log = np.load(run / "log.npz")
     assert len(log["t"]) == 80 and log["com"].shape == (80, 3)
+    names = ("summary.json", "log.npz", "timing.md", "timing.csv", *FIGURES)
+    assert {str(run / n) for n in names} <= set(info["files"]) and all(Path(f).is_file() for f in info["files"])
+
+
+def test_plot_redraws_the_figures_from_the_log(short_run):
+    run, _ = short_run
     for name in FIGURES:
         (run / name).unlink()
     res = hmpc("plot", run, "--json")
     assert res.code == 0, res.stderr
     assert all((run / name).is_file() for name in FIGURES)
+    assert set(map(str, (run / n for n in FIGURES))) <= set(res.json["files"])
 
 
 def test_plot_without_a_log_is_bad_input(tmp_path):
@@ -38,12 +54,11 @@ def test_plot_without_a_log_is_bad_input(tmp_path):
     assert_bad_input(hmpc("plot", tmp_path), "log.npz")
 
 
-def test_watch_without_a_display_is_bad_input(tmp_path, monkeypatch):
-    for name in ("DISPLAY", "WAYLAND_DISPLAY"):
-        monkeypatch.delenv(name, raising=False)
-    run = tmp_path / "run"
-    assert hmpc("dance", "part1", "--duration", "0.02", "--out", run, "--quiet", "--no-figures").code == 0
-    assert_bad_input(hmpc("plot", run, "--watch"), "display")
+def test_watch_without_a_display_is_bad_input(short_run):
+    """A process started without DISPLAY or WAYLAND_DISPLAY (its environment is the subject: a subprocess)."""
+    run, _ = short_run
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    assert_bad_input(hmpc_process("plot", run, "--watch", env=env), "display")
 
 
 def test_dance_reports_deadlines_and_how_a_realtime_run_kept_pace(tmp_path):
@@ -69,6 +84,21 @@ def test_ctrl_c_during_start_up_exits_130_with_an_empty_summary(tmp_path, monkey
     assert "interrupted" in out and "no figures: the run stopped before its first control cycle" in out
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["interrupted"] and summary["sim_time"] == 0.0 and summary["rtf"] is None
+
+
+@pytest.mark.skip(reason="known bug: a SIGINT that lands inside a CasADi call (DM to numpy) is lost or becomes a "
+                         "SystemError (exit 1), in about 1 run in 4; remove this mark with the fix")
+def test_ctrl_c_mid_dance_exits_130_keeps_the_log_and_prints_no_traceback(tmp_path):
+    """A real SIGINT to `python -m hmpc dance` once it dances (its first progress line): exit 130, the summary and
+    log of the cycles so far written, the summary printed, no traceback."""
+    run = tmp_path / "run"
+    res = hmpc_signalled(signal.SIGINT, "dancing [", "dance", "part1", "--duration", "5", "--out", run,
+                         "--no-figures")
+    assert res.code == 130, res
+    assert "Traceback" not in res.stderr and "interrupted" in res.stdout
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["interrupted"] and not summary["fell"] and 0.0 < summary["sim_time"] < 5.0
+    assert len(np.load(run / "log.npz")["t"]) == round(1000 * summary["sim_time"])
 
 
 @pytest.mark.parametrize("command", [("dance", "--duration", "0.01"), ("bench", "mpc", "--seconds", "0.1"),

@@ -26,6 +26,15 @@ def test_ci_runs_the_readme_test_command():
     assert commands[1] in ci_lines
 
 
+def test_ci_comments_name_tests_that_exist():
+    """.ci/run's comments point at the test that keeps it in step: that file and test exist."""
+    named = re.findall(r"(tests/\w+\.py)(?:::(\w+))?", (REPO / ".ci" / "run").read_text())
+    assert named
+    for path, test in named:
+        assert (REPO / path).is_file(), path
+        assert not test or f"\ndef {test}(" in (REPO / path).read_text(), (path, test)
+
+
 def test_ruff_clean():
     ruff = shutil.which("ruff", path=str(Path(sys.executable).parent)) or shutil.which("ruff")
     if ruff is None:
