@@ -71,16 +71,14 @@ def hmpc(*args: object, cwd: str | os.PathLike | None = None) -> Result:
 def hmpc_process(*args: object, timeout: float = 600.0, cwd: str | os.PathLike | None = None,
                  env: dict[str, str] | None = None) -> Result:
     """`python -m hmpc ARGS` in a subprocess (this interpreter), with `env` as its whole environment if given."""
-    proc = subprocess.run([sys.executable, "-m", "hmpc", *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, cwd=cwd, env=env)
+    proc = subprocess.run(_command(args), capture_output=True, text=True, timeout=timeout, cwd=cwd, env=env)
     return Result(proc.returncode, proc.stdout, proc.stderr)
 
 
 def hmpc_signalled(sig: int, after: str, *args: object, timeout: float = 600.0) -> Result:
     """`python -m hmpc ARGS` in a subprocess, sent signal `sig` once a line of its stderr contains `after`; killed
     after `timeout` seconds."""
-    with subprocess.Popen([sys.executable, "-m", "hmpc", *map(str, args)], stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True) as proc:
+    with subprocess.Popen(_command(args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
         watchdog = threading.Timer(timeout, proc.kill)
         watchdog.start()
         try:
@@ -105,6 +103,10 @@ def assert_bad_input(result: Result, *fragments: str) -> None:
     assert "Traceback" not in result.stderr
     for fragment in fragments:
         assert fragment in lines[0], (fragment, lines[0])
+
+
+def _command(args: tuple) -> list[str]:
+    return [sys.executable, "-m", "hmpc", *map(str, args)]
 
 
 def _exit_code(exc: SystemExit) -> int:
