@@ -1,9 +1,11 @@
 """Stopping on a signal (Ctrl-C, SIGTERM) at a safe point.
 
 A signal handler that raises KeyboardInterrupt can fire anywhere, including inside a CasADi call,
-whose argument conversion swallows Python exceptions: the interrupt is then lost. So the handler
-also records the request, and long loops (the dance) poll `raise_if_requested` once a cycle, where
-an interrupt stops them cleanly and they keep what they logged."""
+whose argument conversion then loses the exception or turns it into a SystemError. So a long loop
+(the dance) declares itself with `polling()`: while it runs, a signal only records the request, and
+the loop calls `raise_if_requested` once a cycle, where an interrupt stops it cleanly and it keeps
+what it logged. Outside such a loop a signal raises KeyboardInterrupt at once, as Python's own
+handler does."""
 
 from __future__ import annotations
 
@@ -13,7 +15,8 @@ import threading
 from collections.abc import Iterator
 
 _requested = threading.Event()
-_last_signal: list[int] = [signal.SIGINT]  # the signal of the latest request (Ctrl-C when none came)
+_polling = [0]  # how many polling loops are running
+_last_signal = [int(signal.SIGINT)]  # the signal of the latest request (Ctrl-C when none came)
 
 
 def raise_if_requested() -> None:
@@ -26,29 +29,37 @@ def raise_if_requested() -> None:
 def exit_code() -> int:
     """The shell's exit code of a command stopped by the latest signal: 128 + its number (130 for Ctrl-C,
     143 for SIGTERM)."""
-    return 128 + int(_last_signal[0])
+    return 128 + _last_signal[0]
 
 
-def taken() -> None:
-    """The caller has handled an interrupt: forget a request it raised."""
-    _requested.clear()
+@contextlib.contextmanager
+def polling() -> Iterator[None]:
+    """While inside, a signal only requests a stop: the caller polls `raise_if_requested` at safe points."""
+    _polling[0] += 1
+    try:
+        yield
+    finally:
+        _polling[0] -= 1
 
 
 @contextlib.contextmanager
 def on_signals(*signums: int) -> Iterator[None]:
-    """While inside: each of `signums` (default SIGINT and SIGTERM) requests a stop and raises
-    KeyboardInterrupt. Main thread only (elsewhere a no-op); the previous handlers come back after."""
+    """While inside: each of `signums` (default SIGINT and SIGTERM) requests a stop, and raises
+    KeyboardInterrupt unless a polling loop runs. Main thread only (elsewhere a no-op); the previous
+    handlers come back after."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def request(signum, frame):
-        _last_signal[0] = signum
+        _last_signal[0] = int(signum)
         _requested.set()
-        raise KeyboardInterrupt
+        if not _polling[0]:
+            raise KeyboardInterrupt
 
     signums = signums or (signal.SIGINT, signal.SIGTERM)
-    _last_signal[0] = signal.SIGINT
+    _last_signal[0] = int(signal.SIGINT)
+    _requested.clear()
     previous = {s: signal.signal(s, request) for s in signums}
     try:
         yield

@@ -113,30 +113,30 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
     loop0 = None  # when start-up ended: the first cycle's update builds the solvers (a first run compiles them)
     bar = _Progress(n_cycles, enabled=progress)
     try:
-        for i in range(n_cycles):
-            stop.raise_if_requested()  # a signal caught where it could not raise (inside a CasADi call)
-            t = float(t_grid[i])
-            if mode == "realtime" and ctrl.applied is not None:
-                pacer = pacer or Pacer(t, speed)
-                pacer.wait(t)
-            state = sim.state()
-            seen = measure(state)  # what the controller measures (the state itself without noise)
-            driver.update(t, seen)
-            if loop0 is None:
-                loop0 = time.perf_counter()
-                bar.restart()
-            cmd = driver.command(t, seen)
-            record_cycle(rec, t, state, cmd, ctrl, sim)
-            sim.step(cmd.tau)
-            push_force.append(sim.push_force)
-            why = sim.fall()
-            if why:
-                fell, reason, fall_time = True, f"fell at t = {sim.time:.3f} s: {why}", t0 + sim.time
-                break
-            bar.update(i + 1)
+        with stop.polling():  # a signal stops the loop at the start of a cycle
+            for i in range(n_cycles):
+                stop.raise_if_requested()  # Ctrl-C or SIGTERM during the last cycle
+                t = float(t_grid[i])
+                if mode == "realtime" and ctrl.applied is not None:
+                    pacer = pacer or Pacer(t, speed)
+                    pacer.wait(t)
+                state = sim.state()
+                seen = measure(state)  # what the controller measures (the state itself without noise)
+                driver.update(t, seen)
+                if loop0 is None:
+                    loop0 = time.perf_counter()
+                    bar.restart()
+                cmd = driver.command(t, seen)
+                record_cycle(rec, t, state, cmd, ctrl, sim)
+                sim.step(cmd.tau)
+                push_force.append(sim.push_force)
+                why = sim.fall()
+                if why:
+                    fell, reason, fall_time = True, f"fell at t = {sim.time:.3f} s: {why}", t0 + sim.time
+                    break
+                bar.update(i + 1)
     except KeyboardInterrupt:
         interrupted = True
-        stop.taken()
     finally:
         if driver is not ctrl:
             driver.close()
@@ -168,7 +168,9 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
 def _rows(forces: list[np.ndarray], n: int) -> np.ndarray:
     """The pushes' force [N] (n, 3) of the n recorded cycles (a cycle interrupted before its step: zero)."""
     out = np.zeros((n, 3))
-    out[:min(n, len(forces))] = forces[:n]
+    k = min(n, len(forces))
+    if k:
+        out[:k] = np.asarray(forces[:k])
     return out
 
 
