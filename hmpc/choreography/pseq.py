@@ -44,6 +44,7 @@ import pinocchio as pin
 from hmpc.choreography.files import FileReader, read_yaml, short_repr
 from hmpc.choreography.model import Choreography, upper_body_joints
 from hmpc.errors import InputError
+from hmpc.robot.frames import frame_id
 from hmpc.robot.meta import SIDES
 from hmpc.rotations import matrix_to_quat, quat_to_matrix, slerp
 
@@ -318,7 +319,7 @@ class _PseqReader(FileReader):
         out = {}
         for side in SIDES:
             foot = self.robot.meta.feet[side]
-            sole, link = pm.frames[pm.getFrameId(foot.frame)], pm.frames[pm.getFrameId(foot.link)]
+            sole, link = pm.frames[frame_id(pm, foot.frame, None)], pm.frames[frame_id(pm, foot.link)]
             if sole.parentJoint != link.parentJoint:
                 raise InputError(self.robot.meta.path, f"{side} sole frame is not on the foot link {foot.link}")
             out[side] = link.placement.inverse() * sole.placement

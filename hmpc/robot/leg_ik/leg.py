@@ -12,6 +12,7 @@ import numpy as np
 import pinocchio as pin
 
 from hmpc.errors import InputError
+from hmpc.robot.frames import frame_id, unique_body_names
 from hmpc.robot.leg_ik.algebra import ARRAYS, Mat, Vec
 from hmpc.robot.leg_ik.chain import Chain
 from hmpc.robot.leg_ik.closed_form import ClosedForm, analyse
@@ -33,17 +34,18 @@ class Leg:
         self.names = list(meta.legs[side])
         self.index = np.array([robot.index[n] for n in self.names])
         ids = [pm.getJointId(n) for n in self.names]
-        base_frame = pm.frames[_frame_id(pm, meta.base_link, pin.FrameType.BODY)]
-        sole_frame = pm.frames[_frame_id(pm, meta.feet[side].frame, None)]
+        base_frame = pm.frames[frame_id(pm, meta.base_link)]
+        sole_frame = pm.frames[frame_id(pm, meta.feet[side].frame, None)]
         chain_ok = len(ids) == 6 and [pm.parents[j] for j in ids] == [base_frame.parentJoint] + ids[:-1]
         if not chain_ok or sole_frame.parentJoint != ids[-1]:
             raise InputError(meta.path, f"the {side} leg is not a chain of 6 joints from the base link "
                                         f"{meta.base_link!r} to the sole frame {meta.feet[side].frame!r}")
         lock = [j for j in range(2, pm.njoints) if j not in ids]
-        self.model = pin.buildReducedModel(pm, lock, pin.neutral(pm))
+        # pinocchio's reduction fails on a body frame named like a joint (issue #2313): rename those first
+        self.model = pin.buildReducedModel(unique_body_names(pm, meta.base_link), lock, pin.neutral(pm))
         self.data = self.model.createData()
         self.sole_id = self.model.getFrameId(meta.feet[side].frame)
-        base_reduced = self.model.frames[_frame_id(self.model, meta.base_link, pin.FrameType.BODY)]
+        base_reduced = self.model.frames[frame_id(self.model, meta.base_link)]
         if base_reduced.parentJoint != 1 or list(self.model.parents)[2:] != list(range(1, 7)):
             raise InputError(meta.path, f"the {side} leg does not hang from the base link {meta.base_link!r}")
         self.base_in_root = base_reduced.placement  # base link in the leg's parent (root) frame P
@@ -143,15 +145,6 @@ class Leg:
     def hip_ankle_distance(self, parent: pin.SE3, target: pin.SE3) -> float:
         cf = self.closed
         return float(np.linalg.norm(parent.act(np.array(cf.hip_p)) - target.act(np.array(cf.ankle_f))))
-
-
-def _frame_id(model: pin.Model, name: str, kind) -> int:
-    """A frame by name, preferring the given type (a body frame rather than its joint's)."""
-    if kind is not None and model.existFrame(name, kind):
-        return model.getFrameId(name, kind)
-    if not model.existFrame(name):
-        raise InputError(None, f"no frame {name!r} in the pinocchio model")
-    return model.getFrameId(name)
 
 
 def _se3_error(achieved: pin.SE3, target: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
