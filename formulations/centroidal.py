@@ -330,7 +330,7 @@ def _input_bounds(contact: tuple[bool, bool], min_duration: float) -> tuple[np.n
 
 def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float] | None = None,
                   scales: Scales | None = None, gravity: Sequence[float] = GRAVITY,
-                  min_duration: float = 0.02) -> CDMPCModels:
+                  min_duration: float = 0.02, length: float = 0.9) -> CDMPCModels:
     """The CD-MPC stage and terminal models of paper §IV-B.
 
     State x (25): p [m], v [m/s], L [kg m²/s] (about the CoM), t [s] (start of the interval),
@@ -340,7 +340,8 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     Stage parameters (2 + 12 n_substeps): contact flags and the I_j / L̂_j samples (`stage_parameters`).
     Output y = [x / x_scale, u / u_scale] weighted by `weights`: every key of TABLE_1B_WEIGHTS and no other
     (`formulations.common.complete_weights`; default the table itself, the paper's values);
-    scales default to `Scales(mass)` (l = 0.9 m). The stage model of contact mode c bounds the inputs
+    scales default to `Scales(mass, length)` (l [m]: the robot's, `Robot.cd_length_scale`; 0.9 m by default,
+    humanoid32's). The stage model of contact mode c bounds the inputs
     (`_input_bounds`); the masking in `cd_mpc_dynamics` makes contact consistency exact without them.
 
     Foot orientation is roll-pitch-yaw, not a rotation vector: the yaw of a footstep is then one
@@ -350,7 +351,7 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     ~π needs references re-centred (a chart per stage). The I_j, L̂_j samples are per sub-step: when
     the optimizer changes τ they are stretched with the interval.
     """
-    scales = scales or Scales(mass, gravity=float(np.linalg.norm(gravity)))
+    scales = scales or Scales(mass, length=length, gravity=float(np.linalg.norm(gravity)))
     w = complete_weights(weights, TABLE_1B_WEIGHTS, "CD-MPC")
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
     par = ca.SX.sym("p", PAR_CONTACT.stop + PAR_PER_SUBSTEP * n_substeps)

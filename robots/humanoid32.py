@@ -176,6 +176,7 @@ def build() -> tuple[RobotSpec, RobotMeta]:
         choreonoid_ids={name: link.joint.choreonoid_id for name, link in joints.items()},
         nominal_joints=nominal,
         nominal_base_height=float(-sole_z),
+        cd_length_scale=0.9,  # [m] the CD-MPC weights were tuned with it (nominal CoM: 0.93 m)
     )
     return spec, meta
 

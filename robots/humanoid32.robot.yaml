@@ -33,3 +33,4 @@ nominal:
   joints: {l_hip_pitch: -0.25, l_knee: 0.5, l_ankle_pitch: -0.25, l_shoulder_pitch: 0.2,
     l_shoulder_roll: 0.15, l_elbow_pitch: -0.5, r_hip_pitch: -0.25, r_knee: 0.5, r_ankle_pitch: -0.25,
     r_shoulder_pitch: 0.2, r_shoulder_roll: -0.15, r_elbow_pitch: -0.5}
+scales: {cd_length: 0.9}

@@ -162,6 +162,25 @@ def test_bad_robot_input(tmp_path, robot, damage, problem):
     assert problem in text and "\n" not in text and str(tmp_path) in text
 
 
+def test_cd_length_scale_from_metadata_or_the_nominal_com(tmp_path, robot):
+    assert robot.cd_length_scale == 0.9  # humanoid32's metadata: the scale its CD-MPC weights were tuned with
+    xml = _copy_robot(tmp_path, robot)
+    meta = yaml.safe_load(metadata_path_for(xml).read_text())
+    del meta["scales"]
+    metadata_path_for(xml).write_text(yaml.safe_dump(meta))
+    derived = Robot.load(xml)
+    # the nominal CoM height by MuJoCo (an independent model): the root body's subtree CoM, soles on z = 0
+    m, d = derived.mj_model, mujoco.MjData(derived.mj_model)
+    d.qpos[:], _ = derived.to_mujoco(derived.nominal_state())
+    mujoco.mj_forward(m, d)
+    assert derived.cd_length_scale == pytest.approx(d.subtree_com[1][2], abs=1e-12)
+    assert 0.85 < derived.cd_length_scale < 1.0  # about a 1.7 m humanoid's CoM
+    meta["scales"] = {"cd_length": -1}
+    metadata_path_for(xml).write_text(yaml.safe_dump(meta))
+    with pytest.raises(InputError, match="scales.cd_length must be a length > 0 m"):
+        Robot.load(xml)
+
+
 def test_unknown_robot_name():
     with pytest.raises(InputError, match="unknown robot 'no_such_bot'"):
         Robot.load("no_such_bot")

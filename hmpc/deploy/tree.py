@@ -3,7 +3,8 @@
 `write_tree(robot, out)` writes into `out`:
 
 - one generated C file per function (CasADi `CodeGenerator`, casadi_real double, casadi_int long long), for
-  each family (cd: `cd_mpc_models(robot.mass)`, wb: `wb_mpc_models(robot)`, weighted by the controller's
+  each family (cd: `cd_mpc_models(robot.mass, length=robot.cd_length_scale)`,
+  wb: `wb_mpc_models(robot)`, weighted by the controller's
   effective weights, `hmpc.mpc.weights`, which the tree's functions take as inputs):
   FAMILY_dynamics, FAMILY_output (the stage model), FAMILY_terminal_output (the terminal model) and the DDP's
   functions of them, exactly those `hmpc.solvers.ddp.compiled` builds and `CDDP` compiles (renamed; the
@@ -225,7 +226,7 @@ def cd_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
     """CD-MPC models of the robot's mass; operating points near its standing, in double and single support."""
     from formulations import centroidal as cd
 
-    models = cd.cd_mpc_models(robot.mass, weights=default_weights("cd"))
+    models = cd.cd_mpc_models(robot.mass, weights=default_weights("cd"), length=robot.cd_length_scale)
     stand = standing(robot)
     rng = np.random.default_rng(seed)
     modes = [(True, True), (True, False), (False, True)]

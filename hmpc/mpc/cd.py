@@ -119,7 +119,8 @@ class CentroidalMPC:
         self.reference = reference
         self.options = opt = options or CDMPCOptions()
         self.mass = reference.robot.mass
-        self.models = cdm.cd_mpc_models(self.mass, n_substeps=opt.n_substeps, weights=dict(opt.weights))
+        self.models = cdm.cd_mpc_models(self.mass, n_substeps=opt.n_substeps, weights=dict(opt.weights),
+                                        length=reference.robot.cd_length_scale)
         c = reference.choreo
         pad = c.times[-1] + PAD_INTERVAL * np.arange(1, opt.horizon + 1)
         self.key_times = np.concatenate([c.times, pad])

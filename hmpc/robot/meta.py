@@ -4,11 +4,13 @@ The metadata file (``<stem>.robot.yaml`` beside the MJCF) names the base link, t
 feet (a site at each sole centre and the sole rectangle in that site's frame, m), the
 limb groups, each joint's Choreonoid joint id, a nominal standing posture (joint angles
 in rad; base height in m with both soles on the ground) and, for imported robots, the
-joint roles (role -> joint, vocabulary in hmpc.robot.roles) and joint velocity limits (rad/s).
+joint roles (role -> joint, vocabulary in hmpc.robot.roles) and joint velocity limits (rad/s),
+and optionally the CD-MPC length scale (``scales: {cd_length: l}`` [m]; absent: the nominal CoM height).
 """
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,6 +50,7 @@ class RobotMeta:
     notes: list[str] = field(default_factory=list)
     roles: dict[str, str] = field(default_factory=dict)  # role -> joint; empty: the joint names are the roles
     velocity_limits: dict[str, float] = field(default_factory=dict)  # joint -> [rad/s], where known
+    cd_length_scale: float | None = None  # CD-MPC length scale l [m]; None: the nominal CoM height
 
     @property
     def role_joints(self) -> dict[str, str]:
@@ -92,6 +95,7 @@ class RobotMeta:
             **({"roles": dict(self.roles)} if self.roles else {}),
             **({"velocity_limits": {k: float(v) for k, v in self.velocity_limits.items()}}
                if self.velocity_limits else {}),
+            **({"scales": {"cd_length": float(self.cd_length_scale)}} if self.cd_length_scale is not None else {}),
         }
 
     def save(self, path: str | Path) -> None:
@@ -145,6 +149,7 @@ class RobotMeta:
             roles=_roles(raw.get("roles")),
             velocity_limits={str(k): float(v)
                              for k, v in _mapping(raw.get("velocity_limits"), "velocity_limits").items()},
+            cd_length_scale=_length_scale(_mapping(raw.get("scales"), "scales").get("cd_length")),
         )
 
 
@@ -154,6 +159,16 @@ def _roles(raw) -> dict[str, str]:
     if len(set(roles.values())) != len(roles):
         raise ValueError("roles: a joint has two roles")
     return roles
+
+
+def _length_scale(raw) -> float | None:
+    """scales.cd_length: a length > 0 [m], or absent (None)."""
+    if raw is None:
+        return None
+    value = float(raw)
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"scales.cd_length must be a length > 0 m, not {raw!r}")
+    return value
 
 
 def _mapping(raw, key: str) -> dict:

@@ -166,6 +166,16 @@ class Robot:
             theta=self.nominal_theta(),
         )
 
+    @cached_property
+    def cd_length_scale(self) -> float:
+        """The CD-MPC's length scale l [m] (`formulations.common.Scales`): the metadata's `scales.cd_length`
+        where given (humanoid32: 0.9, the value its weights were tuned with), else the world height of the
+        CoM in the nominal state."""
+        if self.meta.cd_length_scale is not None:
+            return self.meta.cd_length_scale
+        q, _ = self.to_pinocchio(self.nominal_state())
+        return float(pin.centerOfMass(self.pin_model, self.pin_model.createData(), q)[2])
+
     # ---- the free-flyer conventions -------------------------------------------------
     def to_pinocchio(self, s: RobotState) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) of pinocchio from an hmpc state."""
