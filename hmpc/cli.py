@@ -126,13 +126,28 @@ def _robot_import(importer: Callable, source: str, args: argparse.Namespace) -> 
     return info, "\n".join(lines)
 
 
+def _load_choreography(args: argparse.Namespace, robot):
+    """args.choreo for `robot`, played at args.tempo (a positive number; tempo 0.5 = half speed)."""
+    import math
+
+    from hmpc import choreography
+
+    try:
+        tempo = float(args.tempo)
+    except ValueError:
+        raise InputError(None, f"--tempo must be a positive number, got {args.tempo!r}") from None
+    if not (math.isfinite(tempo) and tempo > 0.0):
+        raise InputError(None, f"--tempo must be a positive number, got {args.tempo!r}")
+    return choreography.load(args.choreo, robot).at_tempo(tempo)
+
+
 def _choreo_info(args: argparse.Namespace) -> tuple[dict, str]:
     from hmpc import choreography
     from hmpc.choreography.reference import ReferenceMotion
     from hmpc.robot.model import Robot
 
     robot = Robot.load(args.robot)
-    choreo = choreography.load(args.choreo, robot)
+    choreo = _load_choreography(args, robot)
     reference = ReferenceMotion(choreo, robot)  # every key frame valid: the legs reach the feet within limits
     speed, fastest = choreography.max_joint_speed(choreo, reference)  # legs included (by IK)
     lifts = choreo.lift_offs()
@@ -140,6 +155,7 @@ def _choreo_info(args: argparse.Namespace) -> tuple[dict, str]:
         "name": choreo.name,
         "source": str(choreo.source),
         "robot": robot.name,
+        "tempo": choreo.tempo,
         "n_keyframes": choreo.n_keyframes,
         "duration": choreo.duration,
         "n_steps": len(lifts),
@@ -194,7 +210,6 @@ def _pace_line(rt: dict, cycles: int) -> str:
 
 
 def _dance(args: argparse.Namespace) -> tuple[dict, str]:
-    from hmpc import choreography
     from hmpc.loop.dance import dance
     from hmpc.loop.hybrid import HybridOptions
     from hmpc.mpc.weights import load_weight_profile, with_weights
@@ -206,7 +221,7 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
         raise InputError(None, "--speed must be positive")
     profile = load_weight_profile(args.weights) if args.weights else None
     robot = Robot.load(args.robot)
-    choreo = choreography.load(args.choreo, robot)
+    choreo = _load_choreography(args, robot)
     options = HybridOptions.debug() if args.debug else HybridOptions()
     if profile:
         options = with_weights(options, profile)
@@ -369,6 +384,11 @@ def _add_choreo_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default=None, metavar="ROBOT", help="robot name or path (default: humanoid32)")
 
 
+def _add_tempo_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--tempo", default="1", metavar="X",
+                   help="play the choreography X times as fast: key times divided by X (0.5 = half speed; default 1)")
+
+
 def _add_import_args(p: argparse.ArgumentParser, feet_default: str) -> None:
     """The output and options of the robot importers."""
     p.add_argument("-o", "--out", required=True, metavar="OUT.xml", help="MJCF to write (metadata goes beside it)")
@@ -431,6 +451,7 @@ def build_parser() -> argparse.ArgumentParser:
                 "Dance a choreography in MuJoCo under the hybrid MPC (CD-MPC + staggered WB-MPC + inverse "
                 "dynamics); writes OUT/summary.json, OUT/log.npz, the figures and timing.md / timing.csv.")
     _add_choreo_args(p)
+    _add_tempo_arg(p)
     p.add_argument("--out", default="runs/dance", metavar="DIR", help="run folder (default runs/dance)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="seconds to dance (default: all)")
     p.add_argument("--mode", choices=("sim", "realtime"), default="sim",
@@ -480,8 +501,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = command(csub, "info", "choreo info", _choreo_info,
                 "Key frames, duration, foot lift-offs, peak joint speed and contact phases of a choreography.")
     _add_choreo_args(p)
+    _add_tempo_arg(p)
     p = command(csub, "check", "choreo check", _choreo_check, "Validate a choreography against a robot.")
     _add_choreo_args(p)
+    _add_tempo_arg(p)
     p = command(csub, "import", "choreo import", _choreo_import,
                 "Convert a Choreonoid pose sequence (.pseq) to an hmpc choreography YAML.")
     p.add_argument("pseq", metavar="FILE.pseq", help="Choreonoid pose sequence")

@@ -296,3 +296,24 @@ def test_documented_example_loads(tmp_path, robot):
     choreo = choreography.load(path, robot)
     assert choreo.n_keyframes == 4 and choreo.transition[2] == 0.3
     assert choreo.lift_offs() == [("left", pytest.approx(1.2))]
+
+
+def test_tempo_divides_key_times_and_transitions(robot):
+    from cli import assert_bad_input, hmpc
+
+    from hmpc import choreography as ch
+
+    c = ch.load("dance", robot)
+    assert c.at_tempo(1.0) is c
+    half = c.at_tempo(0.5)  # half speed: every interval twice as long, the first key frame in place
+    assert half.tempo == 0.5 and half.times[0] == c.times[0]
+    assert np.diff(half.times) == pytest.approx(2.0 * np.diff(c.times), rel=1e-15)
+    assert half.transition == pytest.approx(2.0 * c.transition, rel=1e-15)
+    assert np.array_equal(half.joints, c.joints) and np.array_equal(half.foot_pos, c.foot_pos)
+    assert half.at_tempo(2.0).times == pytest.approx(c.times, rel=1e-15) and half.at_tempo(2.0).tempo == 1.0
+    with pytest.raises(ValueError, match="tempo must be a positive number"):
+        c.at_tempo(0.0)
+    info = hmpc("choreo", "info", "dance", "--tempo", "2", "--json").json
+    assert info["tempo"] == 2.0 and info["duration"] == pytest.approx(c.duration / 2.0, rel=1e-12)
+    for bad in ("0", "-1", "x", "nan"):
+        assert_bad_input(hmpc("choreo", "check", "dance", "--tempo", bad), "--tempo must be a positive number")

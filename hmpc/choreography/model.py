@@ -42,6 +42,7 @@ class Choreography:
     contact: np.ndarray  # (K, 2) bool
     source: Path | None = None
     notes: list[str] = field(default_factory=list)
+    tempo: float = 1.0  # the playing speed applied by `at_tempo` (1: the file's own times)
 
     @property
     def n_keyframes(self) -> int:
@@ -50,6 +51,18 @@ class Choreography:
     @property
     def duration(self) -> float:
         return float(self.times[-1] - self.times[0])
+
+    def at_tempo(self, tempo: float) -> Choreography:
+        """This choreography played `tempo` times as fast (tempo 0.5 = half speed, every interval twice as
+        long): key times t0 + (t - t0) / tempo and transitions / tempo [s], the first key frame in place;
+        poses unchanged. Tempo 1 returns `self`."""
+        if not (math.isfinite(tempo) and tempo > 0.0):
+            raise ValueError(f"tempo must be a positive number, not {tempo!r}")
+        if tempo == 1.0:
+            return self
+        t0 = self.times[0]
+        return replace(self, times=t0 + (self.times - t0) / tempo, transition=self.transition / tempo,
+                       tempo=self.tempo * tempo)
 
     def stance(self) -> np.ndarray:
         """(K-1, 2) bool: foot in stance over each interval (in contact at both ends, not moving)."""

@@ -183,7 +183,7 @@ def _summary(arrays: dict, ctrl: HybridController, robot: Robot, choreo, mode: s
     soles = {side: robot.meta.feet[side].sole for side in SIDES}
     in_support = log_schema.zmp_in_support(arrays, soles) if "zmp" in arrays else None
     return {
-        "choreography": choreo.name, "robot": robot.name,
+        "choreography": choreo.name, "tempo": choreo.tempo, "robot": robot.name,
         "robot_meta": str(robot.meta.path) if robot.meta.path else None, "mode": mode,
         "fell": fell, "fall": reason, "interrupted": interrupted,
         # wall_time: the control loop after start-up (startup_s: building the solvers, compiling them on a
