@@ -107,7 +107,8 @@ def test_ddp_and_ipopt_reach_the_same_optimum_as_the_bench_reports(robot, choreo
 
     result, _ = cd_result
     cd = CentroidalMPC(ReferenceMotion(choreo, robot), CDMPCOptions())
-    (inst,) = bench.cd_instances(cd, result["key_frames"], bench.cd_chain(cd, result["key_frames"]))
+    assert result["key_frames"] == [0] and result["cd_start"] == "mpc"
+    (inst,) = bench.cd_instances(cd, [0])  # at key frame 0 the CD-MPC starts from the reference state x_ref[0]
     reported = {r["solver"]: r for r in result["instances"]}
     sols = {}
     for name in ("ddp", "ipopt"):
