@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from hmpc import choreography  # noqa: E402
-from hmpc.loop import dance  # noqa: E402
+from hmpc.loop.dance import dance  # noqa: E402
 from hmpc.robot import Robot  # noqa: E402
 
 robot = Robot.load()  # humanoid32

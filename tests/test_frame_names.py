@@ -92,7 +92,7 @@ def test_leg_ik_on_links_named_like_joints(namesake, side):
 
 
 def test_pseq_feet_on_links_named_like_joints(namesake):
-    choreo = choreography.load(DATA / "pseq" / "namesake.pseq", namesake)
+    choreo = choreography.load(DATA / "robots" / "namesake.pseq", namesake)
     offset = np.array([0.02, 0.0, -0.05])  # the body file's sole_center in the foot link
     chest = choreo.joint_names.index("CHEST")
     assert choreo.joints[:, chest] == pytest.approx([0.0, np.radians(20.0)], abs=1e-15)

@@ -33,7 +33,7 @@ MAX_KEYS = 8
 KEY_START = re.compile(r"\n(?:  - ?\n    time:|- time:)")  # a .pseq ref, a key frame of our YAML
 SHARED = [REFERENCE / "choreonoid" / "motion" / f"{n}.pseq" for n in ("mikumiku_intro", "mikumiku_1a", "boxstep")] + \
     [REFERENCE / "choreonoid" / "SR1" / "SR1WalkPattern2.pseq"]
-OURS = sorted((DATA / "pseq").glob("*.pseq")) + [DATA / "compose.yaml"]
+OURS = sorted((DATA / "pseq").glob("*.pseq")) + [DATA / "compose.yaml"]  # ours, for the default robot
 BUILTIN = [choreography.choreography_dir() / f"{n}.yaml" for n in ("part1", "part2", "dance")]
 CORPUS = {p.name: p for p in BUILTIN + OURS + SHARED}
 EXAMPLES = int(os.environ.get("HMPC_FUZZ_EXAMPLES", 25))  # per file and kind of mutation (more for a longer search)
