@@ -251,6 +251,7 @@ def test_robustness_figures_of_a_synthetic_log():
     assert r["zmp_margin_min"] == pytest.approx(np.nanmin(margins))
 
 
+@pytest.mark.slow
 def test_a_perturbed_dance_is_seeded_and_records_its_pushes(robot):
     from hmpc import choreography
     from hmpc.loop.dance import dance
