@@ -5,7 +5,7 @@ Each MPC minimizes 1/2 Σ |w ⊙ (y − y_ref)|² over outputs y normalized by p
 entry of its output. `CD_WEIGHTS` (the CD-MPC) and `WB_WEIGHTS` (the WB-MPC) give every weight name of the
 formulation's table, with its value and, where it departs from the paper's (`PAPER_WEIGHTS`: formulations'
 TABLE_1B_WEIGHTS and TABLE_1C_WEIGHTS), why. The paper does not give its normalization, so its values need not
-suit ours; ours were tuned on the built-in dance and the shared sequences (mikumiku, boxstep).
+suit ours; ours were tuned on the built-in dance and the shared Choreonoid sequences.
 
 The options carry these values (`CDMPCOptions.weights`, `WBMPCOptions.weights`: `default_weights`);
 `effective_weights` reads them back from a HybridOptions as summary.json records them; a weight profile

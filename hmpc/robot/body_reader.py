@@ -65,7 +65,7 @@ ALIASES = {
     "rotor_inertia": "rotorInertia", "gear_ratio": "gearRatio", "foot_links": "footLinks",
 }
 PRIMITIVES = {"Box": "box", "Sphere": "sphere", "Cylinder": "cylinder", "Capsule": "capsule"}
-# sensors and devices (compared in lower case: SR1 writes IMU, Choreonoid 2 Imu); the shapes under them are kept
+# sensors and devices (compared in lower case: files write IMU as well as Imu); the shapes under them are kept
 DEVICES = frozenset(name.lower() for name in (
     "ForceSensor", "RateGyroSensor", "AccelerationSensor", "Imu", "Camera", "CameraDevice", "RangeCamera",
     "RangeSensor", "PointLight", "SpotLight", "DirectionalLight", "Light",
