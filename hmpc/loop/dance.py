@@ -108,7 +108,7 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
     driver = RealtimeController(ctrl) if mode == "realtime" else ctrl
     pacer = None
     rec, fell, reason, interrupted = RunRecorder(n_cycles), False, "", False
-    push_force, fall_time = [], None
+    push_force, fall_time = np.zeros((n_cycles, 3)), None  # N per cycle (a cycle stopped before its step: 0)
     wall0 = time.perf_counter()
     loop0 = None  # when start-up ended: the first cycle's update builds the solvers (a first run compiles them)
     bar = _Progress(n_cycles, enabled=progress)
@@ -129,7 +129,7 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
                 cmd = driver.command(t, seen)
                 record_cycle(rec, t, state, cmd, ctrl, sim)
                 sim.step(cmd.tau)
-                push_force.append(sim.push_force)
+                push_force[i] = sim.push_force
                 why = sim.fall()
                 if why:
                     fell, reason, fall_time = True, f"fell at t = {sim.time:.3f} s: {why}", t0 + sim.time
@@ -149,7 +149,7 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
         as_applied = {} if applied.empty else applied.as_applied(robot.meta.base_link)
         extra = {} if applied.empty else {"perturbations": as_applied}
         identity = log_schema.run_identity(robot, choreo, mode=mode, speed=speed, duration=duration, **extra)
-        raw["push_force"] = _rows(push_force, len(raw.get("t", ())))
+        raw["push_force"] = push_force[:len(rec)]
         arrays = (raw | derive_signals(raw, rec.plans, deriver, ctrl.cd, layout, table)
                   | log_schema.solve_columns(ctrl.records)
                   | log_schema.run_columns(choreo.times, robot.joint_names, ctrl.options, identity))
@@ -163,15 +163,6 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
         log = log_schema.complete(arrays, {"j": robot.n_dof, "nu": layout.nu, "nx": layout.nx})
         paths = {} if out is None else _write(out, log, summary)
     return DanceResult(summary, log_schema.signals(log), log, paths)
-
-
-def _rows(forces: list[np.ndarray], n: int) -> np.ndarray:
-    """The pushes' force [N] (n, 3) of the n recorded cycles (a cycle interrupted before its step: zero)."""
-    out = np.zeros((n, 3))
-    k = min(n, len(forces))
-    if k:
-        out[:k] = np.asarray(forces[:k])
-    return out
 
 
 def _write(out: Path, log: dict, summary: dict) -> dict[str, Path]:
