@@ -51,6 +51,7 @@ from formulations.common import (
     switched,
 )
 from formulations.common import skew as skew  # re-exported (public here before formulations.common)
+from formulations.contact import MOMENT_LENGTH, cmp_rows, cop_region
 from hmpc.ocp import OCP, StageModel, TerminalModel
 
 # ---------------------------------------------------------------------------------------------
@@ -235,7 +236,9 @@ X = layout_slices(_X_FIELDS)  # state layout, name -> slice of x (25)
 U = layout_slices(_U_FIELDS)  # input layout, name -> slice of u (25)
 NX, NU = X["right_rpy"].stop, U["right_omega"].stop
 PAR_CONTACT = slice(0, 2)  # stage parameters: contact flags (left, right) ∈ {0, 1}, then per sub-step j
-PAR_PER_SUBSTEP = 12  # I_j (9, row-major) [kg m²], L̂_j (3) [kg m²/s]
+PAR_PER_SUBSTEP = 12  # I_j (9, row-major) [kg m²], L̂_j (3) [kg m²/s]; then the feet's CMP regions (2 x 4)
+DEFAULT_SOLE = (-0.10, 0.15, -0.05, 0.05)  # m, the reference controller's flat CoP region (x_min, x_max, y_min, y_max)
+DEFAULT_REGION = np.array([DEFAULT_SOLE, DEFAULT_SOLE])  # per foot, of a level foot heading along x
 
 TABLE_1B_WEIGHTS: dict[str, float] = {  # paper Table I(b), applied to the normalized variables (the paper's values)
     "com_position": 10.0, "com_velocity": 10.0, "base_rotation": 10.0, "angular_momentum": 10.0,
@@ -286,19 +289,37 @@ def cd_mpc_dynamics(x: Expr, u: Expr, par: Expr, mass: float, n_substeps: int, g
     return ca.vertcat(end.p, end.v, end.L, x[X["t"]] + tau, rotation_log(rots[-1]), *feet)
 
 
-def stage_parameters(contact: Sequence[bool], inertias: np.ndarray, local_momenta: np.ndarray) -> np.ndarray:
-    """Stage parameter vector: contact flags (left, right), then per sub-step I_j (row-major 9), L̂_j (3)."""
+def stage_parameters(contact: Sequence[bool], inertias: np.ndarray, local_momenta: np.ndarray,
+                     regions: np.ndarray | None = None) -> np.ndarray:
+    """Stage parameter vector: contact flags (left, right), then per sub-step I_j (row-major 9), L̂_j (3), then per
+    foot the region (x_lo, x_hi, y_lo, y_hi) [m] of its CMP offset in its heading frame (`formulations.contact.
+    cop_region`; default `DEFAULT_REGION`, a flat contact of the reference controller's sole)."""
     inertias = np.asarray(inertias, dtype=float).reshape(-1, 9)
     local_momenta = np.asarray(local_momenta, dtype=float).reshape(-1, 3)
-    return np.concatenate([np.asarray(contact, dtype=float), np.hstack([inertias, local_momenta]).ravel()])
+    regions = np.broadcast_to(DEFAULT_REGION if regions is None else np.asarray(regions, dtype=float), (2, 4))
+    return np.concatenate([np.asarray(contact, dtype=float), np.hstack([inertias, local_momenta]).ravel(),
+                           regions.ravel()])
+
+
+def cmp_constraint(x: Expr, u: Expr, par: Expr) -> tuple[Expr, np.ndarray, np.ndarray]:
+    """The CD-MPC's stage constraint: h(x, u, p) with its bounds, each stance foot's CMP offset r inside its region
+    (the last 8 parameters, `stage_parameters`) in the frame of its heading (the yaw of its rpy), normalized by
+    `formulations.contact.MOMENT_LENGTH`; a swing foot's rows are 0."""
+    start = par.numel() - 8
+    rows = [cmp_rows(u[U[f"{side}_r"]], x[X[f"{side}_rpy"]][2], par[PAR_CONTACT][i],
+                     par[start + 4 * i:start + 4 * i + 4], MOMENT_LENGTH) for i, side in enumerate(FEET)]
+    return (ca.vertcat(*(r[0] for r in rows)), np.concatenate([r[1] for r in rows]),
+            np.concatenate([r[2] for r in rows]))
 
 
 @dataclass(frozen=True, eq=False)
 class CDMPCModels:
     """The CD-MPC models: one stage model per contact mode (shared Functions, own bounds), the terminal."""
 
-    dynamics: ca.Function  # (x 25, u 25, p 2+12n) -> x+ 25
+    dynamics: ca.Function  # (x 25, u 25, p 2+12n+8) -> x+ 25
     output: ca.Function  # (x, u, p) -> y 50 = [x / x_scale, u / u_scale]
+    cmp_constraint: ca.Function  # (x, u, p) -> h 8 (`cmp_constraint`), bounds cmp_bounds
+    cmp_bounds: tuple[np.ndarray, np.ndarray]
     terminal: TerminalModel  # (x, p 0) -> x / x_scale
     stages: dict[tuple[bool, bool], StageModel]  # by (left, right) contact
     scales: Scales
@@ -337,7 +358,8 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     base rotation vector [rad] (world, R = Exp), then per foot (left, right) position [m] and
     roll-pitch-yaw [rad] (R = Rz Ry Rx). Input u (25): τ [s], then per foot λ [1/s], r (x, y) [m],
     η [N m], v [m/s], rpy rate [rad/s] (= the world angular velocity for a level foot).
-    Stage parameters (2 + 12 n_substeps): contact flags and the I_j / L̂_j samples (`stage_parameters`).
+    Stage parameters (2 + 12 n_substeps + 8): contact flags, the I_j / L̂_j samples and the feet's CMP regions
+    (`stage_parameters`), which the stage constraint `cmp_constraint` reads (`CDMPCModels.constraint`).
     Output y = [x / x_scale, u / u_scale] weighted by `weights`: every key of TABLE_1B_WEIGHTS and no other
     (`formulations.common.complete_weights`; default the table itself, the paper's values);
     scales default to `Scales(mass, length)` (l [m]: the robot's, `Robot.cd_length_scale`; 0.9 m by default,
@@ -354,20 +376,22 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     scales = scales or Scales(mass, length=length, gravity=float(np.linalg.norm(gravity)))
     w = complete_weights(weights, TABLE_1B_WEIGHTS, "CD-MPC")
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
-    par = ca.SX.sym("p", PAR_CONTACT.stop + PAR_PER_SUBSTEP * n_substeps)
+    par = ca.SX.sym("p", PAR_CONTACT.stop + PAR_PER_SUBSTEP * n_substeps + 8)
     x_scale, u_scale = scales.vector(_X_FIELDS), scales.vector(_U_FIELDS)
     y_x = x / ca.DM(x_scale)
     dynamics = ca.Function("cd_dynamics", [x, u, par], [cd_mpc_dynamics(x, u, par, mass, n_substeps, gravity)],
                            ["x", "u", "p"], ["x_next"])
     output = ca.Function("cd_output", [x, u, par], [ca.vertcat(y_x, u / ca.DM(u_scale))], ["x", "u", "p"], ["y"])
+    h, lower, upper = cmp_constraint(x, u, par)
+    cmp = ca.Function("cd_cmp_constraint", [x, u, par], [h], ["x", "u", "p"], ["h"])
     w_x, w_u = _weight_vector(_X_FIELDS, w), _weight_vector(_U_FIELDS, w)
     terminal_par = ca.SX.sym("p", 0)
     terminal = TerminalModel(ca.Function("cd_terminal", [x, terminal_par], [y_x], ["x", "p"], ["y"]), w_x.copy())
     stages = {(cl, cr): StageModel(dynamics, output, np.concatenate([w_x, w_u]),
                                    u_bounds=_input_bounds((cl, cr), min_duration))
               for cl in (True, False) for cr in (True, False)}
-    return CDMPCModels(dynamics, output, terminal, stages, scales, n_substeps, np.array(gravity, dtype=float),
-                       x_scale, u_scale)
+    return CDMPCModels(dynamics, output, cmp, (lower, upper), terminal, stages, scales, n_substeps,
+                       np.array(gravity, dtype=float), x_scale, u_scale)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -401,7 +425,8 @@ class CDMPCReference:
 
 def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray, base_rot: np.ndarray,
                      foot_pos: np.ndarray, foot_rpy: np.ndarray, contact: np.ndarray, inertias: np.ndarray,
-                     local_momenta: np.ndarray, com_vel: np.ndarray | None = None) -> CDMPCReference:
+                     local_momenta: np.ndarray, com_vel: np.ndarray | None = None, kinds: np.ndarray | None = None,
+                     soles: Sequence[Sequence[float]] | None = None) -> CDMPCReference:
     """References and parameters of the intervals [t_k, t_{k+1}] of a key-frame schedule, k = 0 .. N-1.
 
     key_times (N+1,) [s]; com, com_vel (N+1, 3) [m, m/s] (com_vel default 0); base_rot (N+1, 3) rotation
@@ -410,6 +435,9 @@ def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray
     (N, n, 3) [kg m²/s] at the n sub-steps of each interval. Desired: L = 0, t = key times,
     τ = t_{k+1} − t_k, λ = `static_stiffness` of the CoM height above the mean sole height of the
     stance feet at t_k (0 in swing), r = η = 0, swing-foot velocities (pose_{k+1} − pose_k)/τ (0 in stance).
+    kinds (N, 2) the contact kind of each foot over interval k (`formulations.contact.KINDS`; default flat where in
+    contact) and soles (left, right) its sole rectangle (default `DEFAULT_SOLE`) give the CMP regions: the region of
+    the kind at the foot's key pose at t_k (`formulations.contact.cop_region`).
     """
     key_times, com = np.asarray(key_times, dtype=float), np.asarray(com, dtype=float)
     foot_pos, foot_rpy = np.asarray(foot_pos, dtype=float), np.asarray(foot_rpy, dtype=float)
@@ -439,7 +467,12 @@ def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray
         for i in stance:
             u_ref[k, U[f"{FEET[i]}_lambda"]] = lam
     contacts = [tuple(bool(c) for c in row) for row in contact]
-    params = [stage_parameters(contact[k], inertias[k], local_momenta[k]) for k in range(n)] + [np.zeros(0)]
+    kinds = np.where(contact, "flat", "free") if kinds is None else np.asarray(kinds)
+    soles = [DEFAULT_SOLE] * 2 if soles is None else soles
+    regions = [[cop_region(str(kinds[k, i]), np.array(rpy_matrix(foot_rpy[k, i])), soles[i]) for i in range(2)]
+               for k in range(n)]
+    params = [stage_parameters(contact[k], inertias[k], local_momenta[k], np.array(regions[k])) for k in range(n)]
+    params.append(np.zeros(0))
     refs = [models.normalize(x_ref[k], u_ref[k]) for k in range(n)] + [models.normalize(x_ref[n])]
     return CDMPCReference(x_ref, u_ref, contacts, params, refs)
 

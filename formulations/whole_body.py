@@ -50,10 +50,13 @@ without those input entries (a prefix). The foot rotation error is the skew part
 M = R_refᵀ R_foot (sin of the angle times the axis, in the reference's axes; equal to Log(M) to second
 order, smooth everywhere, no branch); its reference is 0 and R_ref is a parameter.
 
-Parameters p (29): R̄, then the left and the right foot reference rotation R_ref, each 3x3 row-major, then
+Parameters p (65): R̄, then the left and the right foot reference rotation R_ref, each 3x3 row-major, then
 the contact flags c_l of the left and right foot (1 in stance, 0 in swing): the wrench that acts in the
-dynamics is c_l (f_l, η_l), so a swing foot carries none whatever its input, which the cost pulls to 0. All
-stages and the terminal of one solve must share the same R̄ (q is relative to it); a warm start shifted to a
+dynamics is c_l (f_l, η_l), so a swing foot carries none whatever its input, which the cost pulls to 0; then
+per foot its contact (`formulations.contact`: contact frame, CoP region, μ, least normal force, 18 each), which the
+stage's wrench constraint (`WholeBodyModel.wrench_constraint`: unilateral force, friction pyramid, CoP region,
+zero wrench when free) reads, so contact kinds and surfaces change per solve without a rebuild. All stages and
+the terminal of one solve must share the same R̄ (q is relative to it); a warm start shifted to a
 new solve with a new R̄ must re-express q (`Layout.tangent`). Nothing here imports MuJoCo or pinocchio.
 """
 
@@ -68,6 +71,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
+from formulations import contact as wrench_cone
 from formulations.common import (
     FEET,
     GRAVITY,
@@ -308,7 +312,8 @@ def _y_fields(n: int, terminal: bool) -> list[Field]:
 
 
 _P_FIELDS = [Field("R_bar", 9, "angle"), *(Field(f"R_ref_{side}", 9, "angle") for side in FEET),
-             Field("contact", 2, "length")]  # the scale of a parameter is unused
+             Field("contact", 2, "length"),
+             *(Field(f"surface_{side}", wrench_cone.N_PARAM, "length") for side in FEET)]  # scales unused
 
 
 @dataclass(frozen=True, eq=False)
@@ -316,7 +321,8 @@ class Layout:
     """Index slices of x, u, p, y (and the terminal y, a prefix of y) by name, scales and state packing.
 
     x: p, v, q, omega, theta, dtheta.  u: ddtheta, f_left, eta_left, f_right, eta_right.
-    p: R_bar, R_ref_left, R_ref_right (3x3 row-major each), contact (left, right: 1 stance, 0 swing).
+    p: R_bar, R_ref_left, R_ref_right (3x3 row-major each), contact (left, right: 1 stance, 0 swing),
+       surface_left, surface_right (`formulations.contact.PARAM`: contact frame, CoP region, μ, least force).
     y: com_position, com_velocity, base_rotation, base_angular_velocity, angular_momentum,
        foot_{position,rotation,velocity,angular_velocity}_{left,right}, joint_angle, joint_velocity, joint_limit,
        foot_force_{left,right}, foot_moment_{left,right}, joint_acceleration; foot_position etc. (6) name
@@ -337,6 +343,8 @@ class Layout:
     base_com: ca.Function  # (theta, dtheta) -> (c_b, ċ_b), base axes
     joint_lower: np.ndarray  # (n,) rad, the joint limits moved inwards by JOINT_LIMIT_MARGIN
     joint_upper: np.ndarray
+    soles: dict[str, tuple[float, float, float, float]]  # per foot (x_min, x_max, y_min, y_max) [m], sole frame
+    weight: float  # m g [N]
 
     @property
     def nx(self) -> int:
@@ -348,7 +356,7 @@ class Layout:
 
     @property
     def npar(self) -> int:
-        return self.p["contact"].stop
+        return self.p["surface_right"].stop
 
     @property
     def ny(self) -> int:
@@ -359,14 +367,34 @@ class Layout:
         return self.y_terminal["joint_limit"].stop
 
     def parameters(self, r_bar: np.ndarray, foot_rotations: Mapping[str, np.ndarray],
-                   contact: np.ndarray | None = None) -> np.ndarray:
-        """p from R̄ (the same for every stage of a solve), the foot reference rotations {side: (..., 3, 3)}
-        and the contact flags (..., 2) (left, right; default: both in stance); (..., npar) for stacks."""
+                   contact: np.ndarray | None = None, surfaces: np.ndarray | None = None) -> np.ndarray:
+        """p from R̄ (the same for every stage of a solve), the foot reference rotations {side: (..., 3, 3)},
+        the contact flags (..., 2) (left, right; default: both in stance) and the contact parameters
+        (..., 2, wrench_cone.N_PARAM) (default: `surface_parameters` of flat contacts on the floor where in stance);
+        (..., npar) for stacks."""
         feet = [np.asarray(foot_rotations[side], dtype=float) for side in FEET]
         lead = feet[0].shape[:-2]
         mats = [np.broadcast_to(np.asarray(r_bar, dtype=float), lead + (3, 3))] + feet
         flags = np.broadcast_to(np.ones(2) if contact is None else np.asarray(contact, dtype=float), lead + (2,))
-        return np.concatenate([r.reshape(lead + (9,)) for r in mats] + [flags], -1)
+        if surfaces is None:
+            kinds = np.where(flags > 0.5, "flat", "free")
+            surfaces = self.surface_parameters(kinds, np.broadcast_to([0.0, 0.0, 1.0], lead + (2, 3)),
+                                               np.stack(feet, -3))
+        surfaces = np.broadcast_to(np.asarray(surfaces, dtype=float), lead + (2, wrench_cone.N_PARAM))
+        return np.concatenate([r.reshape(lead + (9,)) for r in mats] + [flags, surfaces.reshape(lead + (-1,))], -1)
+
+    def surface_parameters(self, kinds: np.ndarray, normals: np.ndarray, foot_rotations: np.ndarray) -> np.ndarray:
+        """(..., 2, N_PARAM): the contact parameters of each foot (`formulations.contact.contact_parameters`) from
+        its kind (..., 2) (contact.KINDS), its surface's unit normal (..., 2, 3) and its sole rotation (..., 2, 3, 3),
+        with this robot's soles, μ = contact.FRICTION and the least normal force MIN_FORCE_FRACTION of the weight."""
+        kinds = np.asarray(kinds)
+        normals, rots = np.asarray(normals, dtype=float), np.asarray(foot_rotations, dtype=float)
+        out = np.empty(kinds.shape + (wrench_cone.N_PARAM,))
+        for idx in np.ndindex(kinds.shape):
+            sole = self.soles[FEET[idx[-1]]]
+            out[idx] = wrench_cone.contact_parameters(str(kinds[idx]), normals[idx], rots[idx], sole,
+                                                      wrench_cone.MIN_FORCE_FRACTION * self.weight)
+        return out
 
     def reference(self, values: Mapping[str, np.ndarray], terminal: bool = False) -> np.ndarray:
         """Normalized y_ref from physical values by y name (SI; base_rotation as q = `tangent`(R_ref, R̄)); others 0.
@@ -423,6 +451,8 @@ def make_layout(robot: Robot, kin: SymbolicKinematics, dt: float = 0.02, length:
         p=_slices(_P_FIELDS), y=_slices(y_fields), y_terminal=_slices(_y_fields(n, terminal=True)),
         y_scale=scales.vector(y_fields), leg_joints=legs, base_com=base_com,
         joint_lower=robot.joint_limits[0] + JOINT_LIMIT_MARGIN, joint_upper=robot.joint_limits[1] - JOINT_LIMIT_MARGIN,
+        soles={side: tuple(float(v) for v in robot.meta.feet[side].sole) for side in FEET},
+        weight=float(robot.mass * np.linalg.norm(GRAVITY)),
     )
 
 
@@ -448,6 +478,7 @@ class WholeBodyExpressions:
     feet: dict[str, FrameMotion]  # sole frames
     x_next: Expr  # the Euler step
     y: Expr  # normalized stage output; the terminal output is its first ny_terminal entries
+    wrench_rows: wrench_cone.WrenchRows  # both feet's contact wrench constraints (left rows, then right)
 
 
 def _world_feet(motion: BaseMotion, rot: Expr, arms: Mapping[str, Expr], vel: Expr, omega: Expr,
@@ -522,8 +553,11 @@ def whole_body_expressions(kin: SymbolicKinematics, layout: Layout) -> WholeBody
                 f"foot_velocity_{side}": f.vel, f"foot_angular_velocity_{side}": f.omega,
                 f"foot_force_{side}": inputs[side][0], f"foot_moment_{side}": inputs[side][1]}
     y = ca.vertcat(*(raw[f.name] for f in _y_fields(n, terminal=False))) / _const(layout.y_scale)
+    rows = [wrench_cone.wrench_rows(*inputs[s], flags[s], p[lp[f"surface_{s}"]], layout.weight) for s in FEET]
+    both = wrench_cone.WrenchRows(ca.vertcat(*(r.h for r in rows)), np.concatenate([r.lower for r in rows]),
+                                  np.concatenate([r.upper for r in rows]))
     return WholeBodyExpressions(x, u, p, rot, motion, inertia, inertia_rate, momentum, torque, omega_dot, feet,
-                                x_next, y)
+                                x_next, y, both)
 
 
 def _weight_vector(layout: Layout, weights: Mapping[str, float] | None) -> np.ndarray:
@@ -561,6 +595,12 @@ class WholeBodyModel:
         """y_N(x, p): the first ny_terminal entries of y (they do not depend on u)."""
         ex = self.ex
         return ca.Function("wb_terminal_output", [ex.x, ex.p], [ex.y[: self.layout.ny_terminal]], ["x", "p"], ["y"],
+                           _CSE)
+
+    def wrench_constraint(self) -> ca.Function:
+        """h(x, u, p): the contact wrench rows of both feet (`formulations.contact`), bounds in `ex.wrench_rows`."""
+        ex = self.ex
+        return ca.Function("wb_wrench_constraint", [ex.x, ex.u, ex.p], [ex.wrench_rows.h], ["x", "u", "p"], ["h"],
                            _CSE)
 
     def functions(self) -> dict[str, ca.Function]:

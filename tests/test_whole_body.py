@@ -134,7 +134,7 @@ def _vec(a) -> np.ndarray:
 
 def test_layout_sizes_and_weights(model):
     lay = model.layout
-    assert (lay.nx, lay.nu, lay.npar, lay.ny, lay.ny_terminal) == (76, 44, 29, 179, 135)
+    assert (lay.nx, lay.nu, lay.npar, lay.ny, lay.ny_terminal) == (76, 44, 65, 179, 135)
     assert lay.u["f_left"] == slice(32, 35) and lay.u["eta_right"] == slice(41, 44)
     assert lay.y["foot_force"] == slice(lay.y["foot_force_left"].start, lay.y["foot_force_right"].stop)
     stage, terminal = model.models()

@@ -1,0 +1,139 @@
+"""Contact wrench constraints: unilateral force, friction pyramid and CoP region on a contact surface (DESIGN §11).
+
+A foot in contact touches a surface of unit normal n (world axes). Its contact frame C has the columns
+(t_x, t_y, n): t_x the foot's forward axis projected on the surface, t_y = n × t_x. Where the centre of pressure
+(CoP) may lie is a rectangle [x_lo, x_hi] × [y_lo, y_hi] in C's tangent axes about a point a of the sole, at the
+world offset d = a − o from the sole frame's origin o (`contact_parameters`):
+
+- flat: the sole rectangle about the sole centre (d = 0);
+- toe / heel: the line across the sole at its front / back edge, d = R_foot (x_max, 0, 0) / R_foot (x_min, 0, 0),
+  x_lo = x_hi = 0 (the reference controller's 0.15 m / −0.10 m are humanoid32's x_max / x_min);
+- free: no wrench at all.
+
+For the wrench (f, η) on the foot, both in world axes and η about o, the moment about a is η_a = η − d × f; in C,
+f_C = Cᵀ f and η_C = Cᵀ η_a. The CoP of the wrench on the surface plane through a is (−η_C,y, η_C,x) / f_C,z, so
+for f_C,z > 0 every condition is linear in (f, η):
+
+    f_z ≥ f_min,   μ f_z ± f_x ≥ 0,   μ f_z ± f_y ≥ 0            (unilateral, inner friction pyramid)
+    −η_y − x_lo f_z ≥ 0,   x_hi f_z + η_y ≥ 0                    (CoP between x_lo and x_hi)
+    η_x − y_lo f_z ≥ 0,    y_hi f_z − η_x ≥ 0                    (CoP between y_lo and y_hi)
+
+(C's components written f_x … η_z). Torsional friction is not constrained. Each condition is multiplied by the
+contact flag c (1 in contact), and six more rows (1 − c) (f, η) = 0 make a free foot's wrench zero, so one Function
+serves every contact kind: the kinds and surfaces are parameters and change per solve without a rebuild. Rows are
+normalized: forces by the weight W = m g [N], moments by W `MOMENT_LENGTH` [N m].
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import casadi as ca
+import numpy as np
+
+from formulations.common import Expr, Field, layout_slices, row_major_matrix
+
+KINDS = ("free", "flat", "toe", "heel")
+FRICTION = 2.0  # μ of the reference controller, every kind
+MIN_FORCE_FRACTION = 0.01  # of the weight: the least normal force of a foot in contact
+MOMENT_LENGTH = 0.1  # m, the length that normalizes moment rows (the order of a sole's half length)
+
+# Parameters of one foot's contact, in this order (n_par = 18).
+PARAM = layout_slices([Field(n, k, "") for n, k in (
+    ("frame", 9), ("offset", 3), ("cop", 4), ("friction", 1), ("min_force", 1))])
+N_PARAM = PARAM["min_force"].stop
+N_CONTACT_ROWS = 9  # unilateral 1, friction 4, CoP 4
+N_FREE_ROWS = 6
+N_ROWS = N_CONTACT_ROWS + N_FREE_ROWS
+
+
+class WrenchRows(NamedTuple):
+    """Constraint rows lower <= h <= upper of one foot's wrench."""
+
+    h: Expr  # (N_ROWS,)
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+def wrench_rows(force: Expr, moment: Expr, flag: Expr, par: Expr, weight: float) -> WrenchRows:
+    """The rows of the module docstring for the wrench (force [N], moment [N m] about the sole origin, world axes)
+    of a foot with contact flag `flag` and contact parameters `par` (`PARAM`); `weight` = m g [N]."""
+    frame = row_major_matrix(par[PARAM["frame"]])
+    arm = par[PARAM["offset"]]
+    x_lo, x_hi, y_lo, y_hi = (par[PARAM["cop"]][i] for i in range(4))
+    mu, f_min = par[PARAM["friction"]], par[PARAM["min_force"]]
+    f = ca.mtimes(frame.T, force)
+    eta = ca.mtimes(frame.T, moment - ca.cross(arm, force))
+    fz = f[2]
+    moment_scale = weight * MOMENT_LENGTH
+    contact = ca.vertcat((fz - f_min) / weight,
+                         (mu * fz - f[0]) / weight, (mu * fz + f[0]) / weight,
+                         (mu * fz - f[1]) / weight, (mu * fz + f[1]) / weight,
+                         (-eta[1] - x_lo * fz) / moment_scale, (x_hi * fz + eta[1]) / moment_scale,
+                         (eta[0] - y_lo * fz) / moment_scale, (y_hi * fz - eta[0]) / moment_scale)
+    free = ca.vertcat(force / weight, moment / moment_scale)
+    h = ca.vertcat(flag * contact, (1 - flag) * free)
+    lower = np.zeros(N_ROWS)
+    upper = np.concatenate([np.full(N_CONTACT_ROWS, np.inf), np.zeros(N_FREE_ROWS)])
+    return WrenchRows(h, lower, upper)
+
+
+def contact_frame(normal: np.ndarray, foot_rotation: np.ndarray) -> np.ndarray:
+    """C (3, 3) with columns t_x, t_y, n: n the unit surface normal, t_x the foot's x axis projected on the surface
+    (the world x axis projected, where the foot's x axis is along n)."""
+    n = np.asarray(normal, dtype=float)
+    n = n / np.linalg.norm(n)
+    rot = np.asarray(foot_rotation, dtype=float)
+    tx = rot[:, 0] - (rot[:, 0] @ n) * n
+    if np.linalg.norm(tx) < 1e-9:
+        tx = np.eye(3)[0] - n[0] * n if abs(n[0]) < 0.9 else np.eye(3)[1] - n[1] * n
+    tx = tx / np.linalg.norm(tx)
+    return np.column_stack([tx, np.cross(n, tx), n])
+
+
+def contact_parameters(kind: str, normal: np.ndarray, foot_rotation: np.ndarray,
+                       sole: tuple[float, float, float, float], min_force: float,
+                       friction: float = FRICTION) -> np.ndarray:
+    """The `PARAM` vector (N_PARAM,) of a foot's contact: `kind` one of KINDS, the surface normal (world), the
+    foot's (sole frame's) rotation (3, 3), its sole rectangle (x_min, x_max, y_min, y_max) [m] in the sole frame,
+    the least normal force [N] and μ. A free foot gets a valid frame and a zero region (its rows are masked)."""
+    if kind not in KINDS:
+        raise ValueError(f"unknown contact kind {kind!r} (one of {', '.join(KINDS)})")
+    rot = np.asarray(foot_rotation, dtype=float)
+    x_min, x_max, y_min, y_max = (float(v) for v in sole)
+    edge = {"toe": x_max, "heel": x_min}.get(kind)
+    offset = np.zeros(3) if edge is None else rot @ np.array([edge, 0.0, 0.0])
+    cop = (0.0, 0.0, y_min, y_max) if edge is not None else (x_min, x_max, y_min, y_max)
+    if kind == "free":
+        cop = (0.0, 0.0, 0.0, 0.0)
+    frame = contact_frame(normal, rot)
+    return np.concatenate([frame.ravel(), offset, cop, [friction, min_force]])
+
+
+def cop_region(kind: str, foot_rotation: np.ndarray, sole: tuple[float, float, float, float]) -> np.ndarray:
+    """(x_lo, x_hi, y_lo, y_hi) [m]: where the CoP of `kind` lies about the sole origin, in the frame of the foot's
+    heading (x its forward axis in the ground plane, z up): the horizontal projection of the flat region or of the
+    toe / heel line. The CD-MPC bounds its CMP offsets with it; a free foot gets zeros."""
+    if kind not in KINDS:
+        raise ValueError(f"unknown contact kind {kind!r} (one of {', '.join(KINDS)})")
+    if kind == "free":
+        return np.zeros(4)
+    rot = np.asarray(foot_rotation, dtype=float)
+    heading = np.arctan2(rot[1, 0], rot[0, 0])
+    c, s = np.cos(heading), np.sin(heading)
+    to_heading = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    x_min, x_max, y_min, y_max = (float(v) for v in sole)
+    xs = {"toe": (x_max, x_max), "heel": (x_min, x_min)}.get(kind, (x_min, x_max))
+    corners = np.array([to_heading @ rot @ np.array([x, y, 0.0]) for x in xs for y in (y_min, y_max)])
+    return np.array([corners[:, 0].min(), corners[:, 0].max(), corners[:, 1].min(), corners[:, 1].max()])
+
+
+def cmp_rows(offset: Expr, heading: Expr, flag: Expr, region: Expr, length: float) -> tuple[Expr, np.ndarray,
+                                                                                            np.ndarray]:
+    """CD-MPC rows: the CMP offset r (2,) [m, world] of a foot rotated into its heading frame (heading [rad])
+    lies in region (x_lo, x_hi, y_lo, y_hi) (`cop_region`), multiplied by the contact flag; normalized by the
+    length [m]. Returns (h (4,), lower 0, upper inf)."""
+    c, s = ca.cos(heading), ca.sin(heading)
+    rx, ry = c * offset[0] + s * offset[1], -s * offset[0] + c * offset[1]
+    h = flag * ca.vertcat(rx - region[0], region[1] - rx, ry - region[2], region[3] - ry) / length
+    return h, np.zeros(4), np.full(4, np.inf)
