@@ -137,3 +137,25 @@ def cmp_rows(offset: Expr, heading: Expr, flag: Expr, region: Expr, length: floa
     rx, ry = c * offset[0] + s * offset[1], -s * offset[0] + c * offset[1]
     h = flag * ca.vertcat(rx - region[0], region[1] - rx, ry - region[2], region[3] - ry) / length
     return h, np.zeros(4), np.full(4, np.inf)
+
+
+def saturate_wrench(force: Expr, moment: Expr, flag: Expr, par: Expr) -> tuple[Expr, Expr]:
+    """The wrench (force [N], moment [N m] about the sole origin, world axes) brought into the contact's admissible
+    set by saturation in the contact frame, in this order: f_z up to the least normal force, each tangential
+    component into ±μ f_z, then the CoP into its region (the moment about the region's point a clamped); a free
+    foot's wrench becomes zero. The result satisfies every row of `wrench_rows`; a wrench that does already is
+    returned unchanged. The torque law applies it to the WB-MPC's feedback wrenches, which the constraints bound at
+    the planned state only. CasADi expressions (SX, or DM for numbers)."""
+    frame = row_major_matrix(par[PARAM["frame"]])
+    arm = par[PARAM["offset"]]
+    x_lo, x_hi, y_lo, y_hi = (par[PARAM["cop"]][i] for i in range(4))
+    mu, f_min = par[PARAM["friction"]], par[PARAM["min_force"]]
+    f = ca.mtimes(frame.T, force)
+    eta = ca.mtimes(frame.T, moment - ca.cross(arm, force))
+    fz = ca.fmax(f[2], f_min)
+    fx, fy = ca.fmin(ca.fmax(f[0], -mu * fz), mu * fz), ca.fmin(ca.fmax(f[1], -mu * fz), mu * fz)
+    ex = ca.fmin(ca.fmax(eta[0], y_lo * fz), y_hi * fz)
+    ey = ca.fmin(ca.fmax(eta[1], -x_hi * fz), -x_lo * fz)
+    f_world = ca.mtimes(frame, ca.vertcat(fx, fy, fz))
+    m_world = ca.mtimes(frame, ca.vertcat(ex, ey, eta[2])) + ca.cross(arm, f_world)
+    return flag * f_world, flag * m_world

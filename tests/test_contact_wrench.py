@@ -161,3 +161,21 @@ def test_cd_mpc_cmp_rows_bound_the_offset_in_the_heading_frame():
     assert np.array(models.cmp_constraint(x, u, p)).ravel()[1] < 0
     p_swing = cd.stage_parameters([False, True], np.tile(np.eye(3), (2, 1, 1)), np.zeros((2, 3)), region)
     assert np.all(np.array(models.cmp_constraint(x, u, p_swing)).ravel()[:4] == 0)
+
+
+def test_saturated_wrench_satisfies_every_row_and_keeps_admissible_ones():
+    f, eta, c, par = ca.SX.sym("f", 3), ca.SX.sym("eta", 3), ca.SX.sym("c"), ca.SX.sym("p", wc.N_PARAM)
+    saturate = ca.Function("s", [f, eta, c, par], list(wc.saturate_wrench(f, eta, c, par)))
+    rng = np.random.default_rng(3)
+    for kind in ("flat", "toe", "heel"):
+        for _ in range(50):
+            rot = _rotation(*rng.uniform(-0.3, 0.3, 2), rng.uniform(-3, 3))
+            par_v = wc.contact_parameters(kind, rot[:, 2] if kind == "flat" else [0, 0, 1], rot, SOLE, F_MIN)
+            force, moment = rng.normal(0, 150, 3), rng.normal(0, 30, 3)
+            fs, ms = (np.array(v).ravel() for v in saturate(force, moment, 1.0, par_v))
+            h = np.array(ROWS(fs, ms, 1.0, par_v)).ravel()
+            assert h[: wc.N_CONTACT_ROWS].min() > -1e-12, kind
+            f2, m2 = (np.array(v).ravel() for v in saturate(fs, ms, 1.0, par_v))
+            np.testing.assert_allclose(np.concatenate([f2, m2]), np.concatenate([fs, ms]), atol=1e-10)
+    free = saturate([1.0, 2.0, 3.0], [0.1, 0.2, 0.3], 0.0, par_v)
+    assert all(np.all(np.array(v) == 0) for v in free)

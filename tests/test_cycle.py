@@ -73,23 +73,24 @@ def _random_solution(robot, layout, rng, t0: float) -> WBSolution:
         us[:, layout.u[f"eta_{side}"]] = rng.normal(scale=5.0, size=(n_stage, 3))
     gains = rng.normal(scale=20.0, size=(n_stage, layout.nu, layout.nx))
     contact = rng.random((n_stage, 2)) > 0.3
-    return WBSolution(t0, 0.02, xs, us, gains, r_bar, contact, 1, 0.0, True)
+    kinds = np.where(contact, rng.choice(["flat", "toe", "heel"], size=(n_stage, 2)), "free")
+    feet = np.array([[s.rot @ np.diag([1.0, -1.0, -1.0]) for _ in SIDES] for s in states[:n_stage]])
+    surfaces = layout.surface_parameters(kinds, np.broadcast_to([0.0, 0.0, 1.0], (n_stage, 2, 3)), feet)
+    return WBSolution(t0, 0.02, xs, us, gains, r_bar, contact, 1, 0.0, True, surfaces)
 
 
 def _python_law(ctrl, layout, sol: WBSolution, t: float, state):
     """The law of HybridController.reference_command, step by step."""
     x = layout.pack_state(state, sol.r_bar)
     u = sol.control(t, x)
-    stance = sol.contact[sol.stage(t)[0]]
-    wrenches = {side: Wrench(stance[i] * u[layout.u[f"f_{side}"]], stance[i] * u[layout.u[f"eta_{side}"]])
-                for i, side in enumerate(SIDES)}
+    wrenches = {side: Wrench(*w) for side, w in zip(SIDES, sol.wrenches(sol.stage(t)[0], u, layout))}
     return x, u, ctrl.command(state, u[layout.u["ddtheta"]], wrenches)
 
 
 def test_the_native_cycle_reproduces_the_python_law_on_random_states(robot, cycle):
     ctrl, layout, native = cycle
     rng = np.random.default_rng(5)
-    saturated = 0
+    saturated = changed = 0
     for trial in range(4):
         sol = _random_solution(robot, layout, rng, t0=1.0 + trial)
         native.apply(sol)
@@ -97,6 +98,9 @@ def test_the_native_cycle_reproduces_the_python_law_on_random_states(robot, cycl
             s.dtheta *= 0.5
             t = t + trial
             x, u, ref = _python_law(ctrl, layout, sol, t, s)
+            k = sol.stage(t)[0]
+            raw = [sol.contact[k][i] * u[layout.u[f"{q}_{side}"]] for i, side in enumerate(SIDES) for q in ("f", "eta")]
+            changed += not np.allclose(np.concatenate(raw), np.concatenate(sum(sol.wrenches(k, u, layout), ())))
             cmd = native.command(t, s)
             assert native.stage(t) == sol.stage(t)
             assert np.all(np.abs(native.x - x) <= 1e-12 * (1 + np.abs(x)))
@@ -106,6 +110,7 @@ def test_the_native_cycle_reproduces_the_python_law_on_random_states(robot, cycl
             assert cmd.saturated == ref.saturated
             saturated += ref.saturated
     assert 0 < saturated < 24  # both branches of the clipping were seen
+    assert 0 < changed < 24  # wrenches inside and outside their cones were seen
 
 
 def test_the_native_cycle_follows_a_short_dance(robot):

@@ -6,7 +6,9 @@ command, as the readable Python of `HybridController` does it in three steps:
 1. the state conversion `Layout.pack_state`: x of the measured state relative to the solution's R̄
    (CoM position and velocity from the base CoM offset c_b(θ), q = Log(R R̄ᵀ) by `rotation_log`);
 2. the feedback law `WBSolution.control`: u = u*_k + K_k (x − x*(t)), x*(t) = (1 − α) x*_k + α x*_k+1 at the
-   stage k holding t and the fraction α of it elapsed; the wrenches masked by the stage's contact flags;
+   stage k holding t and the fraction α of it elapsed; the wrenches masked by the stage's contact flags and
+   saturated into the stage's contact wrench cones (`formulations.contact.saturate_wrench`: the WB-MPC's
+   constraints hold at its planned state, the feedback can leave them);
 3. inverse dynamics, the law of `hmpc.loop.control.InverseDynamics.command`: the base acceleration from the
    floating-base rows M_bb a_b = −(RNEA with a_b = 0)[:6], then the joint rows of the RNEA with it, the
    foot wrenches as external forces, plus the joint damping, clipped to the torque limits.
@@ -34,6 +36,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from formulations import contact as wrench_cone
 from formulations.common import rotation_log
 from formulations.whole_body import Layout
 from hmpc.loop.control import InverseDynamics, TorqueCommand
@@ -44,7 +47,7 @@ from hmpc.robot.meta import SIDES
 from hmpc.robot.state import RobotState
 
 # the cycle function's inputs, in order (the measured state as one vector: pos, quat, theta, vel, omega, dtheta)
-INPUTS = ("state", "x_k", "x_next", "u_k", "gain_t", "contact", "r_bar", "alpha")
+INPUTS = ("state", "x_k", "x_next", "u_k", "gain_t", "contact", "surface", "r_bar", "alpha")
 OUTPUTS = ("tau", "base_acc", "n_saturated", "x", "u")
 
 
@@ -57,7 +60,8 @@ def cycle_function(ctrl: InverseDynamics, layout: Layout, name: str = "control_c
     """The control cycle as one CasADi Function (see the module docstring). Inputs: `state` (13 + 2n: base
     position [m], quaternion (w, x, y, z), θ [rad], base velocity [m/s] and angular velocity [rad/s] (world),
     θ̇ [rad/s]), `x_k`, `x_next` (nx: x*_k, x*_k+1), `u_k` (nu), `gain_t` (nx x nu: K_kᵀ, i.e. K_k row-major),
-    `contact` (2: left, right), `r_bar` (9: R̄ row-major), `alpha` (1). Outputs: `tau` (n, N m, clipped),
+    `contact` (2: left, right), `surface` (2 N_PARAM: each foot's `formulations.contact.PARAM`), `r_bar` (9: R̄
+    row-major), `alpha` (1). Outputs: `tau` (n, N m, clipped),
     `base_acc` (6, pinocchio's local free-flyer acceleration), `n_saturated` (joints at their limit), `x`, `u`."""
     robot = ctrl.robot
     n, nx, nu = robot.n_dof, layout.nx, layout.nu
@@ -66,6 +70,7 @@ def cycle_function(ctrl: InverseDynamics, layout: Layout, name: str = "control_c
     state = ca.SX.sym("state", state_vector_size(n))
     x_k, x_next, u_k = ca.SX.sym("x_k", nx), ca.SX.sym("x_next", nx), ca.SX.sym("u_k", nu)
     gain_t, contact = ca.SX.sym("gain_t", nx, nu), ca.SX.sym("contact", 2)
+    surface = ca.SX.sym("surface", 2 * wrench_cone.N_PARAM)
     r_bar_t, alpha = ca.SX.sym("r_bar", 3, 3), ca.SX.sym("alpha")  # R̄ row-major read column-major: R̄ᵀ
     pos, quat, theta = state[0:3], state[3:7], state[7:7 + n]
     vel, omega, dtheta = state[7 + n:10 + n], state[10 + n:13 + n], state[13 + n:]
@@ -82,7 +87,8 @@ def cycle_function(ctrl: InverseDynamics, layout: Layout, name: str = "control_c
     frames = kin.frames(pos, rot, theta)
     fext: dict[int, list] = {}
     for i, side in enumerate(SIDES):
-        force, moment = contact[i] * u[layout.u[f"f_{side}"]], contact[i] * u[layout.u[f"eta_{side}"]]
+        force, moment = wrench_cone.saturate_wrench(u[layout.u[f"f_{side}"]], u[layout.u[f"eta_{side}"]], contact[i],
+                                                    surface[i * wrench_cone.N_PARAM:(i + 1) * wrench_cone.N_PARAM])
         sole, _ = kin.foot_pose(frames, side)
         joint = kin.feet[side][0]
         p_j, r_j = frames.pos[joint], frames.rot[joint]
@@ -96,7 +102,7 @@ def cycle_function(ctrl: InverseDynamics, layout: Layout, name: str = "control_c
     limit = ca.DM(ctrl.limit)
     clipped = ca.fmin(ca.fmax(tau, -limit), limit)
     n_saturated = ca.sum1(ca.if_else(clipped != tau, 1.0, 0.0))
-    return ca.Function(name, [state, x_k, x_next, u_k, gain_t, contact, r_bar_t, alpha],
+    return ca.Function(name, [state, x_k, x_next, u_k, gain_t, contact, surface, r_bar_t, alpha],
                        [clipped, base_acc, n_saturated, x, u], list(INPUTS), list(OUTPUTS), {"cse": True})
 
 
@@ -113,7 +119,7 @@ class NativeCycle:
         self.library = compile_functions([fn], fn.name())
         self.state = np.empty(state_vector_size(self.n_dof))
         self.alpha = np.zeros(1)
-        self._stage_rows = [np.zeros(fn.nnz_in(i)) for i in range(1, 6)]  # x_k, x_next, u_k, gain_t, contact
+        self._stage_rows = [np.zeros(fn.nnz_in(i)) for i in range(1, 7)]  # x_k, x_next, u_k, gain_t, contact, surface
         self.r_bar = np.eye(3).ravel()
         self.outputs = [np.empty(fn.nnz_out(i)) for i in range(fn.n_out())]
         self.tau, self.base_acc, self.n_saturated, self.x, self.u = self.outputs
@@ -135,10 +141,11 @@ class NativeCycle:
         self._us = np.ascontiguousarray(sol.us, dtype=float)
         self._gains = np.ascontiguousarray(sol.gains, dtype=float)
         self._contact = np.ascontiguousarray(sol.contact, dtype=float)
+        self._surfaces = np.ascontiguousarray(sol.surface_parameters(), dtype=float)
         self.r_bar[:] = np.asarray(sol.r_bar, dtype=float).ravel()
         self._t0, self._dt, self._last = float(sol.t0), float(sol.dt), len(sol.us) - 1
-        self._base = [a.ctypes.data for a in (self._xs, self._us, self._gains, self._contact)]
-        self._stride = [8 * self.nx, 8 * self.nu, 8 * self.nu * self.nx, 16]
+        self._base = [a.ctypes.data for a in (self._xs, self._us, self._gains, self._contact, self._surfaces)]
+        self._stride = [8 * self.nx, 8 * self.nu, 8 * self.nu * self.nx, 16, 8 * self._surfaces.shape[1]]
 
     def stage(self, t: float) -> tuple[int, float]:
         """`WBSolution.stage` of the bound solution in float arithmetic (the same operations, bit for bit)."""
@@ -153,11 +160,11 @@ class NativeCycle:
         buf[sl[0]], buf[sl[1]], buf[sl[2]] = state.pos, state.quat, state.theta
         buf[sl[3]], buf[sl[4]], buf[sl[5]] = state.vel, state.omega, state.dtheta
         self.alpha[0] = a
-        xs, us, gains, contact = self._base
-        sx, su, sg, sc = self._stride
+        xs, us, gains, contact, surfaces = self._base
+        sx, su, sg, sc, ss = self._stride
         point = self.call.arg
         point[1], point[2], point[3] = xs + k * sx, xs + (k + 1) * sx, us + k * su
-        point[4], point[5] = gains + k * sg, contact + k * sc
+        point[4], point[5], point[6] = gains + k * sg, contact + k * sc, surfaces + k * ss
         status = self.call()
         if status:
             raise RuntimeError(f"{self.call.name} returned status {status}")

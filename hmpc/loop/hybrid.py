@@ -118,7 +118,7 @@ class HybridController:
         sol, lay = self.applied, self.wb.layout
         x = lay.pack_state(state, sol.r_bar)
         u = sol.control(t, x)
-        stance = sol.contact[sol.stage(t)[0]]  # a swing foot carries no wrench (as in the WB-MPC's dynamics)
-        wrenches = {side: Wrench(stance[i] * u[lay.u[f"f_{side}"]], stance[i] * u[lay.u[f"eta_{side}"]])
-                    for i, side in enumerate(SIDES)}
+        # a swing foot carries no wrench (as in the WB-MPC's dynamics), a stance foot's is saturated into its cone
+        pairs = sol.wrenches(sol.stage(t)[0], u, lay)
+        wrenches = {side: Wrench(*pairs[i]) for i, side in enumerate(SIDES)}
         return self.inverse_dynamics.command(state, u[lay.u["ddtheta"]], wrenches)

@@ -27,6 +27,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from formulations import contact as wrench_cone
 from formulations.centroidal import NU as CD_NU
 from formulations.centroidal import NX as CD_NX
 from formulations.centroidal import U as CD_U
@@ -74,6 +75,19 @@ class WBSolution:
     iterations: int
     solve_ms: float
     ok: bool
+    surfaces: np.ndarray  # (N, 2, contact.N_PARAM): each foot's contact over each stage (`formulations.contact`)
+
+    def surface_parameters(self) -> np.ndarray:
+        """(N, 2 N_PARAM): the stages' contact parameters, both feet in a row (`formulations.contact.PARAM`)."""
+        return np.asarray(self.surfaces, dtype=float).reshape(len(self.us), -1)
+
+    def wrenches(self, k: int, u: np.ndarray, layout) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per foot (left, right) the wrench (force [N], moment [N m] about the sole origin, world) that the torque
+        law applies for input u at stage k: masked by contact, saturated into its cone (`saturate_wrench`)."""
+        par = self.surface_parameters()[k].reshape(2, -1)
+        return [tuple(np.array(v, dtype=float).ravel() for v in wrench_cone.saturate_wrench(
+            ca.DM(u[layout.u[f"f_{side}"]]), ca.DM(u[layout.u[f"eta_{side}"]]), float(self.contact[k][i]),
+            ca.DM(par[i]))) for i, side in enumerate(SIDES)]
 
     def stages(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The stages holding times t [s] (n,) and the fractions of them elapsed (clamped to the horizon)."""
@@ -258,5 +272,8 @@ class WholeBodyMPC:
         elapsed = 1e3 * (time.perf_counter() - start)
         ok = bool(np.all(np.isfinite(sol.xs)) and np.all(np.isfinite(sol.us)))
         gains = sol.gains if sol.gains is not None else np.zeros((opt.horizon, self.layout.nu, self.layout.nx))
+        lay = self.layout
+        surfaces = np.array([[problem.ocp.params[k][lay.p[f"surface_{side}"]] for side in SIDES]
+                             for k in range(opt.horizon)])
         return WBSolution(t0, opt.dt, sol.xs, sol.us, gains, state.rot.copy(), problem.contact[:-1].copy(),
-                          sol.iterations, elapsed, ok)
+                          sol.iterations, elapsed, ok, surfaces)
