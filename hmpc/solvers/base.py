@@ -28,16 +28,22 @@ class SolverOptions(Protocol):
     verbose: bool
 
 
-def model_key(stage: StageModel) -> tuple[int, int]:
-    """What a stage model's compiled or transcribed functions depend on: its dynamics and output Functions (not its
-    bounds, which are data); stages with one key share their functions."""
-    return id(stage.dynamics), id(stage.output)
+def model_key(stage: StageModel) -> tuple[int, int, int]:
+    """What a stage model's compiled or transcribed functions depend on: its dynamics and output Functions and its
+    `Constraint` (not its box bounds, which are data); stages with one key share their functions."""
+    return id(stage.dynamics), id(stage.output), id(stage.constraint)
+
+
+def terminal_key(terminal: TerminalModel) -> tuple[int, int]:
+    """`model_key` of a terminal model: its output Function and its `Constraint`."""
+    return id(terminal.output), id(terminal.constraint)
 
 
 def _function_names(model: StageModel | TerminalModel) -> str:
+    c = "" if model.constraint is None else f", constraint {model.constraint.function.name()!r}"
     if isinstance(model, StageModel):
-        return f"dynamics {model.dynamics.name()!r}, output {model.output.name()!r}"
-    return f"output {model.output.name()!r}"
+        return f"dynamics {model.dynamics.name()!r}, output {model.output.name()!r}{c}"
+    return f"output {model.output.name()!r}{c}"
 
 
 def _differ(new: StageModel | TerminalModel, old: StageModel | TerminalModel) -> str:
@@ -47,8 +53,8 @@ def _differ(new: StageModel | TerminalModel, old: StageModel | TerminalModel) ->
 
 
 def _models_key(ocp: OCP) -> tuple:
-    """The `model_key` of every stage, then the terminal's output Function."""
-    return (*map(model_key, ocp.stages), id(ocp.terminal.output))
+    """The `model_key` of every stage, then the terminal's `terminal_key`."""
+    return (*map(model_key, ocp.stages), terminal_key(ocp.terminal))
 
 
 def _sizes(values: list) -> list:

@@ -12,6 +12,12 @@ call carries the cost and defect of the returned `Solution`. Where each figure c
 - fatrop: CasADi's FATROP interface has no iteration callback and no per-iteration statistics, so the figures are
   read from the iteration table FATROP prints (its own per-iteration report, at print precision: 9 significant
   digits for the cost, 3 for the others), as it prints it.
+
+With constraints (`hmpc.ocp.Constraint`) every back-end also reports the iterate's constraint violation (max over
+the rows of how far h lies outside its bounds): ddp, cddp and ipopt exactly; fatrop its printed primal
+infeasibility, which bounds it. The ddp's and cddp's cost is then that of the inner problem of the augmented
+Lagrangian (the OCP's cost plus the penalty rows), and iterations count on across its outer iterations.
+Without constraints the violation is NaN (not evaluated) and CallbackVerbose prints no column for it.
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ class Iteration:
     step: float  # step length of the iteration (0: its step was rejected)
     regularization: float  # ddp: mu of Q_uu + mu I; ipopt, fatrop: the Hessian regularization (0: none)
     time_s: float  # wall time since the solve started [s], when the callback is called
+    constraint_violation: float = float("nan")  # max bound violation of h at the iterate (NaN: no constraints)
 
 
 class Callback(Protocol):
@@ -68,10 +75,12 @@ class CallbackLogger:
     steps = _column("step")
     regularizations = _column("regularization")
     times = _column("time_s", doc="Wall time since the start of its solve [s] at each call.")
+    violations = _column("constraint_violation")
 
 
 COLUMNS = (("iter", 5), ("cost", 17), ("defect", 10), ("stationarity", 13), ("step", 10), ("reg", 9),
            ("time [ms]", 10))
+VIOLATION = ("violation", 10)  # printed where the solve has constraints
 
 
 @dataclass
@@ -80,16 +89,23 @@ class CallbackVerbose:
     default the current sys.stdout)."""
 
     file: TextIO | None = None
+    _violation: bool = False  # this solve prints a violation column (its first iteration had one)
 
     def _print(self, text: str) -> None:
         print(text, file=self.file or sys.stdout)
 
     def __call__(self, it: Iteration) -> None:
+        columns = COLUMNS
         if it.iteration == 1:
-            self._print(" ".join(f"{name:>{width}}" for name, width in COLUMNS) + f"  ({it.solver})")
+            self._violation = not np.isnan(it.constraint_violation)
+        if self._violation:
+            columns = (*COLUMNS, VIOLATION)
+        if it.iteration == 1:
+            self._print(" ".join(f"{name:>{width}}" for name, width in columns) + f"  ({it.solver})")
         values = (f"{it.iteration:d}", f"{it.cost:.10e}", f"{it.defect:.3e}", f"{it.stationarity:.3e}",
-                  f"{it.step:.3e}", f"{it.regularization:.2e}", f"{1e3 * it.time_s:.3f}")
-        self._print(" ".join(f"{v:>{width}}" for v, (_, width) in zip(values, COLUMNS)))
+                  f"{it.step:.3e}", f"{it.regularization:.2e}", f"{1e3 * it.time_s:.3f}",
+                  f"{it.constraint_violation:.3e}")
+        self._print(" ".join(f"{v:>{width}}" for v, (_, width) in zip(values, columns)))
 
 
 class Reporter:
@@ -102,12 +118,12 @@ class Reporter:
         self.error: BaseException | None = None
 
     def __call__(self, iteration: int, cost: float, defect: float, stationarity: float, step: float,
-                 regularization: float) -> None:
+                 regularization: float, violation: float = float("nan")) -> None:
         """Report iteration `iteration` (0, the initial guess, is not reported)."""
         if not self.callbacks or iteration == 0 or self.error is not None:
             return
         it = Iteration(self.solver, int(iteration), float(cost), float(defect), float(stationarity), float(step),
-                       float(regularization), time.perf_counter() - self.t0)
+                       float(regularization), time.perf_counter() - self.t0, float(violation))
         try:
             for cb in self.callbacks:
                 cb(it)

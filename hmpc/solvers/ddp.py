@@ -75,6 +75,12 @@ class DDPOptions:
     final_expansion: bool = True
     parallelization: str = "serial"  # Function.map mode for the linearization ("serial" | "openmp" | "thread")
     verbose: bool = False  # print every iteration (a CallbackVerbose beside the solver's callbacks)
+    # the augmented Lagrangian of an OCP with constraints (module docstring); ignored without constraints
+    constraint_tol: float = 1e-8  # on the max bound violation of h (its units), with the inner solve converged
+    rho0: float = 10.0  # the first penalty of a solve that is not warm-started
+    rho_factor: float = 10.0  # rho grows by this factor when an outer iteration reduces the violation less than 4x
+    rho_max: float = 1e8
+    max_outer: int = 30  # outer iterations (multiplier updates) per solve; 1: the real-time MPC variant
 
 
 # ---------------------------------------------------------------- compiled model functions
@@ -223,10 +229,204 @@ class _Expansion:
 
 
 @dataclass
+class _Run:
+    """What the DDP iterations of one (inner) solve produced."""
+
+    xs: np.ndarray
+    us: np.ndarray
+    cost: float
+    iterations: int
+    max_defect: float
+    gains: np.ndarray | None
+    info: dict
+
+    def solution(self, name: str, time_s: float, ocp: OCP) -> Solution:
+        """The Solution of an OCP without constraints."""
+        info = {**self.info, "constraint_violation": 0.0, "multipliers": [None] * (ocp.N + 1)}
+        return Solution(self.xs, self.us, self.cost, self.iterations, self.max_defect,
+                        self.info["status"] == "converged", name, time_s, self.gains, info)
+
+
+@dataclass
 class _Policy:
     k: np.ndarray  # (N, nu) feedforward
     K: np.ndarray  # (N, nu, nx) feedback
     stationarity: float  # max_k |Q_u,k|_inf
+
+
+# ---------------------------------------------------------------- the augmented Lagrangian
+
+
+def penalty_rows(h, lower: np.ndarray, upper: np.ndarray, lam, rho):
+    """The rows r_c = sqrt(rho) * (max(0, h - upper + lam/rho) + min(0, h - lower + lam/rho)) of a constraint
+    (symbolic; a term of an infinite bound absent, an equality sqrt(rho) (h - b + lam/rho))."""
+    rows = []
+    for i in range(h.numel()):
+        lo, hi, s = float(lower[i]), float(upper[i]), lam[i] / rho
+        if lo == hi:
+            e = h[i] - lo + s
+        else:
+            e = (ca.fmax(0, h[i] - hi + s) if hi < np.inf else 0) + (ca.fmin(0, h[i] - lo + s) if lo > -np.inf else 0)
+        rows.append(ca.sqrt(rho) * e)
+    return ca.vertcat(*rows)
+
+
+def shifted_residual(h: np.ndarray, lam: np.ndarray, rho: float, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """e = max(0, h - upper + lam/rho) + min(0, h - lower + lam/rho) (numeric; r_c = sqrt(rho) e, lam+ = rho e),
+    evaluated as codegen/ddp.c does."""
+    s = lam / rho
+    return np.maximum(0.0, (h - upper) + s) + np.minimum(0.0, (h - lower) + s)
+
+
+_AUGMENTED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # model -> its inner model (`augmented`)
+
+
+def _augmented_functions(model: StageModel | TerminalModel) -> tuple[ca.Function | None, ca.Function]:
+    """(dynamics, output) of the inner model of a constrained model (terminal: no dynamics)."""
+    c = model.constraint
+    stage = isinstance(model, StageModel)
+    fns = [model.output, c.function, *([model.dynamics] if stage else [])]
+    sym = ca.SX if all(f.is_a("SXFunction") for f in fns) else ca.MX
+    x, u, p = sym.sym("x", model.nx), sym.sym("u", model.nu if stage else 0), sym.sym("p", model.npar)
+    lam, rho = sym.sym("lam", c.nc), sym.sym("rho")
+    pa = ca.vertcat(p, lam, rho)
+    args, inputs = ((x, u, p), [x, u, pa]) if stage else ((x, p), [x, pa])
+    y = ca.vertcat(model.output(*args), penalty_rows(c.function(*args), c.lower, c.upper, lam, rho))
+    output = ca.Function(f"{model.output.name()}_al", inputs, [y])
+    dynamics = ca.Function(f"{model.dynamics.name()}_al", inputs, [model.dynamics(*args)]) if stage else None
+    return dynamics, output
+
+
+def augmented(model: StageModel | TerminalModel) -> StageModel | TerminalModel:
+    """The inner model of the augmented Lagrangian of a model with a constraint (the model itself without):
+    parameters (p, lambda (nc), rho), output (y, r_c), weights (w, 1), no constraint; built once for all the
+    models that share its Functions and constraint, as `compiled`."""
+    if model.constraint is None:
+        return model
+    if model not in _AUGMENTED:
+        key = _functions_key(model)
+        twin = next((a for m, a in list(_AUGMENTED.items()) if type(m) is type(model) and _functions_key(m) == key),
+                    None)
+        dynamics, output = (_augmented_functions(model) if twin is None else
+                            (getattr(twin, "dynamics", None), twin.output))
+        weights = np.r_[np.asarray(model.weights, dtype=float), np.ones(model.nc)]
+        if isinstance(model, StageModel):
+            _AUGMENTED[model] = StageModel(dynamics, output, weights, model.x_bounds, model.u_bounds)
+        else:
+            _AUGMENTED[model] = TerminalModel(output, weights, model.x_bounds)
+    return _AUGMENTED[model]
+
+
+def shift_multipliers(multipliers: Sequence) -> list:
+    """Multipliers for the next receding-horizon solve: stage k gets stage k+1's (where their sizes agree, else
+    zeros), the last stage keeps its own, the terminal its own."""
+    stages, out = list(multipliers[:-1]), []
+    for k, lam in enumerate(stages):
+        nxt = stages[min(k + 1, len(stages) - 1)]
+        out.append(None if lam is None else (nxt.copy() if nxt is not None and nxt.size == lam.size else
+                                             np.zeros_like(lam)))
+    return [*out, None if multipliers[-1] is None else np.array(multipliers[-1], dtype=float)]
+
+
+@dataclass
+class _Outer:
+    """One outer iteration's figures at the inner solve's result: violation, the penalty part of its cost
+    (1/2 |r_c|^2) and the updated multipliers lambda+ = rho e."""
+
+    violation: float
+    penalty: float
+    multipliers: list
+
+
+class AugmentedLagrangian:
+    """The augmented Lagrangian of a constrained OCP's DDP (the module docstring), shared by `DDP` (which runs
+    `solve`, the outer loop, in Python) and `CDDP` (in C): the inner models and the inner problem's data, the
+    multipliers' start and warm start."""
+
+    def __init__(self, ocp: OCP) -> None:
+        self.models = [*ocp.stages, ocp.terminal]
+        self.nc = [m.nc for m in self.models]
+        self.inner_stages = [augmented(s) for s in ocp.stages]
+        self.inner_terminal = augmented(ocp.terminal)
+        self._armed: tuple[list, float] | None = None
+
+    def inner_ocp(self, ocp: OCP, lam: list, rho: float) -> OCP:
+        """The inner problem of `ocp`'s data: parameters (p, lambda, rho), references (r, 0), weights (w, 1)."""
+        pad = [(np.zeros(n), np.ones(n)) for n in self.nc]
+        return OCP(self.inner_stages, self.inner_terminal, ocp.x0, params=self.inner_params(ocp, lam, rho),
+                   refs=[np.r_[r, z] if z.size else r for r, (z, _) in zip(ocp.refs, pad)],
+                   weights=[np.r_[w, o] if o.size else w for w, (_, o) in zip(ocp.weights, pad)])
+
+    def inner_params(self, ocp: OCP, lam: list, rho: float) -> list[np.ndarray]:
+        return [p if n == 0 else np.r_[p, lam_k, rho] for p, lam_k, n in zip(ocp.params, lam, self.nc)]
+
+    def start(self, multipliers: Sequence | None, rho: float | None, rho0: float) -> tuple[list, float]:
+        """The multipliers and penalty a solve starts from: the arguments, else those `arm` left, else zeros, rho0."""
+        armed, self._armed = self._armed, None
+        if multipliers is None and armed is not None:
+            multipliers, rho = armed[0], armed[1] if rho is None else rho
+        if multipliers is None:
+            multipliers = [None if n == 0 else np.zeros(n) for n in self.nc]
+        if len(multipliers) != len(self.nc) or any(
+                (n == 0) != (m is None) or (m is not None and np.size(m) != n) for m, n in zip(multipliers, self.nc)):
+            raise ValueError(f"augmented Lagrangian: multipliers need N + 1 = {len(self.nc)} entries, of the sizes "
+                             f"{self.nc} of the constraints (None where 0)")
+        rho = rho0 if rho is None else float(rho)
+        if not rho > 0.0:
+            raise ValueError(f"augmented Lagrangian: the penalty rho must be > 0, not {rho}")
+        return [None if m is None else np.array(m, dtype=float).ravel() for m in multipliers], rho
+
+    def arm(self, solution: Solution) -> None:
+        """The next `start` takes `solution`'s multipliers shifted by one stage and its final penalty."""
+        self._armed = shift_multipliers(solution.info["multipliers"]), solution.info["rho"]
+
+    def outer(self, ocp: OCP, xs: np.ndarray, us: np.ndarray, lam: list, rho: float) -> _Outer:
+        """Violation, penalty and updated multipliers at (xs, us) of an inner solve with (lam, rho)."""
+        violation = penalty = 0.0
+        updated: list = []
+        for m, h, lam_k in zip(self.models, ocp.constraint_values(xs, us), lam):
+            if h is None:
+                updated.append(None)
+                continue
+            c = m.constraint
+            e = shifted_residual(h, lam_k, rho, c.lower, c.upper)
+            r = np.sqrt(rho) * e
+            violation, penalty = max(violation, c.violation(h)), penalty + 0.5 * float(r @ r)
+            updated.append(rho * e)
+        return _Outer(violation, penalty, updated)
+
+    def solve(self, ddp: DDP, xs: np.ndarray, us: np.ndarray, lam: list, rho: float, max_iter: int, tol: float,
+              report) -> Solution:
+        """The outer loop (module docstring) with `ddp`'s inner solver from (xs, us), multipliers lam, penalty rho."""
+        o, ocp, inner = ddp.options, ddp.ocp, ddp._inner
+        inner._ocp = self.inner_ocp(ocp, lam, rho)
+        iterations, outer, previous, alphas = 0, 0, np.inf, []
+
+        def inner_report(it: int, cost: float, defect: float, stationarity: float, step: float, mu: float) -> None:
+            if it and report.callbacks:
+                report(iterations + it, cost, defect, stationarity, step, mu, ocp.constraint_violation(xs, us))
+
+        while True:
+            outer += 1
+            run = inner._iterate(xs, us, max_iter, tol, inner_report)
+            iterations += run.iterations
+            alphas += run.info["alphas"]
+            step = self.outer(ocp, xs, us, lam, rho)
+            cost, lam = run.cost - step.penalty, step.multipliers
+            status = run.info["status"]
+            if status == "converged" and step.violation <= o.constraint_tol:
+                break
+            status = status if status in ("regularization_exceeded", "line_search_failed") else "max_outer"
+            if outer >= o.max_outer:
+                break
+            if step.violation > 0.25 * previous:
+                rho = min(rho * o.rho_factor, o.rho_max)
+            previous = step.violation
+            inner._ocp.params = self.inner_params(ocp, lam, rho)
+        info = {**run.info, "status": status, "alphas": alphas, "outer_iterations": outer, "rho": rho,
+                "constraint_violation": step.violation, "multipliers": lam}
+        return Solution(xs, us, cost, iterations, run.max_defect, status == "converged", ddp.name, 0.0, run.gains,
+                        info)
 
 
 class DDP(Solver):
@@ -244,6 +444,10 @@ class DDP(Solver):
             groups.setdefault(model_key(s), []).append(k)
         self._groups = [(compiled(ocp.stages[idx[0]]), np.array(idx)) for idx in groups.values()]
         self._terminal = compiled(ocp.terminal)
+        self._al: AugmentedLagrangian | None = None  # with constraints: the outer loop, and its inner solver
+        if ocp.has_constraints:
+            self._al = AugmentedLagrangian(ocp)
+            self._inner = DDP(self._al.inner_ocp(ocp, *self._al.start(None, None, self.options.rho0)), self.options)
 
     # -------------------------------------------------------- evaluation
 
@@ -368,18 +572,48 @@ class DDP(Solver):
 
     def for_thread(self) -> DDP:
         """A solver of this one's models for another thread (it shares the compiled functions)."""
-        return copy.copy(self)
+        twin = copy.copy(self)
+        if self._al is not None:
+            twin._al, twin._inner = copy.copy(self._al), self._inner.for_thread()
+            twin._al._armed = None
+        return twin
 
-    def solve(self, xs_init=None, us_init=None, max_iter: int | None = None, tol: float | None = None) -> Solution:
+    def solve(self, xs_init=None, us_init=None, max_iter: int | None = None, tol: float | None = None, *,
+              multipliers: Sequence | None = None, rho: float | None = None) -> Solution:
         """Solve from (xs_init, us_init) (default: every state x0, every input 0). The callbacks get each iteration's
         iterate: cost, max |defect|, stationarity (NaN where no backward pass ran at it), the step's alpha (0:
-        rejected) and mu."""
-        o = self.options
+        rejected) and mu (with constraints: also its violation; the cost is the inner problem's).
+
+        With constraints, the augmented Lagrangian starts from `multipliers` (N+1 entries, as
+        Solution.info["multipliers"]) and penalty `rho`, else from those `warm_start_shift` left for this solve,
+        else from zeros and options.rho0."""
         max_iter, tol = self._limits(max_iter, tol)
         self._checked_ocp()
         t0 = time.perf_counter()
         report = self._reporter(t0)
         xs, us = self.initial_guess(xs_init, us_init)
+        if self._al is None:
+            run = self._iterate(xs, us, max_iter, tol, report)
+            report.finish()
+            return run.solution(self.name, time.perf_counter() - t0, self.ocp)
+        lam, rho = self._al.start(multipliers, rho, self.options.rho0)
+        sol = self._al.solve(self, xs, us, lam, rho, max_iter, tol, report)
+        report.finish()
+        sol.time_s = time.perf_counter() - t0
+        return sol
+
+    def warm_start_shift(self, solution: Solution) -> tuple[np.ndarray, np.ndarray]:
+        """(xs, us) for the next receding-horizon solve (`shift` of the solution); with constraints, the next solve
+        also starts from its multipliers shifted by one stage and its final penalty."""
+        if self._al is not None:
+            self._al.arm(solution)
+        return super().warm_start_shift(solution)
+
+    def _iterate(self, xs: np.ndarray, us: np.ndarray, max_iter: int, tol: float, report) -> _Run:
+        """The DDP iterations on this solver's OCP (with constraints: the inner solver's, of the augmented models)
+        from (xs, us), which are updated in place with every accepted step; report(it, cost, defect,
+        stationarity, alpha, mu) at every iteration."""
+        o = self.options
         mu, nu_merit, it, status, alphas, alpha = o.mu0, 0.0, 0, "max_iter", [], 0.0
         nan = float("nan")
         while True:
@@ -409,25 +643,14 @@ class DDP(Solver):
                     report(it, e.cost, max_defect, pol.stationarity, alpha, mu)
                     break
                 continue
-            xs, us, alpha, nu_merit, cost = step
+            xs[...], us[...] = step[0], step[1]
+            alpha, nu_merit, cost = step[2:]
             alphas.append(alpha)
             mu = self._lower_mu(mu)
             if it >= max_iter and not o.final_expansion:  # the step's policy stands; no expansion at it
                 e.cost, max_defect, pol.stationarity = cost, (1.0 - alpha) * max_defect, nan
                 report(it, e.cost, max_defect, pol.stationarity, alpha, mu)
                 break
-        report.finish()
-        info = {"status": status, "mu": mu, "merit_nu": nu_merit, "alphas": alphas}
-        info["stationarity"] = None if pol is None else pol.stationarity
-        return Solution(
-            xs=xs,
-            us=us,
-            cost=e.cost,
-            iterations=it,
-            max_defect=max_defect,
-            converged=status == "converged",
-            solver=self.name,
-            time_s=time.perf_counter() - t0,
-            gains=None if pol is None else pol.K,
-            info=info,
-        )
+        info = {"status": status, "mu": mu, "merit_nu": nu_merit, "alphas": alphas,
+                "stationarity": None if pol is None else pol.stationarity}
+        return _Run(xs, us, e.cost, it, max_defect, None if pol is None else pol.K, info)

@@ -1,10 +1,13 @@
 """An hmpc `OCP` as a multiple-shooting NLP solved by CasADi `nlpsol` (back-ends "ipopt" and "fatrop").
 
 Decision variables w = (x_0, u_0, x_1, u_1, ..., x_N); constraints, stage by stage,
-g = (x_0 - x0, x_1 - F_0(x_0, u_0, p_0), ..., x_N - F_{N-1}(...)) = 0: the order and the sign
-(x_{k+1} - F, not F - x_{k+1}) that FATROP's structure detection needs (`structure_detection="auto"`
-with every constraint flagged as an equality; with the other sign it stops with "gap-closing
-constraints must be like this: x_{k+1}-F(xk,uk)"). Cost: sum_k 1/2 |w_k * (y_k - r_k)|^2, as
+g = (x_0 - x0, h_0(x_0, u_0, p_0), x_1 - F_0(x_0, u_0, p_0), h_1, ..., x_N - F_{N-1}(...), h_N(x_N, p_N)):
+the gaps = 0, each model's `Constraint` rows h_k in [lower_k, upper_k] (where it has one) before the gap that
+leaves its stage. That is the order and the sign (x_{k+1} - F, not F - x_{k+1}) that FATROP's structure
+detection needs (`structure_detection="auto"`, the gaps and the rows with lower == upper flagged as equalities;
+with the other sign it stops with "gap-closing constraints must be like this: x_{k+1}-F(xk,uk)"; the rows of
+stage k must involve x_k, u_k only, so they precede the gap that brings in x_{k+1}). Their multipliers are
+lam_g's rows (CasADi's sign: > 0 at an active upper bound, < 0 at a lower one). Cost: sum_k 1/2 |w_k * (y_k - r_k)|^2, as
 `OCP.cost`. The OCP's data (x0, params, refs, weights) are NLP parameters, so one built solver
 serves every solve of an MPC; the models' x/u box bounds become variable bounds, read at every solve
 (so stage models that differ only in their bounds share one solver). The graph is MX
@@ -39,7 +42,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from hmpc.ocp import OCP, Solution
+from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
 from hmpc.solvers.base import Solver
 from hmpc.solvers.callbacks import Reporter
 
@@ -66,6 +69,23 @@ class _Transcription:
     nlp: dict  # x, p, f, g
     ng: int
     residuals: ca.MX  # all weighted residuals stacked, for a Gauss-Newton Hessian
+    lbg: np.ndarray  # (ng,) bounds of g: 0 for the gaps, the constraints' bounds for their rows
+    ubg: np.ndarray
+    rows: list  # N+1: the rows of g (a slice) of each model's constraint, None without one
+
+    @property
+    def gaps(self) -> np.ndarray:
+        """(ng,) True at the rows of g that are x_0 - x0 or a gap, False at the constraints' rows."""
+        mask = np.ones(self.ng, dtype=bool)
+        for rows in self.rows:
+            if rows is not None:
+                mask[rows] = False
+        return mask
+
+    def violation(self, g: np.ndarray) -> float:
+        """max over the constraints' rows of g of the distance to their bounds (0: none)."""
+        gaps = self.gaps
+        return float(np.max(np.maximum(self.lbg - g, g - self.ubg)[~gaps], initial=0.0))
 
 
 def _box(bounds: tuple[np.ndarray, np.ndarray] | None, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -85,16 +105,33 @@ def transcribe(ocp: OCP) -> _Transcription:
     ref = [ca.MX.sym(f"r{k}", m.ny) for k, m in enumerate(models)]
     wgt = [ca.MX.sym(f"w{k}", m.ny) for k, m in enumerate(models)]
     w, g, res = [], [x[0] - x0], []
+    bounds, rows, ng = [(np.zeros(nx), np.zeros(nx))], [], nx
+
+    def constrain(model: StageModel | TerminalModel, *args: ca.MX) -> None:
+        """The rows of the model's constraint at args, if it has one."""
+        nonlocal ng
+        c = model.constraint
+        rows.append(None if c is None else slice(ng, ng + c.nc))
+        if c is not None:
+            g.append(c.function(*args))
+            bounds.append((c.lower, c.upper))
+            ng += c.nc
+
     for k, s in enumerate(ocp.stages):
         w += [x[k], u[k]]
         g.append(x[k + 1] - s.dynamics(x[k], u[k], par[k]))  # FATROP requires this sign
+        bounds.append((np.zeros(nx), np.zeros(nx)))
+        ng += nx
+        constrain(s, x[k], u[k], par[k])
         res.append(wgt[k] * (s.output(x[k], u[k], par[k]) - ref[k]))
     w.append(x[N])
+    constrain(ocp.terminal, x[N], par[N])
     res.append(wgt[N] * (ocp.terminal.output(x[N], par[N]) - ref[N]))
     r = ca.vertcat(*res)
     p = ca.vertcat(x0, *[ca.vertcat(par[k], ref[k], wgt[k]) for k in range(N + 1)])
     nlp = {"x": ca.vertcat(*w), "p": p, "f": 0.5 * ca.sumsqr(r), "g": ca.vertcat(*g)}
-    return _Transcription(nlp, (N + 1) * nx, r)
+    lbg, ubg = (np.concatenate([b[i] for b in bounds]) for i in (0, 1))
+    return _Transcription(nlp, ng, r, lbg, ubg, rows)
 
 
 def variable_bounds(ocp: OCP) -> tuple[np.ndarray, np.ndarray]:
@@ -128,7 +165,7 @@ def _gauss_newton_hessian(t: _Transcription) -> ca.Function:
     )
 
 
-def _plugin_options(backend: str, o: NLPOptions, max_iter: int, tol: float, ng: int) -> dict:
+def _plugin_options(backend: str, o: NLPOptions, max_iter: int, tol: float, t: _Transcription) -> dict:
     """nlpsol options for a back-end: common settings, then the back-end's own dict."""
     common = {"max_iter": max_iter, "tol": tol, "print_level": 5 if o.verbose else 0}
     if backend == "ipopt":
@@ -136,7 +173,7 @@ def _plugin_options(backend: str, o: NLPOptions, max_iter: int, tol: float, ng: 
         extra = {}
     else:
         plugin = common
-        extra = {"structure_detection": "auto", "equality": [True] * ng}
+        extra = {"structure_detection": "auto", "equality": (t.lbg == t.ubg).tolist()}
     return {"expand": o.expand, "print_time": o.verbose, backend: {**plugin, **o.plugin_options}, **extra}
 
 
@@ -152,6 +189,7 @@ class _IpoptIterations(ca.Callback):
         ca.Callback.__init__(self)
         nw, n_p = t.nlp["x"].numel(), t.nlp["p"].numel()
         self._sizes = {"x": nw, "f": 1, "g": t.ng, "lam_x": nw, "lam_g": t.ng, "lam_p": n_p}
+        self._t, self._gaps, self._constrained = t, t.gaps, not t.gaps.all()
         self.solver: ca.Function | None = None  # the nlpsol instance it observes
         self.report: Reporter | None = None  # set for the duration of a solve
         self.construct("hmpc_ipopt_iterations", {})
@@ -174,9 +212,11 @@ class _IpoptIterations(ca.Callback):
     def eval(self, arg: list) -> list:
         if self.report is not None and self.solver is not None:
             stats = self.solver.stats()["iterations"]
-            defect = float(np.abs(arg[2].full()).max(initial=0.0))
+            g = arg[2].full().ravel()
+            defect = float(np.abs(g[self._gaps]).max(initial=0.0))
+            violation = self._t.violation(g) if self._constrained else float("nan")
             self.report(len(stats["obj"]) - 1, float(arg[1]), defect, stats["inf_du"][-1], stats["alpha_pr"][-1],
-                        stats["regularization_size"][-1])
+                        stats["regularization_size"][-1], violation)
         return [0]
 
 
@@ -189,8 +229,8 @@ class _FatropTable:
     them; FATROP's text goes on to the real stdout only if `forward`; other threads' writes, and the callbacks'
     own, go there unchanged."""
 
-    def __init__(self, report: Reporter, forward: bool) -> None:
-        self._report, self._forward = report, forward
+    def __init__(self, report: Reporter, forward: bool, constrained: bool) -> None:
+        self._report, self._forward, self._constrained = report, forward, constrained
         self._thread = threading.get_ident()
         self._line, self._in_callback = "", False
         self._real = sys.stdout
@@ -235,7 +275,8 @@ class _FatropTable:
             return
         self._in_callback = True
         try:
-            self._report(int(cols[0].rstrip("r")), cost, inf_pr, inf_du, step, reg)
+            self._report(int(cols[0].rstrip("r")), cost, inf_pr, inf_du, step, reg,
+                         inf_pr if self._constrained else float("nan"))
         finally:
             self._in_callback = False
 
@@ -279,13 +320,13 @@ class NLPSolver(Solver):
 
     def _forwards_output(self, max_iter: int, tol: float) -> bool:
         """Whether the back-end prints at the settings of a solve without callbacks."""
-        return _plugin_options(self.backend, self.options, max_iter, tol, self._t.ng)[self.backend]["print_level"] > 0
+        return _plugin_options(self.backend, self.options, max_iter, tol, self._t)[self.backend]["print_level"] > 0
 
     def _solver(self, max_iter: int, tol: float, observed: bool) -> ca.Function:
         """The nlpsol instance of (max_iter, tol), with the iteration figures read for callbacks if `observed`."""
         key = (max_iter, tol, observed)
         if key not in self._solvers:
-            opts = _plugin_options(self.backend, self.options, max_iter, tol, self._t.ng)
+            opts = _plugin_options(self.backend, self.options, max_iter, tol, self._t)
             if self.options.hessian == "gauss-newton":
                 opts["hess_lag"] = _gauss_newton_hessian(self._t)
             if observed and self.backend == "ipopt":
@@ -313,7 +354,7 @@ class NLPSolver(Solver):
         if not key[2]:
             return solver(**args)
         if self.backend == "fatrop":
-            with _FatropTable(report, self._forwards_output(*key[:2])):
+            with _FatropTable(report, self._forwards_output(*key[:2]), not self._t.gaps.all()):
                 return solver(**args)
         observer = self._observers[key]
         observer.report = report
@@ -332,20 +373,25 @@ class NLPSolver(Solver):
         solver = self._solver(*key)
         t0 = time.perf_counter()
         report = self._reporter(t0)
-        args = {"x0": self._pack(xs, us), "p": parameters(ocp), "lbx": lbw, "ubx": ubw, "lbg": 0.0, "ubg": 0.0}
+        t = self._t
+        args = {"x0": self._pack(xs, us), "p": parameters(ocp), "lbx": lbw, "ubx": ubw, "lbg": t.lbg, "ubg": t.ubg}
         out = self._call(key, args, report)
         elapsed = time.perf_counter() - t0
         report.finish()
         stats = solver.stats()
         xs, us = self._unpack(np.asarray(out["x"]).ravel())
+        g, lam_g = np.asarray(out["g"]).ravel(), np.asarray(out["lam_g"]).ravel()
+        gaps = t.gaps
         return Solution(
             xs=xs,
             us=us,
             cost=float(out["f"]),
             iterations=int(stats.get("iter_count", -1)),
-            max_defect=float(np.max(np.abs(np.asarray(out["g"])), initial=0.0)),
+            max_defect=float(np.max(np.abs(g[gaps]), initial=0.0)),
             converged=bool(stats.get("success", False)),
             solver=self.backend,
             time_s=elapsed,
-            info={"return_status": stats.get("return_status"), "lam_g": np.asarray(out["lam_g"]).ravel()},
+            info={"return_status": stats.get("return_status"), "lam_g": lam_g,
+                  "constraint_violation": t.violation(g),
+                  "multipliers": [None if rows is None else lam_g[rows].copy() for rows in t.rows]},
         )
