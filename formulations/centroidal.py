@@ -52,7 +52,7 @@ from formulations.common import (
 )
 from formulations.common import skew as skew  # re-exported (public here before formulations.common)
 from formulations.contact import MOMENT_LENGTH, cmp_rows, cop_region
-from hmpc.ocp import OCP, StageModel, TerminalModel
+from hmpc.ocp import OCP, Constraint, StageModel, TerminalModel
 
 # ---------------------------------------------------------------------------------------------
 # Entire functions of x = μ t², switched Taylor series / closed form (`formulations.common.switched`)
@@ -351,7 +351,7 @@ def _input_bounds(contact: tuple[bool, bool], min_duration: float) -> tuple[np.n
 
 def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float] | None = None,
                   scales: Scales | None = None, gravity: Sequence[float] = GRAVITY,
-                  min_duration: float = 0.02, length: float = 0.9) -> CDMPCModels:
+                  min_duration: float = 0.02, length: float = 0.9, cmp_constraints: bool = True) -> CDMPCModels:
     """The CD-MPC stage and terminal models of paper §IV-B.
 
     State x (25): p [m], v [m/s], L [kg m²/s] (about the CoM), t [s] (start of the interval),
@@ -359,7 +359,8 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     roll-pitch-yaw [rad] (R = Rz Ry Rx). Input u (25): τ [s], then per foot λ [1/s], r (x, y) [m],
     η [N m], v [m/s], rpy rate [rad/s] (= the world angular velocity for a level foot).
     Stage parameters (2 + 12 n_substeps + 8): contact flags, the I_j / L̂_j samples and the feet's CMP regions
-    (`stage_parameters`), which the stage constraint `cmp_constraint` reads (`CDMPCModels.constraint`).
+    (`stage_parameters`), which the stage constraint `cmp_constraint` reads (every stage model's, unless
+    `cmp_constraints` is off).
     Output y = [x / x_scale, u / u_scale] weighted by `weights`: every key of TABLE_1B_WEIGHTS and no other
     (`formulations.common.complete_weights`; default the table itself, the paper's values);
     scales default to `Scales(mass, length)` (l [m]: the robot's, `Robot.cd_length_scale`; 0.9 m by default,
@@ -387,8 +388,9 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     w_x, w_u = _weight_vector(_X_FIELDS, w), _weight_vector(_U_FIELDS, w)
     terminal_par = ca.SX.sym("p", 0)
     terminal = TerminalModel(ca.Function("cd_terminal", [x, terminal_par], [y_x], ["x", "p"], ["y"]), w_x.copy())
+    constraint = Constraint(cmp, lower, upper) if cmp_constraints else None
     stages = {(cl, cr): StageModel(dynamics, output, np.concatenate([w_x, w_u]),
-                                   u_bounds=_input_bounds((cl, cr), min_duration))
+                                   u_bounds=_input_bounds((cl, cr), min_duration), constraint=constraint)
               for cl in (True, False) for cr in (True, False)}
     return CDMPCModels(dynamics, output, cmp, (lower, upper), terminal, stages, scales, n_substeps,
                        np.array(gravity, dtype=float), x_scale, u_scale)

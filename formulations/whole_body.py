@@ -89,7 +89,7 @@ from formulations.common import (
 )
 from formulations.common import rotation_exp as so3_exp
 from hmpc import rotations
-from hmpc.ocp import StageModel, TerminalModel
+from hmpc.ocp import Constraint, StageModel, TerminalModel
 from hmpc.robot.kinematics import SymbolicKinematics
 from hmpc.robot.state import RobotState
 
@@ -619,16 +619,21 @@ class WholeBodyModel:
                                                 ["x", "u", "p"], ["omega_dot", "torque"], _CSE),
         }
 
-    def models(self, weights: Mapping[str, float] | None = None) -> tuple[StageModel, TerminalModel]:
-        """Stage and terminal models weighted by `weights` (complete, keys of TABLE_1C_WEIGHTS; default the table)."""
+    def models(self, weights: Mapping[str, float] | None = None,
+               wrench_constraints: bool = True) -> tuple[StageModel, TerminalModel]:
+        """Stage and terminal models weighted by `weights` (complete, keys of TABLE_1C_WEIGHTS; default the table);
+        the stage model constrains the contact wrenches (`wrench_constraint`) unless `wrench_constraints` is off."""
         w = _weight_vector(self.layout, weights)
-        return (StageModel(self.dynamics(), self.output(), w),
+        rows = self.ex.wrench_rows
+        constraint = Constraint(self.wrench_constraint(), rows.lower, rows.upper) if wrench_constraints else None
+        return (StageModel(self.dynamics(), self.output(), w, constraint=constraint),
                 TerminalModel(self.terminal_output(), w[: self.layout.ny_terminal].copy()))
 
 
-def wb_mpc_models(robot: Robot, dt: float = 0.02,
-                  weights: Mapping[str, float] | None = None) -> tuple[StageModel, TerminalModel, Layout]:
-    """The WB-MPC stage model (x 76, u 44, p 29 -> x⁺, y 179), the terminal model (y 135) and the layout
-    (sizes for the 32-joint robot), weighted by `weights` (complete, keys of TABLE_1C_WEIGHTS; default the table)."""
+def wb_mpc_models(robot: Robot, dt: float = 0.02, weights: Mapping[str, float] | None = None,
+                  wrench_constraints: bool = True) -> tuple[StageModel, TerminalModel, Layout]:
+    """The WB-MPC stage model (x 76, u 44, p 65 -> x⁺, y 179, h 30), the terminal model (y 135) and the layout
+    (sizes for the 32-joint robot), weighted by `weights` (complete, keys of TABLE_1C_WEIGHTS; default the table),
+    the wrenches constrained unless `wrench_constraints` is off."""
     wb = WholeBodyModel(robot, dt)
-    return (*wb.models(weights), wb.layout)
+    return (*wb.models(weights, wrench_constraints), wb.layout)
