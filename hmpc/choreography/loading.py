@@ -38,7 +38,8 @@ from hmpc.rotations import slerp
 
 BUILTIN_DANCE = "dance"
 PART_KEYS = ("file", "filename", "time_offset", "play_speed", "initial_phase")
-ARRAYS = ("times", "transition", "base_pos", "base_quat", "joints", "foot_pos", "foot_quat", "contact")
+ARRAYS = ("times", "transition", "base_pos", "base_quat", "joints", "foot_pos", "foot_quat", "contact", "kind",
+          "surface_point", "surface_normal", "friction")
 
 
 def choreography_dir() -> Path:
@@ -179,7 +180,11 @@ def _from_phase(c: Choreography, phase: float, reader: FileReader) -> Choreograp
 
         cut = {a: at_phase(a) for a in ("base_pos", "base_quat", "joints", "foot_pos", "foot_quat")}
         cut["times"] = phase
-        cut["contact"] = c.contact[k] if s == 0.0 else c.stance()[k]  # still at key frame k, or moving
+        kinds = c.interval_kinds()[k]  # the contact over the interval, at a time inside it
+        cut["contact"] = c.contact[k] if s == 0.0 else kinds != "free"  # still at key frame k, or moving
+        cut["kind"] = c.kind[k] if s == 0.0 else kinds
+        for a in ("surface_point", "surface_normal", "friction"):
+            cut[a] = getattr(c, a)[k]
         out = replace(out, **{a: np.concatenate([[v], getattr(out, a)[1:]]) for a, v in cut.items()})
     return replace(out, transition=transition, notes=out.notes + [f"{reader.where}played from its t = {phase:g} s"])
 

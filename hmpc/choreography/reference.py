@@ -2,7 +2,11 @@
 
 Between key frames every quantity is interpolated linearly in time: positions and
 joint angles linearly, rotations by slerp, within the last `transition` seconds of
-each interval (before that the pose of the previous key frame holds). Velocities are
+each interval (before that the pose of the previous key frame holds). A sole that rolls
+onto (or off) its toe or heel line (a toe or heel interval, `Choreography.rolls`) turns
+about that line instead: its rotation is the same slerp, its position the one that keeps
+the line's centre in place (plus, linearly, what rounding leaves of the step), so the line
+does not slide. Velocities are
 the exact derivatives of that interpolation, piecewise constant, so the reference
 angular momentum jumps at key frames as the paper's Fig. 9 shows. What a key interval
 changes (position steps, slerp rotation vectors) is computed once per interval.
@@ -36,7 +40,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from hmpc.choreography.model import Choreography
+from hmpc.choreography.model import Choreography, rolled_position
 from hmpc.errors import InputError
 from hmpc.native.build import BatchFunction
 from hmpc.robot.kinematics import SymbolicKinematics, axis_rotation_cs
@@ -102,13 +106,16 @@ class _Intervals:
     foot_slerp: _Slerps
     theta_key: np.ndarray  # (K, n_dof)
     theta_step: np.ndarray  # (K-1, n_dof)
+    rolling: np.ndarray  # (K-1, 2) bool: the sole rolls about its toe or heel line (Choreography.rolls)
+    pivot: np.ndarray  # (K-1, 2, 3) the line's centre [m]
+    residual: np.ndarray  # (K-1, 2, 3) the position step the roll leaves [m]
 
     @classmethod
     def of(cls, c: Choreography, n_dof: int, upper: np.ndarray) -> _Intervals:
         theta = np.zeros((c.n_keyframes, n_dof))
         theta[:, upper] = c.joints
         return cls(np.diff(c.base_pos, axis=0), _Slerps.of(c.base_quat), np.diff(c.foot_pos, axis=0),
-                   _Slerps.of(c.foot_quat), theta, np.diff(theta, axis=0))
+                   _Slerps.of(c.foot_quat), theta, np.diff(theta, axis=0), *c.rolls())
 
 
 @dataclass
@@ -225,6 +232,14 @@ class ReferenceMotion:
         foot_pos = c.foot_pos[k] + s[:, None, None] * foot_step
         foot_vel = ds[:, None, None] * foot_step
         foot_quat, foot_omega = iv.foot_slerp.at(k, s[:, None], ds[:, None])
+        rows, feet = np.nonzero(iv.rolling[k])
+        if rows.size:  # soles rolling about a toe or heel line: the line stays in place
+            kr, sr, dsr = k[rows], s[rows, None], ds[rows, None]
+            pivot, residual = iv.pivot[kr, feet], iv.residual[kr, feet]
+            foot_pos[rows, feet] = rolled_position(c.foot_pos[kr, feet], c.foot_quat[kr, feet],
+                                                   foot_quat[rows, feet], pivot) + sr * residual
+            arm = foot_pos[rows, feet] - sr * residual - pivot
+            foot_vel[rows, feet] = dsr * (np.cross(iv.foot_slerp.turn_world[kr, feet], arm) + residual)
         return base_pos, base_quat, base_vel, base_omega, foot_pos, foot_quat, foot_vel, foot_omega
 
     def whole_body(self, t) -> WholeBodyReference:
