@@ -25,11 +25,23 @@ What a .pseq key ("ref") says and how it maps (DESIGN §4; docs/choreography.md 
 * ``refer`` may name an earlier key's pose (the ``name`` of its refer) instead of giving one, as
   older Choreonoid files do. Keys of type PronunSymbol (lip sync) are ignored with a note.
 
-Contact clean-up, reported in the choreography's notes: a touching foot is put flat on
-the ground (z = 0, level) when within 5 mm and 0.05 rad of it, and a touching foot
-that moves less than 5 mm and 0.02 rad between two touching keys is kept where it
-was (Choreonoid sequences jitter by fractions of a millimetre); a bigger move between
-two touching keys becomes a step.
+Contact kinds (DESIGN §11, the reference controller's reading): a touching ikLink whose rotation,
+read as roll-pitch-yaw (R = Rz Ry Rx), pitches by more than TOE_PITCH (0.01 rad) is on its toe
+(pitch > 0) or heel (pitch < 0), the line across the sole at its x_max or x_min edge; otherwise it
+is flat. Its contact normal is the ikLink's rotation applied to the key's ``partingDirection``
+(default (0, 0, 1)).
+
+Contact clean-up, reported in the choreography's notes: a flat touching foot within GROUND_SNAP
+(5 mm and 0.05 rad) of flat on the floor is put there (z = 0, level); one further off stands on a
+surface of its own (point: the sole centre, normal as above), which must carry its sole. A toe or
+heel foot whose line is within 5 mm of the floor and rolled less than 0.05 rad is put on the floor
+(roll removed, line at z = 0) keeping its pitch; otherwise its line must lie on a surface a flat
+foot defines, or it is refused. A touching foot that moves less than STANCE_JITTER (5 mm and
+0.02 rad) between two flat touching keys is kept where it was (Choreonoid sequences jitter by
+fractions of a millimetre), and a toe or heel line that moves that little from the touching key
+before (flat, or on the same line) is put back where it was, so that the foot rolls about it; a
+bigger move becomes a step. A foot's contact shorter than MIN_CONTACT (0.05 s, the reference
+controller's minimum contact duration) is read as free.
 """
 
 from __future__ import annotations
@@ -42,17 +54,28 @@ import numpy as np
 import pinocchio as pin
 
 from hmpc.choreography.files import FileReader, read_yaml, short_repr
-from hmpc.choreography.model import Choreography, upper_body_joints
+from hmpc.choreography.model import (
+    FLOOR,
+    Choreography,
+    ContactSurface,
+    contact_centre,
+    contact_lines,
+    robot_soles,
+    surface_misfit,
+    upper_body_joints,
+)
 from hmpc.errors import InputError
 from hmpc.robot.frames import frame_id
 from hmpc.robot.meta import SIDES
-from hmpc.rotations import matrix_to_quat, quat_to_matrix, slerp
+from hmpc.rotations import matrix_to_quat, matrix_to_rpy, quat_to_matrix, rpy_to_matrix, slerp
 
 SAME_TIME = 1e-6  # s: keys closer in time than this are at the same time (Choreonoid's zero-length segments)
 FORMAT_VERSIONS = (1.0, 2.0)
 ANGLE_UNITS = {"radian": 1.0, "degree": math.pi / 180.0}  # rad per unit of the joint values q
 GROUND_SNAP = (0.005, 0.05)  # m, rad: a touching foot this close to flat on the ground is put there
 STANCE_JITTER = (0.005, 0.02)  # m, rad: a touching foot moving less than this stays where it was
+TOE_PITCH = 0.01  # rad: a touching ikLink pitched beyond this (roll-pitch-yaw) is on its toe (+) or heel (-)
+MIN_CONTACT = 0.05  # s: a shorter contact is read as free
 
 
 @dataclass
@@ -65,6 +88,11 @@ class _Listing:
     value: np.ndarray  # joint: (1,) rad; link: position (3) m + quaternion (4), world
     touching: bool = False
     ref: int = 0  # the key's place in the file's refs (for messages)
+    parting: np.ndarray | None = None  # the key's partingDirection (link frame), None: absent
+    kind: str = "free"  # the contact it reads as (free where not touching)
+    normal: np.ndarray | None = None  # the contact normal: the link rotation times partingDirection (world)
+    rot: np.ndarray | None = None  # the sole's rotation matrix as read (before any snapping)
+    surface: ContactSurface | None = None  # the surface of a touching foot
 
 
 @dataclass
@@ -109,7 +137,7 @@ class _Key:
     time: float
     transition: float | None
     joints: dict[int, np.ndarray] = field(default_factory=dict)
-    links: dict[str, tuple[np.ndarray, bool, bool]] = field(default_factory=dict)
+    links: dict[str, tuple[np.ndarray, bool, bool, np.ndarray | None]] = field(default_factory=dict)
 
 
 @dataclass
@@ -143,8 +171,8 @@ class _PseqReader(FileReader):
             for key in frame.keys:
                 for j, value in key.joints.items():
                     joints.setdefault(j, _Item()).listings.append(_Listing(k, frame.time, key.transition, value))
-                for name, (value, touching, is_base) in key.links.items():
-                    listing = _Listing(k, frame.time, key.transition, value, touching, key.ref)
+                for name, (value, touching, is_base, parting) in key.links.items():
+                    listing = _Listing(k, frame.time, key.transition, value, touching, key.ref, parting)
                     links.setdefault(name, _Item()).listings.append(listing)
                     if is_base:
                         base_votes[name] = base_votes.get(name, 0) + 1
@@ -249,9 +277,17 @@ class _PseqReader(FileReader):
             flags = [link.get(flag, False) for flag in ("isTouching", "isBaseLink")]
             if not all(isinstance(f, bool) for f in flags):
                 raise self.fail(f"ikLink {name}: isTouching and isBaseLink must be true or false")
+            parting = None
+            if link.get("partingDirection") is not None:
+                parting = self.vector(link["partingDirection"], 3, f"ikLink {name} partingDirection")
+                with np.errstate(all="ignore"):
+                    length = float(np.linalg.norm(parting))
+                if not (np.isfinite(length) and length > 1e-9):
+                    raise self.fail(f"ikLink {name} partingDirection has no direction (length {length:.3g})")
+                parting = parting / length
             if name in key.links:
                 self.notes.append(f"key {key.ref} (t = {key.time:g} s) lists ikLink {name} twice: the later is used")
-            key.links[name] = (np.concatenate([pos, matrix_to_quat(rot)]), flags[0], flags[1])
+            key.links[name] = (np.concatenate([pos, matrix_to_quat(rot)]), flags[0], flags[1], parting)
 
     # ---- keys at the same time ----------------------------------------------------------
     def frames(self, keys: list[_Key]) -> list[_Frame]:
@@ -337,56 +373,188 @@ class _PseqReader(FileReader):
         joint_values = np.array([[keyed[n].value_at(t)[0] if n in keyed else nominal[robot.index[n]]
                                   for n in names] for t in times])
         base_values = np.array([base.value_at(t) for t in times])
-        offsets = self.sole_offsets()
+        self.read_contacts(feet, notes)
         foot_values = np.empty((len(times), 2, 7))
-        contact = np.zeros((len(times), 2), dtype=bool)
+        kind = np.full((len(times), 2), "free", dtype="<U4")
+        surfaces = np.empty((len(times), 2), dtype=object)
         for i, side in enumerate(SIDES):
             item = feet[side]
-            self.to_soles(item, offsets[side], side, notes)
             listed = {ls.frame: ls for ls in item.listings}
             for k, t in enumerate(times):
                 value = item.value_at(t)
                 foot_values[k, i] = value
                 if k in listed:
-                    contact[k, i] = listed[k].touching
+                    anchor = listed[k]
                 else:
                     before = [ls for ls in item.listings if ls.time < t]
                     anchor = before[-1] if before else item.listings[0]
-                    contact[k, i] = anchor.touching and np.array_equal(value, anchor.value)
+                if anchor.touching and (k in listed or np.array_equal(value, anchor.value)):
+                    kind[k, i], surfaces[k, i] = anchor.kind, anchor.surface
+                else:
+                    surfaces[k, i] = ContactSurface(value[:3] * [1.0, 1.0, 0.0], FLOOR.normal)
+        self.drop_short_contacts(times, transition, kind, notes)
+        for k, i in zip(*np.nonzero(kind == "free")):
+            surfaces[k, i] = ContactSurface(foot_values[k, i, :3] * [1.0, 1.0, 0.0], FLOOR.normal)
         unkeyed = [n for n in names if n not in keyed]
         if unkeyed:
             notes.append(f"joints never keyed keep the nominal posture: {', '.join(unkeyed)}")
         return Choreography(
             name=self.path.stem, times=times, transition=transition, base_pos=base_values[:, :3],
             base_quat=base_values[:, 3:], joint_names=names, joints=joint_values, foot_pos=foot_values[..., :3],
-            foot_quat=foot_values[..., 3:], contact=contact, source=self.path, notes=notes,
+            foot_quat=foot_values[..., 3:], contact=kind != "free", source=self.path, notes=notes, kind=kind,
+            surface_point=np.array([[s.point for s in row] for row in surfaces]),
+            surface_normal=np.array([[s.normal for s in row] for row in surfaces]),
+            friction=np.array([[s.friction for s in row] for row in surfaces]), soles=robot_soles(robot),
         )
 
-    def to_soles(self, item: _Item, offset: pin.SE3, side: str, notes: list[str]) -> None:
-        """Foot link poses to sole poses; touching soles flat on the ground; stance jitter removed."""
-        snapped = held = 0
+    def drop_short_contacts(self, times: np.ndarray, transition: np.ndarray, kind: np.ndarray,
+                            notes: list[str]) -> None:
+        """Contacts shorter than MIN_CONTACT made free, in place, with a note: a run of touching key frames
+        k..m of a foot lasts from times[k] until the foot's motion after m starts (times[m+1] -
+        transition[m+1]); the runs at the start and at the end of the sequence are kept."""
+        n = len(times)
+        for i, side in enumerate(SIDES):
+            touching = kind[:, i] != "free"
+            dropped = []
+            k = 0
+            while k < n:
+                if not touching[k]:
+                    k += 1
+                    continue
+                m = k
+                while m + 1 < n and touching[m + 1]:
+                    m += 1
+                if k > 0 and m + 1 < n and times[m + 1] - transition[m + 1] - times[k] < MIN_CONTACT:
+                    kind[k:m + 1, i] = "free"
+                    dropped.append(f"{times[k]:g}")
+                k = m + 1
+            if dropped:
+                notes.append(f"{side} foot: {len(dropped)} contacts shorter than {MIN_CONTACT:g} s read as free "
+                             f"(at t = {', '.join(dropped)} s)")
+
+    def read_contacts(self, feet: dict[str, _Item], notes: list[str]) -> None:
+        """Every listing's sole pose, and each touching one's contact kind and surface (module docstring):
+        flat contacts first (they define the surfaces off the floor), then toe and heel contacts, then the
+        jitter of touching feet removed; the notes count what was done."""
+        offsets, soles = self.sole_offsets(), robot_soles(self.robot)
+        counts = {side: dict.fromkeys(("flat", "toe", "heel", "snapped", "surfaces", "held", "aligned"), 0)
+                  for side in SIDES}
+        surfaces: list[ContactSurface] = []
+        pitched: list[tuple[int, _Listing, float]] = []
+        for i, side in enumerate(SIDES):
+            for ls in feet[side].listings:
+                pitch = self.to_sole(ls, offsets[side])
+                if not ls.touching:
+                    continue
+                if abs(pitch) <= TOE_PITCH:
+                    self.flat_contact(ls, side, surfaces, counts[side])
+                else:
+                    pitched.append((i, ls, pitch))
+        for i, ls, pitch in pitched:
+            self.line_contact(ls, SIDES[i], "toe" if pitch > 0 else "heel", soles[i], surfaces, counts[SIDES[i]])
+        for i, side in enumerate(SIDES):
+            self.hold_touching(feet[side], soles[i], counts[side])
+            c = counts[side]
+            if c["toe"] or c["heel"] or c["surfaces"]:
+                notes.append(f"{side} foot: touching keys read as {c['flat']} flat, {c['toe']} toe, {c['heel']} heel; "
+                             f"{c['surfaces']} flat off the floor (on surfaces of their own), {c['aligned']} toe or "
+                             "heel lines put back where the key before had them")
+            if c["snapped"] or c["held"]:
+                notes.append(f"{side} foot: {c['snapped']} touching keys put flat on the ground, {c['held']} kept in "
+                             "place")
+
+    def to_sole(self, ls: _Listing, offset: pin.SE3) -> float:
+        """The listing's link pose made its sole pose; returns the link's pitch [rad] (roll-pitch-yaw)."""
+        rot_link = quat_to_matrix(ls.value[3:])
+        placement = pin.SE3(rot_link, ls.value[:3]) * offset
+        ls.rot = np.array(placement.rotation)
+        ls.value = np.concatenate([np.array(placement.translation), matrix_to_quat(ls.rot)])
+        ls.normal = rot_link @ (np.array([0.0, 0.0, 1.0]) if ls.parting is None else ls.parting)
+        return float(matrix_to_rpy(rot_link)[1])
+
+    def flat_contact(self, ls: _Listing, side: str, surfaces: list[ContactSurface], count: dict) -> None:
+        """A flat touching foot: on the floor (snapped there) within GROUND_SNAP, else on a surface of its
+        own (point: the sole centre, normal: from partingDirection), which must carry the sole."""
+        pos, rot = ls.value[:3], ls.rot
+        tilt = float(np.arccos(np.clip(rot[2, 2], -1.0, 1.0)))
+        ls.kind = "flat"
+        count["flat"] += 1
+        if abs(pos[2]) <= GROUND_SNAP[0] and tilt <= GROUND_SNAP[1]:
+            yaw = math.atan2(rot[1, 0], rot[0, 0])
+            count["snapped"] += abs(pos[2]) > 0.0 or tilt > 0.0
+            ls.value = np.concatenate([pos[:2], [0.0], [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]])
+            ls.surface = ContactSurface(ls.value[:3].copy(), FLOOR.normal)
+            return
+        ls.surface = ContactSurface(pos.copy(), ls.normal)
+        misfit = surface_misfit(pos, ls.value[3:], "flat", None, ls.surface)
+        if misfit is not None:
+            self.where = f"key {ls.ref} (t = {ls.time:g} s): "
+            raise self.fail(f"{side} foot is touching flat off the floor (sole height {pos[2]:.4g} m, tilt {tilt:.3f} "
+                            f"rad) but its partingDirection is not its sole's normal: {misfit}")
+        count["surfaces"] += 1
+        if not any(s.agrees(ls.surface) for s in surfaces):
+            surfaces.append(ls.surface)
+
+    def line_contact(self, ls: _Listing, side: str, kind: str, sole, surfaces: list[ContactSurface],
+                     count: dict) -> None:
+        """A toe or heel touching foot: on the floor (roll removed, line at z = 0) when its line is within
+        GROUND_SNAP of it, else on the surface of a flat contact its line lies on; refused otherwise."""
+        pos, quat = ls.value[:3], ls.value[3:]
+        roll, pitch, yaw = matrix_to_rpy(quat_to_matrix(quat))
+        height = contact_lines(pos, quat, sole)[kind][:, 2]
+        ls.kind = kind
+        count[kind] += 1
+        if np.abs(height).max() <= GROUND_SNAP[0] and abs(roll) <= GROUND_SNAP[1]:
+            level = matrix_to_quat(rpy_to_matrix([0.0, pitch, yaw]))
+            centre = contact_centre(pos, level, kind, sole)
+            ls.value = np.concatenate([pos - [0.0, 0.0, centre[2]], level])
+            ls.surface = ContactSurface(centre * [1.0, 1.0, 0.0], FLOOR.normal)
+            return
+        for surface in surfaces:
+            if surface_misfit(pos, quat, kind, sole, surface) is None:
+                ls.surface = ContactSurface(contact_centre(pos, quat, kind, sole), surface.normal, surface.friction)
+                return
+        self.where = f"key {ls.ref} (t = {ls.time:g} s): "
+        raise self.fail(f"{side} foot is touching on its {kind} (pitch {pitch:.3f} rad) but its {kind} line is on no "
+                        f"surface (line height {height.min():.4g} to {height.max():.4g} m, roll {roll:.3f} rad)")
+
+    def hold_touching(self, item: _Item, sole, count: dict) -> None:
+        """Jitter removed between touching keys of one foot: a flat foot that moves less than STANCE_JITTER
+        from a flat key before keeps that pose; a toe or heel line that moves less than that from the
+        touching key before (flat, or with the same line) is put back where it was."""
         previous: _Listing | None = None
         for ls in item.listings:
-            placement = pin.SE3(quat_to_matrix(ls.value[3:]), ls.value[:3]) * offset
-            pos, rot = np.array(placement.translation), np.array(placement.rotation)
-            if ls.touching:
-                tilt = float(np.arccos(np.clip(rot[2, 2], -1.0, 1.0)))
-                if abs(pos[2]) > GROUND_SNAP[0] or tilt > GROUND_SNAP[1]:
-                    self.where = f"key {ls.ref} (t = {ls.time:g} s): "
-                    raise self.fail(f"{side} foot is touching but not on the ground (sole height {pos[2]:.4g} m, "
-                                    f"tilt {tilt:.3f} rad)")
-                yaw = math.atan2(rot[1, 0], rot[0, 0])
-                flat = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
-                snapped += abs(pos[2]) > 0.0 or tilt > 0.0
-                value = np.concatenate([pos[:2], [0.0], flat])
-                if previous is not None and previous.touching and _close(previous.value, value, STANCE_JITTER):
-                    value, held = previous.value, held + (not np.array_equal(previous.value, value))
-            else:
-                value = np.concatenate([pos, matrix_to_quat(rot)])
-            ls.value = value
+            if ls.touching and previous is not None and previous.touching:
+                pair = {ls.kind, previous.kind}
+                if pair == {"flat"} or len(pair) == 1:
+                    if _close(previous.value, ls.value, STANCE_JITTER) and ls.surface.agrees(previous.surface):
+                        count["held"] += not np.array_equal(previous.value, ls.value)
+                        ls.value, ls.surface = previous.value, previous.surface
+                elif len(pair - {"flat"}) == 1:
+                    line = (pair - {"flat"}).pop()
+                    aligned = _aligned(ls.value, previous.value, line, sole)
+                    if aligned is not None and ls.surface.agrees(previous.surface):
+                        count["aligned"] += not np.array_equal(aligned, ls.value)
+                        ls.value = aligned
             previous = ls
-        if snapped or held:
-            notes.append(f"{side} foot: {snapped} touching keys put flat on the ground, {held} kept in place")
+
+
+def _aligned(value: np.ndarray, target: np.ndarray, line: str, sole) -> np.ndarray | None:
+    """The sole pose `value` (position + quaternion) turned and shifted so that its `line` (toe or heel)
+    lies where it lies in pose `target`, if it is within STANCE_JITTER of it; else None."""
+    ends, goal = contact_lines(value[:3], value[3:], sole)[line], contact_lines(target[:3], target[3:], sole)[line]
+    if np.linalg.norm(ends - goal, axis=-1).max() >= STANCE_JITTER[0]:
+        return None
+    a, b = ends[1] - ends[0], goal[1] - goal[0]
+    axis = np.cross(a, b)
+    angle = math.atan2(float(np.linalg.norm(axis)), float(a @ b))
+    if angle >= STANCE_JITTER[1]:
+        return None
+    turn = pin.exp3(axis / np.linalg.norm(axis) * angle) if angle > 0.0 else np.eye(3)
+    rot = turn @ quat_to_matrix(value[3:])
+    centre, target_centre = ends.mean(0), goal.mean(0)
+    pos = target_centre + turn @ (value[:3] - centre)
+    return np.concatenate([pos, matrix_to_quat(rot)])
 
 
 def _close(a: np.ndarray, b: np.ndarray, tol: tuple[float, float]) -> bool:
