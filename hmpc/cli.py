@@ -165,6 +165,8 @@ def _choreo_info(args: argparse.Namespace) -> tuple[dict, str]:
         "max_joint_speed_joint": fastest,
         "feet": [robot.meta.feet[s].frame for s in ("left", "right")],
         "contact_phases": choreo.contact_phases(),
+        "contacts": choreo.contact_intervals(),
+        "surfaces": [surface.as_dict() for surface in choreo.surfaces()],
         "notes": choreo.notes,
     }
     per_foot = {s: sum(1 for side, _ in lifts if side == s) for s in ("left", "right")}
@@ -173,11 +175,33 @@ def _choreo_info(args: argparse.Namespace) -> tuple[dict, str]:
         f"  key frames       {choreo.n_keyframes} over {choreo.duration:.3f} s",
         f"  foot lift-offs   {len(lifts)} (left {per_foot['left']}, right {per_foot['right']})",
         f"  max joint speed  {speed:.2f} rad/s ({fastest})",
-    ] + [f"  note: {n}" for n in choreo.notes]
+    ] + _contact_lines(info["contacts"], info["surfaces"]) + [f"  note: {n}" for n in choreo.notes]
     return info, "\n".join(lines)
 
 
+def _contact_lines(contacts: dict[str, list[dict]], surfaces: list[dict], listed: int = 12) -> list[str]:
+    """Text of `choreo info`'s contacts (per foot: time per kind, and the intervals where few) and surfaces."""
+    lines = []
+    for side, runs in contacts.items():
+        total = {}
+        for run in runs:
+            total[run["kind"]] = total.get(run["kind"], 0.0) + run["end"] - run["start"]
+        lines.append(f"  contacts {side:<7} " + ", ".join(f"{kind} {total[kind]:.2f} s" for kind in sorted(total)))
+        if len(runs) <= listed:
+            lines.append("    " + ", ".join(f"{r['kind']} {r['start']:g}-{r['end']:g} s" for r in runs))
+    for n, surface in enumerate(surfaces):
+        point, normal = (", ".join(f"{v:.3f}" for v in surface[key]) for key in ("point", "normal"))
+        lines.append(f"  surface {n}        point ({point}) m, normal ({normal}), friction {surface['friction']:g}")
+    return lines
+
+
 def _choreo_check(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc import choreography
+    from hmpc.robot.model import Robot
+
+    conflict = _load_choreography(args, Robot.load(args.robot)).surface_conflict()
+    if conflict is not None:
+        raise InputError(choreography.resolve_choreography(args.choreo), conflict)
     info, _ = _choreo_info(args)
     return {"valid": True, "n_keyframes": info["n_keyframes"], "source": info["source"]}, \
         f"{info['source']}: valid, {info['n_keyframes']} key frames over {info['duration']:.3f} s"

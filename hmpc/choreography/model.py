@@ -264,6 +264,36 @@ class Choreography:
                 surfaces.append(s)
         return surfaces, index
 
+    def surface_conflict(self) -> str | None:
+        """Where touching keys of one surface disagree, as "key frame k (t = ... s): ...", or None: a
+        foot in contact over an interval (a flat, toe or heel interval) whose two keys' surfaces are
+        not one plane (`ContactSurface.agrees`), or two contacts on different surfaces (of either foot,
+        at any time) whose centres lie within half a sole length of each other."""
+        kinds = self.interval_kinds()
+        for k, i in sorted(zip(*np.nonzero(kinds != "free"))):
+            a, b = self.surface(k, i), self.surface(k + 1, i)
+            if not a.agrees(b):
+                angle, distance = a.disagreement(b)
+                return (f"{self._key(k + 1)}{SIDES[i]} foot stays in {kinds[k, i]} contact from key frame {k} but "
+                        f"on another surface (normals {angle:.3g} rad apart, planes {distance:.3g} m; tolerance "
+                        f"{SURFACE_TOL[0]:g} m, {SURFACE_TOL[1]:g} rad)")
+        surfaces, index = self.surface_index()
+        near = 0.5 * float(np.min(self.soles[:, 1] - self.soles[:, 0]))
+        keys = sorted(zip(*np.nonzero(index >= 0)))
+        centres = {ki: contact_centre(self.foot_pos[ki], self.foot_quat[ki], str(self.kind[ki]),
+                                      self.soles[ki[1]]) for ki in keys}
+        for n, (k, i) in enumerate(keys):
+            for kj, j in keys[:n]:
+                distance = float(np.linalg.norm(centres[k, i] - centres[kj, j]))
+                if index[k, i] != index[kj, j] and distance < near and not self.surface(k, i).agrees(
+                        self.surface(kj, j)):
+                    return (f"{self._key(k)}{SIDES[i]} foot's contact surface overlaps the one of the {SIDES[j]} "
+                            f"foot at key frame {kj} ({distance:.3g} m apart, under {near:.3g} m) but differs")
+        return None
+
+    def _key(self, k: int) -> str:
+        return f"key frame {k} (t = {self.times[k]:g} s): "
+
     def surfaces(self) -> list[ContactSurface]:
         """The distinct contact surfaces of the touching feet (`surface_index`), the floor first if used."""
         return self.surface_index()[0]
