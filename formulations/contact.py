@@ -79,35 +79,39 @@ def wrench_rows(force: Expr, moment: Expr, flag: Expr, par: Expr, weight: float)
 
 
 def contact_frame(normal: np.ndarray, foot_rotation: np.ndarray) -> np.ndarray:
-    """C (3, 3) with columns t_x, t_y, n: n the unit surface normal, t_x the foot's x axis projected on the surface
-    (the world x axis projected, where the foot's x axis is along n)."""
+    """C (..., 3, 3) with columns t_x, t_y, n: n the unit surface normal (..., 3), t_x the foot's x axis (of
+    foot_rotation (..., 3, 3)) projected on the surface (the world x or y axis projected, where that is along n)."""
     n = np.asarray(normal, dtype=float)
-    n = n / np.linalg.norm(n)
-    rot = np.asarray(foot_rotation, dtype=float)
-    tx = rot[:, 0] - (rot[:, 0] @ n) * n
-    if np.linalg.norm(tx) < 1e-9:
-        tx = np.eye(3)[0] - n[0] * n if abs(n[0]) < 0.9 else np.eye(3)[1] - n[1] * n
-    tx = tx / np.linalg.norm(tx)
-    return np.column_stack([tx, np.cross(n, tx), n])
+    n = n / np.linalg.norm(n, axis=-1, keepdims=True)
+    x = np.asarray(foot_rotation, dtype=float)[..., :, 0]
+    fallback = np.where(np.abs(n[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    x = np.where(np.linalg.norm(np.cross(x, n), axis=-1, keepdims=True) < 1e-9, fallback, x)
+    tx = x - np.sum(x * n, -1, keepdims=True) * n
+    tx = tx / np.linalg.norm(tx, axis=-1, keepdims=True)
+    return np.stack([tx, np.cross(n, tx), n], -1)
 
 
-def contact_parameters(kind: str, normal: np.ndarray, foot_rotation: np.ndarray,
+def contact_parameters(kind, normal: np.ndarray, foot_rotation: np.ndarray,
                        sole: tuple[float, float, float, float], min_force: float,
                        friction: float = FRICTION) -> np.ndarray:
-    """The `PARAM` vector (N_PARAM,) of a foot's contact: `kind` one of KINDS, the surface normal (world), the
-    foot's (sole frame's) rotation (3, 3), its sole rectangle (x_min, x_max, y_min, y_max) [m] in the sole frame,
-    the least normal force [N] and μ. A free foot gets a valid frame and a zero region (its rows are masked)."""
-    if kind not in KINDS:
-        raise ValueError(f"unknown contact kind {kind!r} (one of {', '.join(KINDS)})")
+    """The `PARAM` vectors (..., N_PARAM) of feet's contacts: `kind` (...) of KINDS, the surface normals (..., 3,
+    world), the feet's (sole frames') rotations (..., 3, 3), the sole rectangle (x_min, x_max, y_min, y_max) [m] in
+    the sole frame, the least normal force [N] and μ. A free foot gets a valid frame and a zero region (its rows
+    are masked)."""
+    kind = np.asarray(kind)
+    if unknown := set(np.unique(kind).tolist()) - set(KINDS):
+        raise ValueError(f"unknown contact kind {sorted(unknown)[0]!r} (one of {', '.join(KINDS)})")
     rot = np.asarray(foot_rotation, dtype=float)
     x_min, x_max, y_min, y_max = (float(v) for v in sole)
-    edge = {"toe": x_max, "heel": x_min}.get(kind)
-    offset = np.zeros(3) if edge is None else rot @ np.array([edge, 0.0, 0.0])
-    cop = (0.0, 0.0, y_min, y_max) if edge is not None else (x_min, x_max, y_min, y_max)
-    if kind == "free":
-        cop = (0.0, 0.0, 0.0, 0.0)
+    edge = np.where(kind == "toe", x_max, np.where(kind == "heel", x_min, 0.0))
+    offset = rot[..., :, 0] * edge[..., None]
+    line = np.isin(kind, ("toe", "heel"))[..., None]
+    cop = np.where(line, [0.0, 0.0, y_min, y_max], [x_min, x_max, y_min, y_max])
+    cop = np.where((kind == "free")[..., None], 0.0, cop)
     frame = contact_frame(normal, rot)
-    return np.concatenate([frame.ravel(), offset, cop, [friction, min_force]])
+    lead = kind.shape
+    return np.concatenate([frame.reshape(lead + (9,)), offset, cop, np.broadcast_to([friction, min_force],
+                                                                                     lead + (2,))], -1)
 
 
 def cop_region(kind: str, foot_rotation: np.ndarray, sole: tuple[float, float, float, float]) -> np.ndarray:

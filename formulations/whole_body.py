@@ -388,12 +388,12 @@ class Layout:
         its kind (..., 2) (contact.KINDS), its surface's unit normal (..., 2, 3) and its sole rotation (..., 2, 3, 3),
         with this robot's soles, μ = contact.FRICTION and the least normal force MIN_FORCE_FRACTION of the weight."""
         kinds = np.asarray(kinds)
-        normals, rots = np.asarray(normals, dtype=float), np.asarray(foot_rotations, dtype=float)
         out = np.empty(kinds.shape + (wrench_cone.N_PARAM,))
-        for idx in np.ndindex(kinds.shape):
-            sole = self.soles[FEET[idx[-1]]]
-            out[idx] = wrench_cone.contact_parameters(str(kinds[idx]), normals[idx], rots[idx], sole,
-                                                      wrench_cone.MIN_FORCE_FRACTION * self.weight)
+        for i, side in enumerate(FEET):
+            out[..., i, :] = wrench_cone.contact_parameters(
+                kinds[..., i], np.asarray(normals, dtype=float)[..., i, :],
+                np.asarray(foot_rotations, dtype=float)[..., i, :, :], self.soles[side],
+                wrench_cone.MIN_FORCE_FRACTION * self.weight)
         return out
 
     def reference(self, values: Mapping[str, np.ndarray], terminal: bool = False) -> np.ndarray:

@@ -60,6 +60,8 @@ class CDPlan:
     converged: bool
     cost: float
     evaluate: ca.Function = field(repr=False)  # (x, u, contact flags, t) -> p, v, L
+    kinds: np.ndarray | None = None  # (N, 2) str: each foot's contact kind over each interval (contact.KINDS)
+    normals: np.ndarray | None = None  # (N, 2, 3): the unit normal of each foot's contact surface there (world)
 
     @property
     def times(self) -> np.ndarray:
@@ -124,8 +126,11 @@ class CentroidalMPC:
         c = reference.choreo
         pad = c.times[-1] + PAD_INTERVAL * np.arange(1, opt.horizon + 1)
         self.key_times = np.concatenate([c.times, pad])
-        # the hold after the last key frame: feet in contact there stay in stance
-        self.stance = np.concatenate([c.stance(), np.repeat(c.contact[-1:], opt.horizon, 0)])
+        # each foot's contact over each interval (free, flat, toe, heel) and its surface's normal; the hold after
+        # the last key frame: feet in contact there stay so
+        self.kinds = np.concatenate([c.interval_kinds(), np.repeat(c.kind[-1:], opt.horizon, 0)])
+        self.normals = np.concatenate([c.surface_normal[:-1], np.repeat(c.surface_normal[-1:], opt.horizon, 0)])
+        self.stance = self.kinds != "free"
         self._plan: CDPlan | None = None
         self._solver: Solver | None = None
 
@@ -156,7 +161,8 @@ class CentroidalMPC:
         return cdm.cd_mpc_reference(
             self.models, self.key_times[keys], cen.com[keys], quat_log(wb.base_quat[keys]), wb.foot_pos[keys], foot_rpy,
             self.stance[k0:k0 + n], cen.inertia[sub].reshape(n, n_sub, 3, 3), cen.L_hat[sub].reshape(n, n_sub, 3),
-            com_vel=cen.com_vel[keys],
+            com_vel=cen.com_vel[keys], kinds=self.kinds[k0:k0 + n],
+            soles=[self.reference.robot.meta.feet[side].sole for side in SIDES],
         )
 
     @cached_property
@@ -186,7 +192,7 @@ class CentroidalMPC:
         sol = solver.solve(xs_init, us_init, max_iter=opt.iterations, tol=opt.tol)
         elapsed = 1e3 * (time.perf_counter() - start)
         plan = CDPlan(k0, sol.xs, sol.us, np.array(ref.contacts, dtype=bool), sol.iterations, elapsed, sol.converged,
-                      sol.cost, self.evaluate)
+                      sol.cost, self.evaluate, self.kinds[k0:k0 + opt.horizon], self.normals[k0:k0 + opt.horizon])
         if np.all(np.isfinite(sol.xs)) and np.all(np.isfinite(sol.us)):
             self._plan = plan
         return self._plan or plan

@@ -42,7 +42,7 @@ from hmpc.native.build import BatchFunction
 from hmpc.ocp import OCP
 from hmpc.robot.meta import SIDES
 from hmpc.robot.state import RobotState
-from hmpc.rotations import matrix_to_quat, quat_exp, quat_log, quat_multiply
+from hmpc.rotations import matrix_to_quat, quat_exp, quat_log, quat_multiply, quat_to_matrix
 from hmpc.solvers import DDPOptions, Solver, make_solver
 
 
@@ -207,15 +207,45 @@ class WholeBodyMPC:
         out = self._targets(columns)[0]
         values = {name: out[:, TARGET_OUT[name]] for name in TARGET_OUT if not name.startswith("foot_rotation")}
         values |= {"joint_angle": wb.theta, "joint_velocity": rate[:, None] * wb.dtheta}
+        feet = {side: out[:, TARGET_OUT[f"foot_rotation_{side}"]].reshape(-1, 3, 3) for side in SIDES}
+        n_stage = len(t)
+        kinds = plan.kinds[k] if plan.kinds is not None else np.where(contact, "flat", "free")
+        normals = plan.normals[k] if plan.normals is not None else np.tile([0.0, 0.0, 1.0], (n_stage, 2, 1))
+        self._roll_feet(plan, k, kinds, wb, rate, values, feet)
+        surfaces = lay.surface_parameters(kinds, normals, np.stack([feet[side] for side in SIDES], 1))
+        params = list(lay.parameters(r_bar, feet, contact, surfaces))
         stage_refs = lay.reference(values)  # every stage time; the terminal keeps the prefix it has
         refs = [*stage_refs[:n], stage_refs[n, :lay.ny_terminal].copy()]
-        feet = {side: out[:, TARGET_OUT[f"foot_rotation_{side}"]].reshape(-1, 3, 3) for side in SIDES}
-        params = list(lay.parameters(r_bar, feet, contact))
         x0 = lay.pack_state(state, r_bar)
         ocp = OCP([self.stage_model] * n, self.terminal_model, x0, params, refs)
         force = np.stack([out[:n, TARGET_OUT[f"foot_force_{side}"]] for side in SIDES], 1)
         moment = np.stack([out[:n, TARGET_OUT[f"foot_moment_{side}"]] for side in SIDES], 1)
         return WBProblem(ocp, r_bar, force, moment, contact)
+
+    def _roll_feet(self, plan: CDPlan, k: np.ndarray, kinds: np.ndarray, wb, rate: np.ndarray,
+                   values: dict[str, np.ndarray], feet: dict[str, np.ndarray]) -> None:
+        """Feet on a toe or heel line follow the reference motion's roll about it: the CD-MPC holds a stance
+        foot's pose (that of the interval's first key frame), so the pose targets of stage s become the reference
+        pose at its time moved rigidly by D = T_cd T_key⁻¹ (T_cd the CD-MPC's pose of the foot, T_key the
+        reference's at the interval's key frame): R = R_cd R_keyᵀ R_ref(t), p = R_cd R_keyᵀ (p_ref(t) − p_key) +
+        p_cd, velocities turned by R_cd R_keyᵀ and scaled by the schedule's rate. At the key frame that is T_cd;
+        the line, still in the reference, stays still. In place on `values` and `feet`."""
+        rolling = np.isin(kinds, ("toe", "heel"))
+        if not rolling.any():
+            return
+        key = self.reference.table().at(self.cd.key_times[plan.k0 + k])[0]
+        for i, side in enumerate(SIDES):
+            s = np.flatnonzero(rolling[:, i])
+            if s.size == 0:
+                continue
+            turn = feet[side][s] @ np.swapaxes(quat_to_matrix(key.foot_quat[s, i]), -1, -2)  # R_cd R_keyᵀ
+            p_cd = values[f"foot_position_{side}"][s]
+            moved = np.einsum("sij,sj->si", turn, wb.foot_pos[s, i] - key.foot_pos[s, i])
+            values[f"foot_position_{side}"][s] = moved + p_cd
+            values[f"foot_velocity_{side}"][s] = rate[s, None] * np.einsum("sij,sj->si", turn, wb.foot_vel[s, i])
+            spin = np.einsum("sij,sj->si", turn, wb.foot_omega[s, i])
+            values[f"foot_angular_velocity_{side}"][s] = rate[s, None] * spin
+            feet[side][s] = turn @ quat_to_matrix(wb.foot_quat[s, i])
 
     # ---- solving ----------------------------------------------------------------------
     def initial_guess(self, problem: WBProblem, t0: float, warm: WBSolution | None):
