@@ -591,3 +591,157 @@ int hmpc_ddp_solve(const hmpc_ddp_problem *pb, const hmpc_ddp_options *opt, cons
     res->merit_nu = nu_merit;
     return status;
 }
+
+/* ------------------------------------------------------------------ the augmented Lagrangian [AugmentedLagrangian] */
+
+typedef struct {
+    const hmpc_ddp_al_problem *ap;
+    double *h, *e;   /* nc_max: the rows of one constraint, their shifted residual */
+    hmpc_int *iw;    /* work of the h functions */
+    double *w;
+    const double **arg;
+    double **res;
+    /* the running solve, for the callback */
+    const hmpc_ddp_options *opt;
+    const double *params, *xs, *us;
+    int offset;      /* iterations of the earlier outer iterations */
+} al_work_t;
+
+static int al_nc_max(const hmpc_ddp_al_problem *ap) {
+    int n = ap->terminal.nc;
+    for (int m = 0; m < ap->inner->n_models; ++m) n = max_int(n, ap->constraints[m].nc);
+    return n;
+}
+
+static size_t al_layout(const hmpc_ddp_al_problem *ap, char *base, al_work_t *aw) {
+    size_t off = hmpc_ddp_work_size(ap->inner), D = sizeof(double), nc = (size_t)al_nc_max(ap);
+    aw->ap = ap;
+    aw->h = take(base, &off, nc * D + D);
+    aw->e = take(base, &off, nc * D + D);
+    aw->w = take(base, &off, (size_t)ap->sz_w * D + D);
+    aw->iw = take(base, &off, (size_t)ap->sz_iw * sizeof(hmpc_int) + sizeof(hmpc_int));
+    aw->arg = take(base, &off, (size_t)ap->sz_arg * sizeof(double *) + sizeof(double *));
+    aw->res = take(base, &off, (size_t)ap->sz_res * sizeof(double *) + sizeof(double *));
+    return off;
+}
+
+size_t hmpc_ddp_al_work_size(const hmpc_ddp_al_problem *pb) {
+    al_work_t aw;
+    return al_layout(pb, NULL, &aw);
+}
+
+/* The constraint of stage k (k = N: the terminal). */
+static const hmpc_ddp_constraint *al_constraint(const hmpc_ddp_al_problem *ap, int k) {
+    return k == ap->inner->N ? &ap->terminal : ap->constraints + ap->inner->stage_model[k];
+}
+
+/* Violation of the iterate (xs, us) and, with `update`, the penalty 1/2 |r_c|^2 of the inner problem of params
+   (into *penalty) and lambda+ = rho e written over the multipliers in params [AugmentedLagrangian.outer].
+   Returns 0, or -1 if an h failed. */
+static int al_outer(al_work_t *aw, double *params, const double *xs, const double *us, int update,
+                    double *violation_out, double *penalty_out) {
+    const hmpc_ddp_al_problem *ap = aw->ap;
+    const hmpc_ddp_problem *pb = ap->inner;
+    const int N = pb->N, nx = pb->nx, nu = pb->nu;
+    double violation = 0.0, penalty = 0.0;
+    for (int k = 0; k <= N; ++k) {
+        const hmpc_ddp_constraint *c = al_constraint(ap, k);
+        if (c->nc == 0) continue;
+        const int nc = c->nc;
+        double *p = params + pb->p_offset[k], *lam = params + pb->p_offset[k + 1] - 1 - nc;
+        const double rho = params[pb->p_offset[k + 1] - 1];
+        for (int i = 0; i < aw->ap->sz_arg; ++i) aw->arg[i] = NULL;
+        aw->arg[0] = xs + (size_t)k * nx;
+        if (k < N) aw->arg[1] = us + (size_t)k * nu, aw->arg[2] = p;
+        else aw->arg[1] = p;
+        aw->res[0] = aw->h;
+        if (c->h(aw->arg, aw->res, aw->iw, aw->w, 0)) return -1;
+        for (int i = 0; i < nc; ++i) {
+            const double h = aw->h[i], v = fmax(c->lower[i] - h, h - c->upper[i]);
+            if (v > violation || v != v) violation = v; /* Python's max(.., initial=0): NaN wins */
+            const double s = lam[i] / rho, hi = (h - c->upper[i]) + s, lo = (h - c->lower[i]) + s;
+            aw->e[i] = (hi > 0.0 ? hi : 0.0) + (lo < 0.0 ? lo : 0.0);
+        }
+        if (!update) continue;
+        const double sr = sqrt(rho);
+        double rr = 0.0;
+        for (int i = 0; i < nc; ++i) {
+            const double r = sr * aw->e[i];
+            rr += r * r;
+            lam[i] = rho * aw->e[i];
+        }
+        penalty += 0.5 * rr;
+    }
+    *violation_out = violation;
+    if (penalty_out) *penalty_out = penalty;
+    return 0;
+}
+
+/* The inner solve's callback: its figures with the iteration counted on and the iterate's violation. */
+static void al_report(void *user, const double *figures) {
+    al_work_t *aw = user;
+    double all[HMPC_DDP_AL_FIGURES], violation = NAN;
+    memcpy(all, figures, sizeof(double) * HMPC_DDP_FIGURES);
+    all[0] += aw->offset;
+    if (al_outer(aw, (double *)aw->params, aw->xs, aw->us, 0, &violation, NULL)) violation = NAN;
+    all[HMPC_DDP_FIGURES] = violation;
+    aw->opt->callback(aw->opt->user, all);
+}
+
+static void al_set_rho(const hmpc_ddp_al_problem *ap, double *params, double rho) {
+    const hmpc_ddp_problem *pb = ap->inner;
+    for (int k = 0; k <= pb->N; ++k)
+        if (al_constraint(ap, k)->nc > 0) params[pb->p_offset[k + 1] - 1] = rho;
+}
+
+/* The outer loop [AugmentedLagrangian.solve]. */
+int hmpc_ddp_solve_al(const hmpc_ddp_al_problem *pb, const hmpc_ddp_options *opt, const hmpc_ddp_al_options *al,
+                      const double *x0, double *params, const double *refs, const double *weights, double *rho,
+                      double *xs, double *us, double *gains, hmpc_ddp_result *res, hmpc_ddp_al_result *ares,
+                      void *work) {
+    al_work_t aw;
+    al_layout(pb, (char *)work, &aw);
+    aw.opt = opt, aw.params = params, aw.xs = xs, aw.us = us, aw.offset = 0;
+    hmpc_ddp_options inner = *opt;
+    if (opt->callback) inner.callback = al_report, inner.user = &aw;
+    double *alphas = res->alphas, previous = INFINITY, violation = NAN, penalty = 0.0, r = *rho;
+    int outer = 0, iterations = 0, n_alphas = 0, status;
+    al_set_rho(pb, params, r);
+    for (;;) {
+        ++outer;
+        res->alphas = alphas + n_alphas;
+        const int st = hmpc_ddp_solve(pb->inner, &inner, x0, params, refs, weights, xs, us, gains, res, work);
+        iterations += res->iterations, n_alphas += res->n_alphas;
+        aw.offset = iterations;
+        if (st < 0) {
+            status = st;
+            break;
+        }
+        if (al_outer(&aw, params, xs, us, 1, &violation, &penalty)) {
+            status = HMPC_DDP_EVAL_FAILED;
+            break;
+        }
+        if (st == HMPC_DDP_CONVERGED && violation <= al->constraint_tol) {
+            status = HMPC_DDP_CONVERGED;
+            break;
+        }
+        status = st == HMPC_DDP_REGULARIZATION_EXCEEDED || st == HMPC_DDP_LINE_SEARCH_FAILED ? st
+                                                                                               : HMPC_DDP_MAX_OUTER;
+        if (outer >= al->max_outer) break;
+        if (violation > 0.25 * previous) {
+            const double grown = r * al->rho_factor;
+            r = al->rho_max < grown ? al->rho_max : grown; /* Python's min(rho * factor, rho_max) */
+        }
+        previous = violation;
+        al_set_rho(pb, params, r);
+    }
+    res->alphas = alphas;
+    res->n_alphas = n_alphas;
+    res->iterations = iterations;
+    ares->status = status;
+    ares->outer_iterations = outer;
+    ares->violation = violation;
+    ares->cost = res->cost - penalty;
+    ares->rho = *rho = r;
+    return status;
+}

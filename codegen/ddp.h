@@ -102,6 +102,66 @@ int hmpc_ddp_solve(const hmpc_ddp_problem *pb, const hmpc_ddp_options *opt, cons
                    const double *params, const double *refs, const double *weights, double *xs, double *us,
                    double *gains, hmpc_ddp_result *res, void *work);
 
+/* ------------------------------------------------------------------ constrained OCPs: augmented Lagrangian */
+
+/*
+ * An OCP with constraints lower <= h_k(x_k, u_k, p_k) <= upper (terminal: h_N(x_N, p_N); hmpc.ocp.Constraint),
+ * solved by the augmented Lagrangian of hmpc/solvers/ddp.py (its module docstring): hmpc_ddp_solve, unchanged,
+ * solves the inner problem, whose models (hmpc.solvers.ddp.augmented) have the parameters (p, lambda (nc), rho)
+ * and the outputs (y, r_c), r_c = sqrt(rho) (max(0, h - upper + lambda/rho) + min(0, h - lower + lambda/rho)),
+ * with reference 0 and weight 1; between inner solves the multipliers are updated, lambda <- rho (max(..) +
+ * min(..)), and rho raised when the violation fell less than 4x.
+ */
+
+/* The constraint of one model: nc rows (0: none, h NULL). */
+typedef struct {
+    int nc;
+    hmpc_casadi_fn h;             /* stage: (x, u, p) -> h (nc); terminal: (x, p) -> h (p: the model's own) */
+    const double *lower, *upper;  /* nc each, -INFINITY / INFINITY where unbounded */
+} hmpc_ddp_constraint;
+
+/* A constrained OCP: the inner problem and the constraints. Read only during a solve. */
+typedef struct {
+    const hmpc_ddp_problem *inner;            /* the augmented models: parameters (p, lambda, rho) where nc > 0 */
+    const hmpc_ddp_constraint *constraints;   /* inner->n_models: the constraint of each stage model */
+    hmpc_ddp_constraint terminal;
+    hmpc_int sz_arg, sz_res, sz_iw, sz_w;      /* maxima of the h functions' work sizes */
+} hmpc_ddp_al_problem;
+
+/* hmpc.solvers.ddp.DDPOptions of the outer loop. */
+typedef struct {
+    double constraint_tol, rho_factor, rho_max;
+    int max_outer;
+} hmpc_ddp_al_options;
+
+enum { HMPC_DDP_MAX_OUTER = 4 }; /* a status: max_outer outer iterations without convergence */
+enum { HMPC_DDP_AL_FIGURES = 7 }; /* a constrained solve's callback: HMPC_DDP_FIGURES (the inner problem's cost,
+                                     iterations counted on over the outer ones), then the iterate's violation */
+
+typedef struct {
+    int status, outer_iterations;
+    double violation;  /* max over the rows of how far h lies outside its bounds, at the result */
+    double cost;       /* the OCP's cost at the result (the inner cost without the penalty 1/2 |r_c|^2) */
+    double rho;        /* the final penalty */
+} hmpc_ddp_al_result;
+
+/* Bytes of workspace one constrained solve needs. */
+size_t hmpc_ddp_al_work_size(const hmpc_ddp_al_problem *pb);
+
+/*
+ * Solve the constrained OCP from the guess in (xs, us) (overwritten with the result). params: the inner
+ * problem's parameters, per stage (p_k, lambda_k, rho) where nc_k > 0 (p_k alone where 0): lambda_k is read as
+ * the starting multipliers and overwritten with the final ones (signed: > 0 at an active upper bound); the rho
+ * entries are set to *rho, and *rho receives the final penalty. refs, weights: the inner problem's (those of the
+ * OCP followed, per constrained stage, by nc zeros and nc ones). res: the last inner solve's figures, but for
+ * iterations (their total) and alphas (every accepted step; max_outer * max_iter entries). opt->callback, if
+ * set, receives HMPC_DDP_AL_FIGURES numbers per iteration. Returns ares->status (an HMPC_DDP_* code).
+ */
+int hmpc_ddp_solve_al(const hmpc_ddp_al_problem *pb, const hmpc_ddp_options *opt, const hmpc_ddp_al_options *al,
+                      const double *x0, double *params, const double *refs, const double *weights, double *rho,
+                      double *xs, double *us, double *gains, hmpc_ddp_result *res, hmpc_ddp_al_result *ares,
+                      void *work);
+
 #ifdef __cplusplus
 }
 #endif

@@ -41,13 +41,13 @@ import numpy as np
 from hmpc.native.build import DEFAULT_FLAGS, c_sources, cache_root, compile_functions, compiler, machine_tag
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
 from hmpc.solvers.base import Solver, model_key
-from hmpc.solvers.ddp import DDPOptions, compiled
+from hmpc.solvers.ddp import AugmentedLagrangian, DDPOptions, compiled
 from hmpc.timing import threads_speedup as measure
 
 FLAGS = (*DEFAULT_FLAGS, "-ffp-contract=off")  # generated model functions
 SOLVER_FLAGS = ("-O3", "-fPIC", "-shared", "-march=native", "-ffp-contract=off", "-std=c99", "-Wall", "-Wextra")
 SOURCE_DIR = c_sources()  # codegen/ddp.c, ddp.h
-STATUS = {0: "converged", 1: "max_iter", 2: "regularization_exceeded", 3: "line_search_failed"}
+STATUS = {0: "converged", 1: "max_iter", 2: "regularization_exceeded", 3: "line_search_failed", 4: "max_outer"}
 
 _fn = ct.c_void_p  # a C function pointer (hmpc_casadi_fn)
 _ptr = ct.c_void_p
@@ -72,6 +72,25 @@ class _Options(ct.Structure):
     _fields_ = [("max_iter", ct.c_int), *((n, ct.c_double) for n in (
         "tol", "mu0", "mu_min", "mu_max", "mu_factor", "alpha_min", "accept_ratio", "merit_rho")),
                 ("final_expansion", ct.c_int), ("callback", _CALLBACK), ("user", _ptr)]
+
+
+class _Constraint(ct.Structure):
+    _fields_ = [("nc", ct.c_int), ("h", _fn), ("lower", _ptr), ("upper", _ptr)]
+
+
+class _ALProblem(ct.Structure):
+    _fields_ = [("inner", ct.POINTER(_Problem)), ("constraints", ct.POINTER(_Constraint)), ("terminal", _Constraint),
+                *((n, ct.c_longlong) for n in ("sz_arg", "sz_res", "sz_iw", "sz_w"))]
+
+
+class _ALOptions(ct.Structure):
+    _fields_ = [("constraint_tol", ct.c_double), ("rho_factor", ct.c_double), ("rho_max", ct.c_double),
+                ("max_outer", ct.c_int)]
+
+
+class _ALResult(ct.Structure):
+    _fields_ = [("status", ct.c_int), ("outer_iterations", ct.c_int),
+                *((n, ct.c_double) for n in ("violation", "cost", "rho"))]
 
 
 class _Result(ct.Structure):
@@ -121,6 +140,11 @@ def solver_library(cache: Path | None = None) -> tuple[ct.CDLL, float]:
         lib.hmpc_ddp_solve.argtypes = [ct.POINTER(_Problem), ct.POINTER(_Options), *[_ptr] * 7,
                                        ct.POINTER(_Result), _ptr]
         lib.hmpc_ddp_solve.restype = ct.c_int
+        lib.hmpc_ddp_al_work_size.argtypes = [ct.POINTER(_ALProblem)]
+        lib.hmpc_ddp_al_work_size.restype = ct.c_size_t
+        lib.hmpc_ddp_solve_al.argtypes = [ct.POINTER(_ALProblem), ct.POINTER(_Options), ct.POINTER(_ALOptions),
+                                          *[_ptr] * 8, ct.POINTER(_Result), ct.POINTER(_ALResult), _ptr]
+        lib.hmpc_ddp_solve_al.restype = ct.c_int
         _SOLVER_LIBS[library] = lib
     return lib, elapsed
 
@@ -175,36 +199,48 @@ class CDDP(Solver):
     def __init__(self, ocp: OCP, options: DDPOptions | None = None, cache: Path | None = None) -> None:
         super().__init__(ocp)
         self.options = options or DDPOptions()
+        # with constraints: the inner problem's models, with the constraints' h beside them (the outer loop in C)
+        self._al = AugmentedLagrangian(ocp) if ocp.has_constraints else None
+        stages = ocp.stages if self._al is None else self._al.inner_stages
+        terminal = ocp.terminal if self._al is None else self._al.inner_terminal
         models: list[StageModel] = []  # one per pair of dynamics and output Functions, by first use
-        index: dict[tuple[int, int], int] = {}
-        for s in ocp.stages:
+        originals: list[StageModel] = []  # their models in the OCP (with the constraint)
+        index: dict[tuple, int] = {}
+        for s, original in zip(stages, ocp.stages):
             if model_key(s) not in index:
                 index[model_key(s)] = len(models)
                 models.append(s)
+                originals.append(original)
         fns = []
         for i, m in enumerate(models):
             c = compiled(m)
             fns += [_renamed(c.linearization, f"cddp_lin_{i}"), _renamed(c.rollout, f"cddp_roll_{i}")]
-        t = compiled(ocp.terminal)
+        t = compiled(terminal)
         fns += [_renamed(t.linearization, "cddp_lin_N"), _renamed(t.cost, "cddp_cost_N")]
+        constraints = [*originals, ocp.terminal] if self._al is not None else []
+        h_names = [f"cddp_h_{i}" if i < len(models) else "cddp_h_N" for i in range(len(constraints))]
+        fns += [_renamed(m.constraint.function, n) for m, n in zip(constraints, h_names) if m.constraint is not None]
         built = compile_functions(fns, "cddp_models", FLAGS, cache)
         self._models_lib = ct.CDLL(str(built.library))
         self._lib, solver_s = solver_library(cache)
         self.compile_s = built.compile_s + solver_s  # 0.0 when both libraries came from the cache
         self.library = built.library
 
-        sizes = np.array([_work_sizes(self._models_lib, f.name()) for f in fns]).max(axis=0)
+        h_fns = {f.name() for f in fns if f.name().startswith("cddp_h_")}
+        sizes = np.array([_work_sizes(self._models_lib, f.name()) for f in fns if f.name() not in h_fns]).max(axis=0)
         # arrays the problem struct points to: kept alive by this object
         lib = self._models_lib
         self._c_models = (_Model * len(models))(*(
             _Model(_address(lib, f"cddp_lin_{i}"), _address(lib, f"cddp_roll_{i}"),
                    _sparsity_out(lib, f"cddp_lin_{i}", 1), _sparsity_out(lib, f"cddp_lin_{i}", 3))
             for i in range(len(models))))
-        self._stage_model = np.array([index[model_key(s)] for s in ocp.stages], dtype=np.intc)
-        self._p_offset = np.concatenate([[0], np.cumsum(self._npar)]).astype(np.longlong)
-        self._y_offset = np.concatenate([[0], np.cumsum(self._ny)]).astype(np.longlong)
+        self._stage_model = np.array([index[model_key(s)] for s in stages], dtype=np.intc)
+        everything = [*stages, terminal]
+        self._inner_npar, self._inner_ny = [m.npar for m in everything], [m.ny for m in everything]
+        self._p_offset = np.concatenate([[0], np.cumsum(self._inner_npar)]).astype(np.longlong)
+        self._y_offset = np.concatenate([[0], np.cumsum(self._inner_ny)]).astype(np.longlong)
         self._problem = _Problem(
-            ocp.N, self.nx, self.nu, max(self._ny), len(models), self._c_models,
+            ocp.N, self.nx, self.nu, max(self._inner_ny), len(models), self._c_models,
             self._stage_model.ctypes.data_as(ct.POINTER(ct.c_int)),
             _address(lib, "cddp_lin_N"), _sparsity_out(lib, "cddp_lin_N", 1), _address(lib, "cddp_cost_N"),
             self._p_offset.ctypes.data_as(ct.POINTER(ct.c_longlong)),
@@ -212,18 +248,42 @@ class CDDP(Solver):
             *(int(s) for s in sizes),
         )
         self.work_bytes = int(self._lib.hmpc_ddp_work_size(ct.byref(self._problem)))
+        if self._al is not None:
+            self._al_problem = self._constraint_problem(constraints, h_names, h_fns)
+            self.work_bytes = int(self._lib.hmpc_ddp_al_work_size(ct.byref(self._al_problem)))
         self._local = threading.local()  # one workspace per thread, reused (no page faults per solve)
+
+    def _constraint_problem(self, models: list, names: list[str], h_fns: set[str]) -> _ALProblem:
+        """The hmpc_ddp_al_problem of the constraints of `models` (the stage models, then the terminal) whose
+        generated h functions are `names`; the arrays it points to are kept by this object."""
+        lib = self._models_lib
+        self._bounds = [(np.ascontiguousarray(m.constraint.lower), np.ascontiguousarray(m.constraint.upper))
+                        if m.constraint is not None else None for m in models]
+
+        def entry(m, name: str, bounds) -> _Constraint:
+            if bounds is None:
+                return _Constraint(0, None, None, None)
+            return _Constraint(m.nc, _address(lib, name), bounds[0].ctypes.data, bounds[1].ctypes.data)
+
+        cs = [entry(m, n, b) for m, n, b in zip(models, names, self._bounds)]
+        self._c_constraints = (_Constraint * (len(cs) - 1))(*cs[:-1])
+        sizes = np.array([_work_sizes(lib, n) for n in sorted(h_fns)]).max(axis=0)
+        return _ALProblem(ct.pointer(self._problem), self._c_constraints, cs[-1], *(int(s) for s in sizes))
 
     def for_thread(self) -> CDDP:
         """A solver of this one's models for another thread, built at no cost: it shares the loaded libraries and
         the problem description (read-only in a solve) and has its own OCP and workspace."""
         twin = copy.copy(self)
         twin._local = threading.local()
+        if self._al is not None:
+            twin._al = copy.copy(self._al)
+            twin._al._armed = None
         return twin
 
-    def solve(self, xs_init=None, us_init=None, max_iter: int | None = None, tol: float | None = None) -> Solution:
-        """Solve from (xs_init, us_init) (default: every state x0, every input 0); as `DDP.solve`, callbacks
-        included."""
+    def solve(self, xs_init=None, us_init=None, max_iter: int | None = None, tol: float | None = None, *,
+              multipliers: list | None = None, rho: float | None = None) -> Solution:
+        """Solve from (xs_init, us_init) (default: every state x0, every input 0); as `DDP.solve`, callbacks and
+        the multipliers' start included."""
         o = self.options
         max_iter, tol = self._limits(max_iter, tol)
         ocp = self._checked_ocp()
@@ -233,32 +293,56 @@ class CDDP(Solver):
         x0 = np.ascontiguousarray(ocp.x0, dtype=float).ravel()
         if x0.size != self.nx:
             raise ValueError(f"CDDP: x0 must have {self.nx} entries")
-        params = _flat(ocp.params, self._npar, "params")
-        refs = _flat(ocp.refs, self._ny, "refs")
-        weights = _flat(ocp.weights, self._ny, "weights")
+        if self._al is None:
+            params, refs, weights = ocp.params, ocp.refs, ocp.weights
+        else:
+            lam, rho = self._al.start(multipliers, rho, o.rho0)
+            inner = self._al.inner_ocp(ocp, lam, rho)
+            params, refs, weights = inner.params, inner.refs, inner.weights
+        params = _flat(params, self._inner_npar, "params")
+        refs = _flat(refs, self._inner_ny, "refs")
+        weights = _flat(weights, self._inner_ny, "weights")
         gains = np.empty((ocp.N, self.nu, self.nx))
-        alphas = np.empty(max(max_iter, 1))
+        alphas = np.empty(max(max_iter, 1) * (1 if self._al is None else max(o.max_outer, 1)))
         work = getattr(self._local, "work", None)
         if work is None:
             work = self._local.work = np.empty(-(-self.work_bytes // 8))
         opts = _Options(max_iter, tol, o.mu0, o.mu_min, o.mu_max, o.mu_factor, o.alpha_min, o.accept_ratio,
                         o.merit_rho, int(o.final_expansion))
-        if report.callbacks:  # else NULL: the C solver calls nothing
+        if report.callbacks and self._al is None:  # else NULL: the C solver calls nothing
             opts.callback = _CALLBACK(lambda _user, f: report(int(f[0]), f[1], f[2], f[3], f[4], f[5]))
+        elif report.callbacks:
+            opts.callback = _CALLBACK(lambda _user, f: report(int(f[0]), f[1], f[2], f[3], f[4], f[5], f[6]))
         res = _Result(alphas=alphas.ctypes.data)
-        buffers = (a.ctypes.data for a in (x0, params, refs, weights, xs, us, gains))
-        status = self._lib.hmpc_ddp_solve(  # ctypes releases the GIL for the whole solve (but the callbacks)
-            ct.byref(self._problem), ct.byref(opts), *buffers, ct.byref(res), work.ctypes.data)
+        if self._al is None:
+            buffers = (a.ctypes.data for a in (x0, params, refs, weights, xs, us, gains))
+            status = self._lib.hmpc_ddp_solve(  # ctypes releases the GIL for the whole solve (but the callbacks)
+                ct.byref(self._problem), ct.byref(opts), *buffers, ct.byref(res), work.ctypes.data)
+        else:
+            al, ares, c_rho = _ALOptions(o.constraint_tol, o.rho_factor, o.rho_max, o.max_outer), _ALResult(), \
+                ct.c_double(rho)
+            buffers = [a.ctypes.data for a in (x0, params, refs, weights)]
+            status = self._lib.hmpc_ddp_solve_al(
+                ct.byref(self._al_problem), ct.byref(opts), ct.byref(al), *buffers, ct.addressof(c_rho),
+                *(a.ctypes.data for a in (xs, us, gains)), ct.byref(res), ct.byref(ares), work.ctypes.data)
         if status not in STATUS:
             raise RuntimeError(f"CDDP: a generated model function failed (status {status})")
         report.finish()
         info = {"status": STATUS[status], "mu": res.mu, "merit_nu": res.merit_nu,
                 "alphas": alphas[: res.n_alphas].tolist(),
                 "stationarity": res.stationarity if res.has_policy else None}
+        cost = res.cost
+        if self._al is None:
+            info |= {"constraint_violation": 0.0, "multipliers": [None] * (ocp.N + 1)}
+        else:
+            cost = ares.cost
+            info |= {"outer_iterations": ares.outer_iterations, "rho": ares.rho, "constraint_violation": ares.violation,
+                     "multipliers": [None if n == 0 else params[end - 1 - n : end - 1].copy()
+                                     for n, end in zip(self._al.nc, self._p_offset[1:])]}
         return Solution(
             xs=xs,
             us=us,
-            cost=res.cost,
+            cost=cost,
             iterations=res.iterations,
             max_defect=res.max_defect,
             converged=status == 0,
@@ -267,6 +351,13 @@ class CDDP(Solver):
             gains=gains if res.has_policy else None,
             info=info,
         )
+
+    def warm_start_shift(self, solution: Solution) -> tuple[np.ndarray, np.ndarray]:
+        """(xs, us) for the next receding-horizon solve; with constraints, the next solve also starts from the
+        solution's multipliers shifted by one stage and its final penalty (as `DDP.warm_start_shift`)."""
+        if self._al is not None:
+            self._al.arm(solution)
+        return super().warm_start_shift(solution)
 
 
 # ---------------------------------------------------------------- timing
