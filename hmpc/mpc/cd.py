@@ -30,7 +30,7 @@ from hmpc.mpc.weights import default_weights
 from hmpc.ocp import OCP
 from hmpc.robot.meta import SIDES
 from hmpc.rotations import matrix_to_rpy, quat_log, quat_to_matrix
-from hmpc.solvers import Solver, make_solver
+from hmpc.solvers import DDPOptions, Solver, make_solver
 
 PAD_INTERVAL = 1.0  # s, spacing of the hold key frames after the last one
 
@@ -45,6 +45,11 @@ class CDMPCOptions:
     # The weights by name, complete (every key of formulations.centroidal.TABLE_1B_WEIGHTS): by default the
     # effective ones, hmpc.mpc.weights.CD_WEIGHTS (with the paper's and why ours differ).
     weights: Mapping[str, float] = field(default_factory=lambda: default_weights("cd"))
+    # Each stance foot's CMP offset inside the CoP region of its contact kind (formulations.contact.cop_region);
+    # the DDPs by an augmented Lagrangian of at most `outer_iterations` multiplier updates a solve (of `iterations`
+    # each), warm-started from the previous plan's multipliers.
+    cmp_constraints: bool = True
+    outer_iterations: int = 3
 
 
 @dataclass
@@ -62,6 +67,8 @@ class CDPlan:
     evaluate: ca.Function = field(repr=False)  # (x, u, contact flags, t) -> p, v, L
     kinds: np.ndarray | None = None  # (N, 2) str: each foot's contact kind over each interval (contact.KINDS)
     normals: np.ndarray | None = None  # (N, 2, 3): the unit normal of each foot's contact surface there (world)
+    multipliers: list | None = None  # of the CMP constraints, N+1 entries (Solution.info["multipliers"])
+    rho: float | None = None
 
     @property
     def times(self) -> np.ndarray:
@@ -122,7 +129,7 @@ class CentroidalMPC:
         self.options = opt = options or CDMPCOptions()
         self.mass = reference.robot.mass
         self.models = cdm.cd_mpc_models(self.mass, n_substeps=opt.n_substeps, weights=dict(opt.weights),
-                                        length=reference.robot.cd_length_scale)
+                                        length=reference.robot.cd_length_scale, cmp_constraints=opt.cmp_constraints)
         c = reference.choreo
         pad = c.times[-1] + PAD_INTERVAL * np.arange(1, opt.horizon + 1)
         self.key_times = np.concatenate([c.times, pad])
@@ -189,10 +196,16 @@ class CentroidalMPC:
         ocp = cdm.cd_mpc_ocp(self.models, ref, x0)
         solver = self._solver_for(ocp)
         start = time.perf_counter()
-        sol = solver.solve(xs_init, us_init, max_iter=opt.iterations, tol=opt.tol)
+        start_al = {}
+        if prev is not None and prev.multipliers is not None and prev.multipliers[0] is not None:
+            shift = k0 - prev.k0
+            lam = list(prev.multipliers[shift:-1]) + [np.zeros_like(prev.multipliers[0])] * shift + [None]
+            start_al = {"multipliers": lam, "rho": prev.rho}
+        sol = solver.solve(xs_init, us_init, max_iter=opt.iterations, tol=opt.tol, **start_al)
         elapsed = 1e3 * (time.perf_counter() - start)
         plan = CDPlan(k0, sol.xs, sol.us, np.array(ref.contacts, dtype=bool), sol.iterations, elapsed, sol.converged,
-                      sol.cost, self.evaluate, self.kinds[k0:k0 + opt.horizon], self.normals[k0:k0 + opt.horizon])
+                      sol.cost, self.evaluate, self.kinds[k0:k0 + opt.horizon], self.normals[k0:k0 + opt.horizon],
+                      sol.info.get("multipliers"), sol.info.get("rho"))
         if np.all(np.isfinite(sol.xs)) and np.all(np.isfinite(sol.us)):
             self._plan = plan
         return self._plan or plan
@@ -207,7 +220,9 @@ class CentroidalMPC:
         models of the contact modes share their Functions (the contact flags are parameters) and differ only in
         their bounds, which every back-end reads as data (the DDPs ignore them): a dance builds one solver."""
         if self._solver is None:
-            self._solver = make_solver(ocp, self.options.solver)
+            opt = self.options
+            options = DDPOptions(max_outer=opt.outer_iterations) if opt.solver in ("ddp", "cddp") else None
+            self._solver = make_solver(ocp, opt.solver, options)
         else:
             self._solver.set_problem(ocp)
         return self._solver

@@ -59,6 +59,11 @@ class WBMPCOptions:
     # The weights by name, complete (every key of formulations.whole_body.TABLE_1C_WEIGHTS): by default the
     # effective ones, hmpc.mpc.weights.WB_WEIGHTS (with the paper's and why ours differ).
     weights: Mapping[str, float] = field(default_factory=lambda: default_weights("wb"))
+    # Contact wrenches constrained (unilateral, friction pyramid, CoP region, zero when free: formulations.contact);
+    # the DDPs by an augmented Lagrangian of `outer_iterations` multiplier updates a solve, warm-started from the
+    # previous solution's multipliers (1: the real-time variant, as the 2 iterations are).
+    wrench_constraints: bool = True
+    outer_iterations: int = 1
 
 
 @dataclass
@@ -76,6 +81,9 @@ class WBSolution:
     solve_ms: float
     ok: bool
     surfaces: np.ndarray  # (N, 2, contact.N_PARAM): each foot's contact over each stage (`formulations.contact`)
+    multipliers: np.ndarray | None = None  # (N, nc) of the wrench constraints (None: unconstrained, or no DDP)
+    rho: float | None = None  # the augmented Lagrangian's final penalty
+    violation: float = 0.0  # max violation of the wrench constraints (normalized rows, formulations.contact)
 
     def surface_parameters(self) -> np.ndarray:
         """(N, 2 N_PARAM): the stages' contact parameters, both feet in a row (`formulations.contact.PARAM`)."""
@@ -176,7 +184,8 @@ class WholeBodyMPC:
         self.reference, self.cd = reference, cd
         self.robot = reference.robot
         self.options = opt = options or WBMPCOptions()
-        self.stage_model, self.terminal_model, self.layout = wb_mpc_models(self.robot, opt.dt, dict(opt.weights))
+        self.stage_model, self.terminal_model, self.layout = wb_mpc_models(self.robot, opt.dt, dict(opt.weights),
+                                                                           opt.wrench_constraints)
         self.mass = self.robot.mass
         self._solvers: dict[int, Solver] = {}  # one per thread: every problem has the same stage models
 
@@ -280,7 +289,8 @@ class WholeBodyMPC:
             if first is not None:
                 self._solvers[thread] = first.for_thread()
             else:
-                options = DDPOptions(final_expansion=opt.final_expansion) if opt.solver in ("ddp", "cddp") else None
+                options = (DDPOptions(final_expansion=opt.final_expansion, max_outer=opt.outer_iterations)
+                           if opt.solver in ("ddp", "cddp") else None)
                 self._solvers[thread] = make_solver(ocp, opt.solver, options)
 
     def solver(self, thread: int = 0) -> Solver:
@@ -298,12 +308,24 @@ class WholeBodyMPC:
         problem = self.problem(t0, state, plan)
         xs, us = self.initial_guess(problem, t0, warm)
         solver.set_problem(problem.ocp)
-        sol = solver.solve(xs, us, max_iter=opt.iterations, tol=opt.tol)
+        start_al = self._multipliers(t0, warm) if opt.solver in ("ddp", "cddp") else {}
+        sol = solver.solve(xs, us, max_iter=opt.iterations, tol=opt.tol, **start_al)
         elapsed = 1e3 * (time.perf_counter() - start)
         ok = bool(np.all(np.isfinite(sol.xs)) and np.all(np.isfinite(sol.us)))
         gains = sol.gains if sol.gains is not None else np.zeros((opt.horizon, self.layout.nu, self.layout.nx))
         lay = self.layout
         surfaces = np.array([[problem.ocp.params[k][lay.p[f"surface_{side}"]] for side in SIDES]
                              for k in range(opt.horizon)])
+        lam = sol.info.get("multipliers")
+        multipliers = None if lam is None or lam[0] is None else np.array(lam[:-1], dtype=float)
         return WBSolution(t0, opt.dt, sol.xs, sol.us, gains, state.rot.copy(), problem.contact[:-1].copy(),
-                          sol.iterations, elapsed, ok, surfaces)
+                          sol.iterations, elapsed, ok, surfaces, multipliers, sol.info.get("rho"),
+                          float(sol.info.get("constraint_violation", 0.0)))
+
+    def _multipliers(self, t0: float, warm: WBSolution | None) -> dict:
+        """The augmented Lagrangian's start of a solve at t0 [s]: the warm solution's multipliers resampled at the
+        new stages (as its inputs, `initial_guess`) and its penalty; none (zeros, the first penalty) without."""
+        if warm is None or warm.multipliers is None:
+            return {}
+        k, _ = warm.stages(self.stage_times(t0)[:-1])
+        return {"multipliers": [*warm.multipliers[k], None], "rho": warm.rho}
