@@ -90,8 +90,8 @@ def broken(tmp_path: Path, change) -> Path:
                                                           r"n = 10, j = 32"),
     (lambda a: a.update(com=a["com"].astype(float)), r"com: dtype float64, expected float32"),
     (lambda a: a.pop("schema_version"), r"schema_version: missing: a run log of an older hmpc"),
-    (lambda a: a.update(schema_version=np.array(2)), r"schema_version: 2, this hmpc reads version 1"),
-    (lambda a: a.update(extra=np.zeros(3)), r"extra: not a key of run log schema version 1"),
+    (lambda a: a.update(schema_version=np.array(1)), r"schema_version: 1, this hmpc reads version 2"),
+    (lambda a: a.update(extra=np.zeros(3)), r"extra: not a key of run log schema version 2"),
     (lambda a: a.update(options=np.array("{")), r"options: not a JSON object"),
 ])
 def test_a_bad_log_is_one_line_naming_the_file_and_the_key(tmp_path, change, message):

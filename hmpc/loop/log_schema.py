@@ -47,7 +47,7 @@ from hmpc.loop.support import convex_hull, inside, sole_corners
 from hmpc.robot.meta import SIDES
 from hmpc.rotations import matrix_to_rpy, quat_to_matrix, rpy_to_matrix
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: solve_violation
 LOG_NAME = "log.npz"  # in a run folder
 F32_RTOL = 2.0**-24  # relative rounding error of a float32 key (half a unit in the last place)
 
@@ -123,7 +123,9 @@ KEYS: tuple[Key, ...] = tuple(
           ("solve_ms", (), "f8", "ms", "wall-clock solve time"),
           ("solve_iterations", (), "i8", "1", "solver iterations"),
           ("solve_ok", (), "bool", "1", "CD-MPC: converged within its iterations; WB-MPC: finite"),
-          ("solve_thread", (), "i8", "1", "WB-MPC thread (0 for the CD-MPC)")) +
+          ("solve_thread", (), "i8", "1", "WB-MPC thread (0 for the CD-MPC)"),
+          ("solve_violation", (), "f8", "1", "max violation of the MPC's constraints at its solution (normalized "
+                                            "rows: formulations.contact)")) +
     _keys(RUN, (),
           ("key_times", ("k",), "f8", "s", "the choreography's key-frame times"),
           ("joint_names", ("j",), "U", "", "the robot's joints, in the order of theta"),
@@ -157,13 +159,14 @@ def signals(log: Mapping[str, np.ndarray]) -> Signals:
 
 def solve_columns(records: Sequence[Any]) -> dict[str, np.ndarray]:
     """The per-solve keys of solve records (`hmpc.loop.hybrid.SolveRecord`: kind, start, solve_ms,
-    iterations, ok, thread)."""
+    iterations, ok, thread, violation)."""
     return {"solve_kind": np.array([r.kind for r in records], dtype=str),
             "solve_start": np.array([r.start for r in records], dtype=float),
             "solve_ms": np.array([r.solve_ms for r in records], dtype=float),
             "solve_iterations": np.array([r.iterations for r in records], dtype=np.int64),
             "solve_ok": np.array([r.ok for r in records], dtype=bool),
-            "solve_thread": np.array([r.thread for r in records], dtype=np.int64)}
+            "solve_thread": np.array([r.thread for r in records], dtype=np.int64),
+            "solve_violation": np.array([r.violation for r in records], dtype=float)}
 
 
 def run_columns(key_times: np.ndarray, joint_names: Sequence[str], options: Any, run_info: Mapping) -> dict:

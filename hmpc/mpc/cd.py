@@ -69,6 +69,7 @@ class CDPlan:
     normals: np.ndarray | None = None  # (N, 2, 3): the unit normal of each foot's contact surface there (world)
     multipliers: list | None = None  # of the CMP constraints, N+1 entries (Solution.info["multipliers"])
     rho: float | None = None
+    violation: float = 0.0  # max violation of the CMP constraints (normalized rows)
 
     @property
     def times(self) -> np.ndarray:
@@ -205,7 +206,8 @@ class CentroidalMPC:
         elapsed = 1e3 * (time.perf_counter() - start)
         plan = CDPlan(k0, sol.xs, sol.us, np.array(ref.contacts, dtype=bool), sol.iterations, elapsed, sol.converged,
                       sol.cost, self.evaluate, self.kinds[k0:k0 + opt.horizon], self.normals[k0:k0 + opt.horizon],
-                      sol.info.get("multipliers"), sol.info.get("rho"))
+                      sol.info.get("multipliers"), sol.info.get("rho"),
+                      float(sol.info.get("constraint_violation", 0.0)))
         if np.all(np.isfinite(sol.xs)) and np.all(np.isfinite(sol.us)):
             self._plan = plan
         return self._plan or plan

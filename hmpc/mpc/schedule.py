@@ -52,6 +52,7 @@ class CDResult(Protocol):
     solve_ms: float
     iterations: int
     converged: bool
+    violation: float
 
 
 class WBResult(Protocol):
@@ -60,6 +61,7 @@ class WBResult(Protocol):
     solve_ms: float
     iterations: int
     ok: bool
+    violation: float
 
 
 class FaultSource(Protocol):
@@ -88,6 +90,7 @@ class SolveRecord:
     iterations: int
     ok: bool
     thread: int = 0
+    violation: float = 0.0  # max violation of the MPC's constraints (their normalized rows) at the solution
 
 
 @dataclass(frozen=True)
@@ -156,7 +159,8 @@ class HybridSchedule:
         """A CD-MPC solve started at `start` [s] finished with `plan`, from now on the latest (unless an
         injected fault fails it: the previous plan stays; never the first)."""
         failed = self.faults is not None and self.plan is not None and self.faults.cd_fails(start)
-        self.records.append(SolveRecord("cd", start, plan.solve_ms, plan.iterations, plan.converged and not failed))
+        self.records.append(SolveRecord("cd", start, plan.solve_ms, plan.iterations, plan.converged and not failed,
+                                        violation=plan.violation))
         if not failed:
             self.plan = plan
 
@@ -179,7 +183,8 @@ class HybridSchedule:
         start-up solve, which must succeed: there is nothing to keep instead)."""
         fate = "ok" if self.faults is None or job.first else self.faults.wb()
         ok = solution.ok and fate != "fail"
-        self.records.append(SolveRecord("wb", job.start, solution.solve_ms, solution.iterations, ok, job.thread))
+        self.records.append(SolveRecord("wb", job.start, solution.solve_ms, solution.iterations, ok, job.thread,
+                                        solution.violation))
         self.failures += not ok
         self.deadline_misses += self._late(solution.solve_ms) or fate == "late"
         if job.first:
