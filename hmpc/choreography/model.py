@@ -167,8 +167,9 @@ class Choreography:
     def lift_offs(self) -> list[tuple[str, float]]:
         """(side, time [s]) of every lift-off: a foot on the ground at a key frame that moves in
         the interval after it (a foot that only touches down for an instant between two swing
-        intervals leaves the ground too). The time is when the motion starts."""
-        leave = self.contact[:-1] & ~self.stance()
+        intervals leaves the ground too; a foot rolling onto its toe or heel does not). The time is
+        when the motion starts."""
+        leave = self.contact[:-1] & (self.interval_kinds() == "free")
         start = self.times[1:] - self.transition[1:]
         return sorted(((SIDES[i], float(start[k])) for k, i in zip(*np.nonzero(leave))), key=lambda e: e[1])
 
