@@ -56,6 +56,7 @@ import pinocchio as pin
 from hmpc.choreography.files import FileReader, read_yaml, short_repr
 from hmpc.choreography.model import (
     FLOOR,
+    FRICTION,
     Choreography,
     ContactSurface,
     contact_centre,
@@ -392,13 +393,10 @@ class _PseqReader(FileReader):
                     kind[k, i], surfaces[k, i] = anchor.kind, anchor.surface
                 else:
                     surfaces[k, i] = ContactSurface(value[:3] * [1.0, 1.0, 0.0], FLOOR.normal)
-        self.drop_short_contacts(times, transition, kind, notes)
-        for k, i in zip(*np.nonzero(kind == "free")):
-            surfaces[k, i] = ContactSurface(foot_values[k, i, :3] * [1.0, 1.0, 0.0], FLOOR.normal)
         unkeyed = [n for n in names if n not in keyed]
         if unkeyed:
             notes.append(f"joints never keyed keep the nominal posture: {', '.join(unkeyed)}")
-        return Choreography(
+        choreo = Choreography(
             name=self.path.stem, times=times, transition=transition, base_pos=base_values[:, :3],
             base_quat=base_values[:, 3:], joint_names=names, joints=joint_values, foot_pos=foot_values[..., :3],
             foot_quat=foot_values[..., 3:], contact=kind != "free", source=self.path, notes=notes, kind=kind,
@@ -406,31 +404,32 @@ class _PseqReader(FileReader):
             surface_normal=np.array([[s.normal for s in row] for row in surfaces]),
             friction=np.array([[s.friction for s in row] for row in surfaces]), soles=robot_soles(robot),
         )
+        self.drop_short_contacts(choreo)
+        return choreo
 
-    def drop_short_contacts(self, times: np.ndarray, transition: np.ndarray, kind: np.ndarray,
-                            notes: list[str]) -> None:
-        """Contacts shorter than MIN_CONTACT made free, in place, with a note: a run of touching key frames
-        k..m of a foot lasts from times[k] until the foot's motion after m starts (times[m+1] -
-        transition[m+1]); the runs at the start and at the end of the sequence are kept."""
-        n = len(times)
+    def drop_short_contacts(self, c: Choreography) -> None:
+        """Contacts shorter than MIN_CONTACT made free, in place, with a note. A contact is a run of touching
+        key frames k..m of a foot joined by flat, toe or heel intervals; it lasts from times[k] until the
+        foot's motion after m starts (times[m+1] - transition[m+1]). The first and last runs are kept."""
+        kinds, n = c.interval_kinds(), c.n_keyframes
         for i, side in enumerate(SIDES):
-            touching = kind[:, i] != "free"
-            dropped = []
-            k = 0
+            dropped, k = [], 0
             while k < n:
-                if not touching[k]:
+                if not c.contact[k, i]:
                     k += 1
                     continue
                 m = k
-                while m + 1 < n and touching[m + 1]:
+                while m + 1 < n and kinds[m, i] != "free":
                     m += 1
-                if k > 0 and m + 1 < n and times[m + 1] - transition[m + 1] - times[k] < MIN_CONTACT:
-                    kind[k:m + 1, i] = "free"
-                    dropped.append(f"{times[k]:g}")
+                if k > 0 and m + 1 < n and c.times[m + 1] - c.transition[m + 1] - c.times[k] < MIN_CONTACT:
+                    c.kind[k:m + 1, i], c.contact[k:m + 1, i] = "free", False
+                    c.surface_point[k:m + 1, i] = c.foot_pos[k:m + 1, i] * [1.0, 1.0, 0.0]
+                    c.surface_normal[k:m + 1, i], c.friction[k:m + 1, i] = FLOOR.normal, FRICTION
+                    dropped.append(f"{c.times[k]:g}")
                 k = m + 1
             if dropped:
-                notes.append(f"{side} foot: {len(dropped)} contacts shorter than {MIN_CONTACT:g} s read as free "
-                             f"(at t = {', '.join(dropped)} s)")
+                c.notes.append(f"{side} foot: {len(dropped)} contacts shorter than {MIN_CONTACT:g} s read as free "
+                               f"(at t = {', '.join(dropped)} s)")
 
     def read_contacts(self, feet: dict[str, _Item], notes: list[str]) -> None:
         """Every listing's sole pose, and each touching one's contact kind and surface (module docstring):

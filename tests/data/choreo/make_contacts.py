@@ -161,18 +161,19 @@ def moonwalk(robot: Robot) -> Sequence:
 
 
 def inclined_step(robot: Robot) -> Sequence:
-    """The left foot steps onto a foothold 0.04 m high, its surface inclined 12 degrees (rising
-    forward), stands there with the weight shared, and steps back down."""
+    """The left foot steps onto a foothold 0.04 m high whose surface is inclined 12 degrees (rising
+    towards the body's middle: the sole rolled), stands there with the weight shared, and steps back
+    down."""
     s = Sequence("inclined_step", robot)
-    slope = math.radians(12.0)
+    slope = -math.radians(12.0)
     s.over("right")
     s.key(0.8)
-    s.move("left", dx=0.1, dz=0.08)
-    s.feet["left"]["rpy"] = [0.0, -slope / 2, 0.0]
+    s.move("left", dx=0.06, dz=0.08)
+    s.feet["left"]["rpy"] = [slope / 2, 0.0, 0.0]
     s.key(0.5)
-    s.move("left", dx=0.1, dz=-0.04, contact="flat")
-    s.feet["left"]["rpy"] = [0.0, -slope, 0.0]
-    normal = rpy_to_matrix([0.0, -slope, 0.0])[:, 2]
+    s.move("left", dx=0.06, dz=-0.04, contact="flat")
+    s.feet["left"]["rpy"] = [slope, 0.0, 0.0]
+    normal = rpy_to_matrix([slope, 0.0, 0.0])[:, 2]
     s.feet["left"]["surface"] = {"point": [round(v, DIGITS) for v in s.feet["left"]["pos"]],
                                  "normal": [round(float(v), DIGITS) for v in normal], "friction": 2.0}
     s.key(0.5)
@@ -181,10 +182,10 @@ def inclined_step(robot: Robot) -> Sequence:
     s.key(0.8, l_shoulder_roll=0.15, r_shoulder_roll=-0.15)
     s.over("right")
     s.key(0.8)
-    s.move("left", dx=-0.1, dz=0.04)
-    s.feet["left"]["rpy"] = [0.0, -slope / 2, 0.0]
+    s.move("left", dx=-0.06, dz=0.04)
+    s.feet["left"]["rpy"] = [slope / 2, 0.0, 0.0]
     s.key(0.5)
-    s.move("left", dx=-0.1, dz=-0.08, contact="flat")
+    s.move("left", dx=-0.06, dz=-0.08, contact="flat")
     s.feet["left"]["rpy"] = [0.0, 0.0, 0.0]
     s.key(0.5)
     s.over(None)
