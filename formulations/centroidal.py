@@ -271,15 +271,18 @@ def cd_mpc_dynamics(x: Expr, u: Expr, par: Expr, mass: float, n_substeps: int, g
     """x+ of one key-frame interval of duration τ = u[tau] (see `cd_mpc_models` for the layouts).
 
     The contact flags c_l = par[PAR_CONTACT] mask the wrench (λ_l, η_l) of a swing foot and the
-    velocity (v_l, ω_l) of a stance foot, so contact consistency holds exactly in every back-end.
+    velocity (v_l, ω_l) of a stance foot that does not roll (the rolling flags ρ_l, the last two parameters: a
+    foot rolling about its toe or heel line moves while it bears weight), so contact consistency holds exactly
+    in every back-end.
     """
     tau = u[U["tau"]]
     flags = par[PAR_CONTACT]
+    rolling = par[par.numel() - 2:]
     feet = []
     for i, side in enumerate(FEET):
-        c = flags[i]
-        feet += [x[X[f"{side}_pos"]] + (1 - c) * tau * u[U[f"{side}_vel"]],
-                 x[X[f"{side}_rpy"]] + (1 - c) * tau * u[U[f"{side}_omega"]]]
+        free = 1 - flags[i] * (1 - rolling[i])
+        feet += [x[X[f"{side}_pos"]] + free * tau * u[U[f"{side}_vel"]],
+                 x[X[f"{side}_rpy"]] + free * tau * u[U[f"{side}_omega"]]]
     interval = cd_mpc_interval(x, u, flags, mass, gravity)
     end = interval.at(tau)
     blocks = [par[PAR_CONTACT.stop + j * PAR_PER_SUBSTEP:PAR_CONTACT.stop + (j + 1) * PAR_PER_SUBSTEP]
@@ -290,22 +293,23 @@ def cd_mpc_dynamics(x: Expr, u: Expr, par: Expr, mass: float, n_substeps: int, g
 
 
 def stage_parameters(contact: Sequence[bool], inertias: np.ndarray, local_momenta: np.ndarray,
-                     regions: np.ndarray | None = None) -> np.ndarray:
+                     regions: np.ndarray | None = None, rolling: Sequence[bool] = (False, False)) -> np.ndarray:
     """Stage parameter vector: contact flags (left, right), then per sub-step I_j (row-major 9), L̂_j (3), then per
     foot the region (x_lo, x_hi, y_lo, y_hi) [m] of its CMP offset in its heading frame (`formulations.contact.
-    cop_region`; default `DEFAULT_REGION`, a flat contact of the reference controller's sole)."""
+    cop_region`; default `DEFAULT_REGION`, a flat contact of the reference controller's sole), then the rolling
+    flags (left, right: 1 for a stance foot rolling about its toe or heel line, which may move)."""
     inertias = np.asarray(inertias, dtype=float).reshape(-1, 9)
     local_momenta = np.asarray(local_momenta, dtype=float).reshape(-1, 3)
     regions = np.broadcast_to(DEFAULT_REGION if regions is None else np.asarray(regions, dtype=float), (2, 4))
     return np.concatenate([np.asarray(contact, dtype=float), np.hstack([inertias, local_momenta]).ravel(),
-                           regions.ravel()])
+                           regions.ravel(), np.asarray(rolling, dtype=float)])
 
 
 def cmp_constraint(x: Expr, u: Expr, par: Expr) -> tuple[Expr, np.ndarray, np.ndarray]:
     """The CD-MPC's stage constraint: h(x, u, p) with its bounds, each stance foot's CMP offset r inside its region
-    (the last 8 parameters, `stage_parameters`) in the frame of its heading (the yaw of its rpy), normalized by
-    `formulations.contact.MOMENT_LENGTH`; a swing foot's rows are 0."""
-    start = par.numel() - 8
+    (the 8 parameters before the rolling flags, `stage_parameters`) in the frame of its heading (the yaw of its
+    rpy), normalized by `formulations.contact.MOMENT_LENGTH`; a swing foot's rows are 0."""
+    start = par.numel() - 10
     rows = [cmp_rows(u[U[f"{side}_r"]], x[X[f"{side}_rpy"]][2], par[PAR_CONTACT][i],
                      par[start + 4 * i:start + 4 * i + 4], MOMENT_LENGTH) for i, side in enumerate(FEET)]
     return (ca.vertcat(*(r[0] for r in rows)), np.concatenate([r[1] for r in rows]),
@@ -321,15 +325,17 @@ class CDMPCModels:
     cmp_constraint: ca.Function  # (x, u, p) -> h 8 (`cmp_constraint`), bounds cmp_bounds
     cmp_bounds: tuple[np.ndarray, np.ndarray]
     terminal: TerminalModel  # (x, p 0) -> x / x_scale
-    stages: dict[tuple[bool, bool], StageModel]  # by (left, right) contact
+    stages: dict[tuple[bool, bool, bool, bool], StageModel]  # by (left, right) contact, then (left, right) rolling
     scales: Scales
     n_substeps: int
     gravity: np.ndarray
     x_scale: np.ndarray
     u_scale: np.ndarray
 
-    def stage(self, contact: Sequence[bool]) -> StageModel:
-        return self.stages[tuple(bool(c) for c in contact)]
+    def stage(self, contact: Sequence[bool], rolling: Sequence[bool] = (False, False)) -> StageModel:
+        """The stage model of a contact mode: each foot in contact or not, and rolling or not (if in contact)."""
+        return self.stages[tuple(bool(c) for c in contact) + tuple(bool(c) and bool(r) for c, r in zip(contact,
+                                                                                                      rolling))]
 
     def normalize(self, x: np.ndarray, u: np.ndarray | None = None) -> np.ndarray:
         """The output y for given x (and u): the reference of a stage (terminal without u)."""
@@ -337,13 +343,14 @@ class CDMPCModels:
         return y if u is None else np.concatenate([y, np.asarray(u, dtype=float) / self.u_scale])
 
 
-def _input_bounds(contact: tuple[bool, bool], min_duration: float) -> tuple[np.ndarray, np.ndarray]:
-    """τ ≥ min_duration; λ ≥ 0; swing foot: λ = r = η = 0; stance foot: v = ω = 0."""
+def _input_bounds(contact: tuple[bool, bool], min_duration: float,
+                  rolling: tuple[bool, bool] = (False, False)) -> tuple[np.ndarray, np.ndarray]:
+    """τ ≥ min_duration; λ ≥ 0; swing foot: λ = r = η = 0; stance foot: v = ω = 0 unless it rolls."""
     lo, hi = np.full(NU, -np.inf), np.full(NU, np.inf)
     lo[U["tau"]] = min_duration
-    for side, c in zip(FEET, contact):
+    for side, c, rolls in zip(FEET, contact, rolling):
         lo[U[f"{side}_lambda"]] = 0.0
-        pinned = ("vel", "omega") if c else ("lambda", "r", "eta")
+        pinned = (() if rolls else ("vel", "omega")) if c else ("lambda", "r", "eta")
         for name in pinned:
             lo[U[f"{side}_{name}"]] = hi[U[f"{side}_{name}"]] = 0.0
     return lo, hi
@@ -358,8 +365,8 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     base rotation vector [rad] (world, R = Exp), then per foot (left, right) position [m] and
     roll-pitch-yaw [rad] (R = Rz Ry Rx). Input u (25): τ [s], then per foot λ [1/s], r (x, y) [m],
     η [N m], v [m/s], rpy rate [rad/s] (= the world angular velocity for a level foot).
-    Stage parameters (2 + 12 n_substeps + 8): contact flags, the I_j / L̂_j samples and the feet's CMP regions
-    (`stage_parameters`), which the stage constraint `cmp_constraint` reads (every stage model's, unless
+    Stage parameters (2 + 12 n_substeps + 10): contact flags, the I_j / L̂_j samples, the feet's CMP regions and
+    rolling flags (`stage_parameters`), which the stage constraint `cmp_constraint` reads (every stage model's, unless
     `cmp_constraints` is off).
     Output y = [x / x_scale, u / u_scale] weighted by `weights`: every key of TABLE_1B_WEIGHTS and no other
     (`formulations.common.complete_weights`; default the table itself, the paper's values);
@@ -377,7 +384,7 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     scales = scales or Scales(mass, length=length, gravity=float(np.linalg.norm(gravity)))
     w = complete_weights(weights, TABLE_1B_WEIGHTS, "CD-MPC")
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
-    par = ca.SX.sym("p", PAR_CONTACT.stop + PAR_PER_SUBSTEP * n_substeps + 8)
+    par = ca.SX.sym("p", PAR_CONTACT.stop + PAR_PER_SUBSTEP * n_substeps + 10)
     x_scale, u_scale = scales.vector(_X_FIELDS), scales.vector(_U_FIELDS)
     y_x = x / ca.DM(x_scale)
     dynamics = ca.Function("cd_dynamics", [x, u, par], [cd_mpc_dynamics(x, u, par, mass, n_substeps, gravity)],
@@ -389,9 +396,11 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     terminal_par = ca.SX.sym("p", 0)
     terminal = TerminalModel(ca.Function("cd_terminal", [x, terminal_par], [y_x], ["x", "p"], ["y"]), w_x.copy())
     constraint = Constraint(cmp, lower, upper) if cmp_constraints else None
-    stages = {(cl, cr): StageModel(dynamics, output, np.concatenate([w_x, w_u]),
-                                   u_bounds=_input_bounds((cl, cr), min_duration), constraint=constraint)
-              for cl in (True, False) for cr in (True, False)}
+    modes = [(cl, cr, rl, rr) for cl in (True, False) for cr in (True, False) for rl in (False, cl)
+             for rr in (False, cr)]
+    stages = {m: StageModel(dynamics, output, np.concatenate([w_x, w_u]),
+                            u_bounds=_input_bounds(m[:2], min_duration, m[2:]), constraint=constraint)
+              for m in dict.fromkeys(modes)}
     return CDMPCModels(dynamics, output, cmp, (lower, upper), terminal, stages, scales, n_substeps,
                        np.array(gravity, dtype=float), x_scale, u_scale)
 
@@ -421,6 +430,7 @@ class CDMPCReference:
     x_ref: np.ndarray  # (N+1, 25)
     u_ref: np.ndarray  # (N, 25)
     contacts: list[tuple[bool, bool]]  # N
+    rolling: list[tuple[bool, bool]]  # N: a stance foot rolling about its toe or heel line (it may move)
     params: list[np.ndarray]  # N+1 (the terminal's is empty)
     refs: list[np.ndarray]  # N+1, in output units
 
@@ -428,7 +438,8 @@ class CDMPCReference:
 def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray, base_rot: np.ndarray,
                      foot_pos: np.ndarray, foot_rpy: np.ndarray, contact: np.ndarray, inertias: np.ndarray,
                      local_momenta: np.ndarray, com_vel: np.ndarray | None = None, kinds: np.ndarray | None = None,
-                     soles: Sequence[Sequence[float]] | None = None) -> CDMPCReference:
+                     soles: Sequence[Sequence[float]] | None = None,
+                     rolling: np.ndarray | None = None) -> CDMPCReference:
     """References and parameters of the intervals [t_k, t_{k+1}] of a key-frame schedule, k = 0 .. N-1.
 
     key_times (N+1,) [s]; com, com_vel (N+1, 3) [m, m/s] (com_vel default 0); base_rot (N+1, 3) rotation
@@ -439,12 +450,14 @@ def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray
     stance feet at t_k (0 in swing), r = η = 0, swing-foot velocities (pose_{k+1} − pose_k)/τ (0 in stance).
     kinds (N, 2) the contact kind of each foot over interval k (`formulations.contact.KINDS`; default flat where in
     contact) and soles (left, right) its sole rectangle (default `DEFAULT_SOLE`) give the CMP regions: the region of
-    the kind at the foot's key pose at t_k (`formulations.contact.cop_region`).
+    the kind at the foot's key pose at t_k (`formulations.contact.cop_region`). rolling (N, 2) (default none): a
+    stance foot that rolls about its toe or heel line over interval k, whose pose then moves as a swing foot's.
     """
     key_times, com = np.asarray(key_times, dtype=float), np.asarray(com, dtype=float)
     foot_pos, foot_rpy = np.asarray(foot_pos, dtype=float), np.asarray(foot_rpy, dtype=float)
     contact = np.asarray(contact, dtype=bool)
     n, n_sub = len(key_times) - 1, models.n_substeps
+    rolling = np.zeros((n, 2), dtype=bool) if rolling is None else np.asarray(rolling, dtype=bool) & contact
     if contact.shape != (n, 2) or np.any(np.diff(key_times) <= 0):
         raise ValueError("cd_mpc_reference: need N+1 increasing key times and (N, 2) contact flags")
     if np.shape(inertias) != (n, n_sub, 3, 3) or np.shape(local_momenta) != (n, n_sub, 3):
@@ -458,7 +471,7 @@ def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray
     u_ref[:, U["tau"]] = tau[:, None]
     for i, side in enumerate(FEET):
         x_ref[:, X[f"{side}_pos"]], x_ref[:, X[f"{side}_rpy"]] = foot_pos[:, i], foot_rpy[:, i]
-        moving = np.where(contact[:, i], 0.0, 1.0 / tau)[:, None]  # a stance foot stays, a swing foot
+        moving = np.where(contact[:, i] & ~rolling[:, i], 0.0, 1.0 / tau)[:, None]  # a stance foot stays, a swing foot
         u_ref[:, U[f"{side}_vel"]] = moving * np.diff(foot_pos[:, i], axis=0)  # reaches its next key pose
         u_ref[:, U[f"{side}_omega"]] = moving * np.diff(foot_rpy[:, i], axis=0)
 
@@ -473,13 +486,15 @@ def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray
     soles = [DEFAULT_SOLE] * 2 if soles is None else soles
     regions = [[cop_region(str(kinds[k, i]), np.array(rpy_matrix(foot_rpy[k, i])), soles[i]) for i in range(2)]
                for k in range(n)]
-    params = [stage_parameters(contact[k], inertias[k], local_momenta[k], np.array(regions[k])) for k in range(n)]
+    params = [stage_parameters(contact[k], inertias[k], local_momenta[k], np.array(regions[k]), rolling[k])
+              for k in range(n)]
     params.append(np.zeros(0))
     refs = [models.normalize(x_ref[k], u_ref[k]) for k in range(n)] + [models.normalize(x_ref[n])]
-    return CDMPCReference(x_ref, u_ref, contacts, params, refs)
+    return CDMPCReference(x_ref, u_ref, contacts, [tuple(bool(r) for r in row) for row in rolling], params, refs)
 
 
 def cd_mpc_ocp(models: CDMPCModels, ref: CDMPCReference, x0: np.ndarray | None = None) -> OCP:
     """The OCP of a reference (the stage model of each interval's contact mode), from x0 (default x_ref[0])."""
     x0 = ref.x_ref[0].copy() if x0 is None else np.asarray(x0, dtype=float)
-    return OCP([models.stage(c) for c in ref.contacts], models.terminal, x0, list(ref.params), list(ref.refs))
+    stages = [models.stage(c, r) for c, r in zip(ref.contacts, ref.rolling)]
+    return OCP(stages, models.terminal, x0, list(ref.params), list(ref.refs))

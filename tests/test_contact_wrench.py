@@ -179,3 +179,22 @@ def test_saturated_wrench_satisfies_every_row_and_keeps_admissible_ones():
             np.testing.assert_allclose(np.concatenate([f2, m2]), np.concatenate([fs, ms]), atol=1e-10)
     free = saturate([1.0, 2.0, 3.0], [0.1, 0.2, 0.3], 0.0, par_v)
     assert all(np.all(np.array(v) == 0) for v in free)
+
+
+def test_cd_mpc_rolling_stance_foot_moves_and_pinned_one_stays():
+    from formulations import centroidal as cd
+
+    models = cd.cd_mpc_models(40.0, n_substeps=2)
+    x, u = np.zeros(cd.NX), np.zeros(cd.NU)
+    x[cd.X["p"]] = [0.0, 0.0, 0.8]
+    u[cd.U["tau"]] = 0.5
+    for side in ("left", "right"):
+        u[cd.U[f"{side}_vel"]], u[cd.U[f"{side}_omega"]] = [0.1, 0.0, 0.02], [0.0, 0.3, 0.0]
+    inertias = np.tile(np.eye(3), (2, 1, 1))
+    p = cd.stage_parameters([True, True], inertias, np.zeros((2, 3)), rolling=[True, False])
+    nxt = np.array(models.dynamics(x, u, p)).ravel()
+    np.testing.assert_allclose(nxt[cd.X["left_pos"]], [0.05, 0.0, 0.01], atol=1e-15)
+    np.testing.assert_allclose(nxt[cd.X["left_rpy"]], [0.0, 0.15, 0.0], atol=1e-15)
+    np.testing.assert_allclose(nxt[cd.X["right_pos"]], 0.0, atol=0)
+    assert models.stage((True, True), (True, False)).u_bounds[0][cd.U["left_vel"]][0] == -np.inf
+    assert models.stage((True, True)).u_bounds[0][cd.U["left_vel"]][0] == 0.0

@@ -139,6 +139,9 @@ class CentroidalMPC:
         self.kinds = np.concatenate([c.interval_kinds(), np.repeat(c.kind[-1:], opt.horizon, 0)])
         self.normals = np.concatenate([c.surface_normal[:-1], np.repeat(c.surface_normal[-1:], opt.horizon, 0)])
         self.stance = self.kinds != "free"
+        # a foot in toe or heel contact whose pose changes over the interval rolls about that line
+        self.rolling = np.concatenate([c.stance() < (c.interval_kinds() != "free"),
+                                       np.zeros((opt.horizon, 2), dtype=bool)])
         self._plan: CDPlan | None = None
         self._solver: Solver | None = None
 
@@ -169,7 +172,7 @@ class CentroidalMPC:
         return cdm.cd_mpc_reference(
             self.models, self.key_times[keys], cen.com[keys], quat_log(wb.base_quat[keys]), wb.foot_pos[keys], foot_rpy,
             self.stance[k0:k0 + n], cen.inertia[sub].reshape(n, n_sub, 3, 3), cen.L_hat[sub].reshape(n, n_sub, 3),
-            com_vel=cen.com_vel[keys], kinds=self.kinds[k0:k0 + n],
+            com_vel=cen.com_vel[keys], kinds=self.kinds[k0:k0 + n], rolling=self.rolling[k0:k0 + n],
             soles=[self.reference.robot.meta.feet[side].sole for side in SIDES],
         )
 
