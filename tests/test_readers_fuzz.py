@@ -33,7 +33,8 @@ MAX_KEYS = 8
 KEY_START = re.compile(r"\n(?:  - ?\n    time:|- time:)")  # a .pseq ref, a key frame of our YAML
 SHARED = [REFERENCE / "choreonoid" / "motion" / f"{n}.pseq" for n in ("mikumiku_intro", "mikumiku_1a", "boxstep")] + \
     [REFERENCE / "choreonoid" / "SR1" / "SR1WalkPattern2.pseq"]
-OURS = sorted((DATA / "pseq").glob("*.pseq")) + [DATA / "compose.yaml"]  # ours, for the default robot
+OURS = sorted((DATA / "pseq").glob("*.pseq")) + [DATA / "compose.yaml"] + \
+    sorted((DATA / "choreo").glob("*.yaml"))  # ours, for the default robot (contact kinds and surfaces)
 BUILTIN = [choreography.choreography_dir() / f"{n}.yaml" for n in ("part1", "part2", "dance")]
 CORPUS = {p.name: p for p in BUILTIN + OURS + SHARED}
 EXAMPLES = int(os.environ.get("HMPC_FUZZ_EXAMPLES", 25))  # per file and kind of mutation (more for a longer search)
@@ -43,7 +44,9 @@ FUZZ = settings(deadline=None, derandomize=True, database=None, max_examples=EXA
 ODD_VALUES = st.one_of(
     st.none(), st.booleans(), st.integers(-(10 ** 400), 10 ** 400), st.floats(), st.text(max_size=6),
     st.sampled_from([0, -1, 1e-320, 1e308, -0.0, "", "Pose", "PoseSeq", "degree", "PronunSymbol", [], {}, [0, 0, 0],
-                     [1, 0, 0, 0, 1, 0, 0, 0, 1], {"type": "Pose"}, {"file": "x.pseq"}, ["part1.yaml"]]),
+                     [1, 0, 0, 0, 1, 0, 0, 0, 1], {"type": "Pose"}, {"file": "x.pseq"}, ["part1.yaml"],
+                     "free", "flat", "toe", "heel", {"point": [0, 0, 0], "normal": [0, 0, 0]},
+                     {"point": [0, 0, 0.1], "normal": [0, 1, 0], "friction": -1}]),
     st.lists(st.integers(-3, 40), max_size=4))
 NUMBERS = ["0", "-1", "1.0e+400", "1.0e-320", "1.0e+300", "9" * 30, ".nan", "-.inf", "2001-13-01", "x", "[1, 2]",
            "{a: 1}", "true", "~", "!!int x"]
