@@ -135,21 +135,33 @@ def test_bad_yaml_via_cli(tmp_path):
 def _independent_lift_offs(path) -> int:
     """Count lift-offs from the raw file: per foot link (ikLinks marked isTouching
     somewhere), a touching listing followed by a non-touching one, or by a touching one
-    more than 5 mm / 0.02 rad away (a step with no key in the air)."""
+    more than 5 mm / 0.02 rad away (a step with no key in the air); a touching listing that
+    a step reaches and that the foot leaves at once (before 0.05 s, the minimum contact
+    duration: the next listing's maxTransitionTime fills the whole interval) is no contact."""
     refs = yaml.safe_load(path.read_text())["refs"]
     listings: dict[str, list] = {}
     for ref in refs:
         for link in ref["refer"].get("ikLinks", []):
             listings.setdefault(link["name"], []).append(
-                (bool(link.get("isTouching")), np.array(link["translation"]), np.array(link["rotation"]).reshape(3, 3)))
+                (bool(link.get("isTouching")), np.array(link["translation"]), np.array(link["rotation"]).reshape(3, 3),
+                 float(ref["time"]), float(ref.get("maxTransitionTime") or 0.0)))
+
+    def moved(a, b) -> bool:
+        angle = math.acos(min(1.0, (np.trace(a[2].T @ b[2]) - 1.0) / 2.0))
+        return np.linalg.norm(b[1] - a[1]) >= 0.005 or angle >= 0.02
+
     count = 0
     for seq in listings.values():
-        if not any(touching for touching, _, _ in seq):
+        if not any(listing[0] for listing in seq):
             continue
-        for (t0, p0, r0), (t1, p1, r1) in zip(seq, seq[1:]):
-            angle = math.acos(min(1.0, (np.trace(r0.T @ r1) - 1.0) / 2.0))
-            moved = np.linalg.norm(p1 - p0) >= 0.005 or angle >= 0.02
-            count += t0 and (not t1 or moved)
+        touching = [listing[0] for listing in seq]
+        for j in range(1, len(seq) - 1):
+            a, b, c = seq[j - 1], seq[j], seq[j + 1]
+            leaves = c[3] - (c[4] if 0.0 < c[4] < c[3] - b[3] else c[3] - b[3])
+            if b[0] and (not a[0] or moved(a, b)) and (not c[0] or moved(b, c)) and leaves - b[3] < 0.05:
+                touching[j] = False
+        for j, (a, b) in enumerate(zip(seq, seq[1:])):
+            count += touching[j] and (not touching[j + 1] or moved(a, b))
     return count
 
 
@@ -187,7 +199,9 @@ def test_shared_pseq_need_no_merging_or_projection(robot, name):
 
 def test_mikumiku_1a_figures(robot):
     choreo = import_pseq(_shared("mikumiku_1a.pseq"), robot)
-    assert len(choreo.lift_offs()) == 21  # the independent count above, written down
+    # the independent count above, written down: 21 touching keys left, one of them (the right foot at 4.291 s)
+    # reached by a slide and left at once, no contact (the minimum contact duration 0.05 s)
+    assert len(choreo.lift_offs()) == 20
     # the file's key at 2.2 s has maxTransitionTime 0.2 s after a key at 2.0 s: the whole interval;
     # the key at 2.94 s has 0.34 s after a key at 2.6 s: the whole interval too
     k = int(np.flatnonzero(np.isclose(choreo.times, 2.2))[0])
