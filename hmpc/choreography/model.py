@@ -175,18 +175,22 @@ class Choreography:
 
     def contact_phases(self) -> dict[str, list[dict]]:
         """Per foot, the maximal runs of stance or swing intervals: {start, end, stance}."""
-        stance = self.stance()
-        phases: dict[str, list[dict]] = {}
+        return self._runs(self.stance().astype(bool), "stance", bool)
+
+    def _runs(self, values: np.ndarray, name: str, cast) -> dict[str, list[dict]]:
+        """Per foot, the maximal runs of intervals of one value of `values` (K-1, 2): [{start, end [s],
+        name: cast(value)}]."""
+        out: dict[str, list[dict]] = {}
         for i, side in enumerate(SIDES):
             runs: list[dict] = []
-            for k in range(len(stance)):
-                s = bool(stance[k, i])
-                if runs and runs[-1]["stance"] == s:
+            for k in range(len(values)):
+                v = cast(values[k, i])
+                if runs and runs[-1][name] == v:
                     runs[-1]["end"] = float(self.times[k + 1])
                 else:
-                    runs.append({"start": float(self.times[k]), "end": float(self.times[k + 1]), "stance": s})
-            phases[side] = runs
-        return phases
+                    runs.append({"start": float(self.times[k]), "end": float(self.times[k + 1]), name: v})
+            out[side] = runs
+        return out
 
     # ---- contact kinds and surfaces ----------------------------------------------------
     def surface(self, k: int, i: int) -> ContactSurface:
@@ -229,18 +233,7 @@ class Choreography:
 
     def contact_intervals(self) -> dict[str, list[dict]]:
         """Per foot ("left", "right"), the maximal runs of intervals of one kind: [{start, end [s], kind}]."""
-        kinds = self.interval_kinds()
-        out: dict[str, list[dict]] = {}
-        for i, side in enumerate(SIDES):
-            runs: list[dict] = []
-            for k in range(len(kinds)):
-                if runs and runs[-1]["kind"] == kinds[k, i]:
-                    runs[-1]["end"] = float(self.times[k + 1])
-                else:
-                    runs.append({"start": float(self.times[k]), "end": float(self.times[k + 1]),
-                                 "kind": str(kinds[k, i])})
-            out[side] = runs
-        return out
+        return self._runs(self.interval_kinds(), "kind", str)
 
     def surface_index(self) -> tuple[list[ContactSurface], np.ndarray]:
         """The distinct contact surfaces (the floor first if any foot touches it) and (K, 2) int: the
