@@ -32,6 +32,7 @@ from hmpc.robot.model import Robot
 from hmpc.robot.state import RobotState
 
 _FACETS = np.arange(4)  # the facet forces of a pyramidal condim-3 contact, from its efc_address
+_PYRAMIDAL = int(mujoco.mjtCone.mjCONE_PYRAMIDAL)
 
 
 @dataclass(frozen=True)
@@ -78,17 +79,23 @@ def scene_spec(robot: Robot, config: SimConfig, terrain: Iterable[Surface] = ())
     options of `config` and a box for every surface of `terrain` that is not the floor (`hmpc.loop.terrain`,
     sized for the robot's soles); with the boxes added."""
     spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
-    floor = spec.worldbody.add_geom()
-    floor.name, floor.type, floor.size = "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0.0, 0.0, 0.05]
-    floor.contype, floor.conaffinity = 1, 1
-    floor.friction = [config.friction, 0.005, 0.0001]
-    floor.solref = [config.contact_timeconst, 1.0]
+    floor = add_floor(spec, config)
     boxes = terrain_boxes(terrain, sole_extent(robot.meta.feet[side].sole for side in SIDES))
     add_terrain(spec, boxes, floor.solref)
     spec.option.timestep = config.timestep
     spec.option.gravity = [0.0, 0.0, -config.gravity]
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     return spec, boxes
+
+
+def add_floor(spec: mujoco.MjSpec, config: SimConfig) -> mujoco.MjsGeom:
+    """The floor plane z = 0 (geom "floor" of the world body) with `config`'s friction and contact stiffness."""
+    floor = spec.worldbody.add_geom()
+    floor.name, floor.type, floor.size = "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0.0, 0.0, 0.05]
+    floor.contype, floor.conaffinity = 1, 1
+    floor.friction = [config.friction, 0.005, 0.0001]
+    floor.solref = [config.contact_timeconst, 1.0]
+    return floor
 
 
 class Simulation:
@@ -118,7 +125,6 @@ class Simulation:
         codes = np.arange(2 * len(SIDES) + 2)  # tables by code: codes 0 .. 2 n, then -1 (indexed as the last)
         self._on_foot = codes < 2 * len(SIDES)
         self._sign = np.where(codes >= len(SIDES), -1.0, 1.0)
-        self._decode = decodes_contacts(m)
         self.base_body = m.body(robot.meta.base_link).id
         # hmpc joint order -> MuJoCo addresses in this (recompiled) model
         self.qpos_index = np.array([m.jnt_qposadr[m.joint(n).id] for n in robot.joint_names])
@@ -199,7 +205,7 @@ class Simulation:
         code = self._pair[geom[:, 0], geom[:, 1]]
         idx = np.flatnonzero(self._on_foot[code])
         code = code[idx]
-        local = contact_forces(self.model, self.data, idx, self._decode)  # contact frame: normal, tangents
+        local = contact_forces(self.model, self.data, idx)  # contact frame: normal, tangents
         # rows of the frame: normal, tangents (world); the force of geom1 on geom2, then on the foot
         f = np.einsum("kj,kji->ki", local, con.frame[idx].reshape(-1, 3, 3))
         f *= self._sign[code, None]
@@ -229,21 +235,15 @@ class Simulation:
         return f"{m.body(m.geom_bodyid[other]).name} touches {where}"
 
 
-def decodes_contacts(model: mujoco.MjModel) -> bool:
-    """Whether every contact of `model` is one `contact_forces` decodes itself: a pyramidal friction cone, every
-    geom of condim 3, no explicit contact pairs and no gap (so no contact is left out of the constraints)."""
-    return bool(model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and np.all(model.geom_condim == 3)
-                and model.npair == 0 and np.all(model.geom_gap == 0.0))
-
-
-def contact_forces(model: mujoco.MjModel, data: mujoco.MjData, idx: np.ndarray, decode: bool) -> np.ndarray:
+def contact_forces(model: mujoco.MjModel, data: mujoco.MjData, idx: np.ndarray) -> np.ndarray:
     """The forces (k, 3) [N] of the contacts `idx` in their contact frames (normal, first and second tangent),
-    as `mujoco.mj_contactForce` gives them. With `decode` (`decodes_contacts(model)`): decoded here from the
-    facet forces of the pyramidal cones, all contacts at once (normal: the facets' sum; tangent j:
+    as `mujoco.mj_contactForce` gives them: where all are the usual contacts (pyramidal cone, condim 3, among
+    the constraints), decoded here from their facet forces at once (normal: the facets' sum; tangent j:
     (f_2j - f_2j+1) mu_j, in MuJoCo's order of operations); else contact by contact by mj_contactForce."""
     con = data.contact
-    if decode:
-        facets = data.efc_force[con.efc_address[idx, None] + _FACETS]
+    adr, dim = con.efc_address[idx], con.dim[idx]
+    if model.opt.cone == _PYRAMIDAL and (dim == 3).all() and (adr >= 0).all():
+        facets = data.efc_force[adr[:, None] + _FACETS]
         out = np.empty((len(idx), 3))
         out[:, 0] = facets.sum(1)
         out[:, 1:] = (facets[:, 0::2] - facets[:, 1::2]) * con.friction[idx, :2]
