@@ -202,13 +202,15 @@ def test_reference_start_squeezes_intervals_to_the_duration_bound(robot, choreo)
 
 
 def test_mpc_fields_of_the_design(mpc_result):
-    """DESIGN §10's fields of `hmpc bench mpc` with their types, the MPCs' sizes as the command's help states."""
+    """DESIGN §10's and §11's fields of `hmpc bench mpc` with their types, the MPCs' sizes as the command's help
+    states."""
     result, _ = mpc_result
     for kind, horizon, iterations in (("cd", 15, 20), ("wb", 10, 2)):
         r = result[kind]
         for name, kind_type in MPC_FIELDS.items():
             assert isinstance(r[name], kind_type), (kind, name, r[name])
         assert (r["horizon"], r["iterations"]) == (horizon, iterations)
+    assert 0.0 <= result["cd"]["converged_fraction"] <= 1.0 and result["wb"]["build_ms"] > 0.0
     assert isinstance(result["threads_speedup"], float)
     assert result["seconds"] == MPC_SECONDS
 
@@ -234,7 +236,7 @@ def test_mpc_times_are_consistent(mpc_result):
     assert b["cd"]["wall_ms_mean"] >= cd["mean_ms"] and b["cd"]["wall_ms_max"] >= cd["max_ms"]
     assert b["cd"]["outside_solver_ms_total"] == pytest.approx(cd["solves"] * (b["cd"]["wall_ms_mean"] - cd["mean_ms"]),
                                                                rel=1e-9)
-    assert 0.0 < b["wb"]["problem_ms_mean"] < wb["mean_ms"]
+    assert 0.0 < b["wb"]["problem_ms_mean"] < wb["mean_ms"] and wb["build_ms"] == b["wb"]["problem_ms_mean"]
     assert b["wb"]["solver_ms_est"] == pytest.approx(wb["mean_ms"] - b["wb"]["problem_ms_mean"], rel=1e-12)
     for part in (b["cd"], b["wb"]):
         solver_ms = part.get("solver_ms_mean", part.get("solver_ms_est"))
@@ -245,13 +247,13 @@ def test_mpc_times_are_consistent(mpc_result):
 
 def test_mpc_iterations_stop_on_the_limits(mpc_result):
     """A solve that does not converge runs to the iteration limit: the CD-MPC's mean lies between
-    (1 - converged share) x 20 and 20; the WB-MPC (2 iterations, tolerance 1e-10) always runs both, so its
+    (1 - converged fraction) x 20 and 20; the WB-MPC (2 iterations, tolerance 1e-10) always runs both, so its
     breakdown counts 2 linearizations a solve (final_expansion is off)."""
     from hmpc.mpc.wb import WBMPCOptions
 
     result, _ = mpc_result
     cd, wb, b = result["cd"], result["wb"], result["breakdown"]
-    assert (1.0 - cd["converged_share"]) * cd["iterations"] <= cd["iterations_mean"] <= cd["iterations"]
+    assert (1.0 - cd["converged_fraction"]) * cd["iterations"] <= cd["iterations_mean"] <= cd["iterations"]
     assert b["cd"]["iterations_mean"] == cd["iterations_mean"]
     assert b["cd"]["ms_per_iteration"] == pytest.approx(cd["mean_ms"] / cd["iterations_mean"], rel=1e-12)
     assert wb["ok_share"] == 1.0

@@ -519,10 +519,11 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
     breakdown["summary"] = _dominant(breakdown)
     result = {
         "cd": {"horizon": cd_opt.horizon, "iterations": cd_opt.iterations, "solves": len(cd_ms),
-               "iterations_mean": cd_its_mean, "converged_share": float(np.mean(cd_ok)), **_stats(cd_ms),
+               "iterations_mean": cd_its_mean, "converged_fraction": float(np.mean(cd_ok)), **_stats(cd_ms),
                "tau_min": float(np.min(run.cd_tau_min))},
         "wb": {"horizon": wb_opt.horizon, "iterations": wb_opt.iterations, "solves": len(wb_ms),
-               "period_s": wb_period, "ok_share": float(np.mean(wb_ok)), **_stats(wb_ms), "first_ms": wb_first_ms},
+               "period_s": wb_period, "ok_share": float(np.mean(wb_ok)), **_stats(wb_ms), "first_ms": wb_first_ms,
+               "build_ms": wb_prob},  # building the problem (reference lookup, re-timing, scaling, guess), mean
         "threads_speedup": speed["speedup"],
         "threads": {"wb_cddp": speed, "wb_mpc_solve": speed_mpc},
         "targets": {"cd_mean_ms": 12.0, "wb_mean_ms": 7.0, "threads_speedup": 1.6},
