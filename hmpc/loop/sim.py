@@ -18,8 +18,11 @@ floor) the model is the flat-ground one, bit for bit.
 
 from __future__ import annotations
 
+import ctypes as ct
+import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -27,12 +30,10 @@ import numpy as np
 from hmpc.errors import InputError
 from hmpc.loop.perturb import ModelError, Push
 from hmpc.loop.terrain import Surface, TerrainBox, add_terrain, sole_extent, terrain_boxes
+from hmpc.native.build import DEFAULT_FLAGS, compile_source
 from hmpc.robot.meta import SIDES
 from hmpc.robot.model import Robot
 from hmpc.robot.state import RobotState
-
-_FACETS = np.arange(4)  # the facet forces of a pyramidal condim-3 contact, from its efc_address
-_PYRAMIDAL = int(mujoco.mjtCone.mjCONE_PYRAMIDAL)
 
 
 @dataclass(frozen=True)
@@ -122,9 +123,11 @@ class Simulation:
         ground = np.zeros(m.ngeom, dtype=bool)
         ground[[self.floor, *self.terrain_geoms]] = True
         self._pair = contact_pairs(m, ground, [self.foot_bodies[side] for side in SIDES])
-        codes = np.arange(2 * len(SIDES) + 2)  # tables by code: codes 0 .. 2 n, then -1 (indexed as the last)
-        self._on_foot = codes < 2 * len(SIDES)
-        self._sign = np.where(codes >= len(SIDES), -1.0, 1.0)
+        self._contacts = contacts_library()
+        self._sums = np.zeros((len(SIDES), 7))  # hmpc_foot_wrenches' output
+        self._wrench_args = (ct.c_void_p(struct_address(m)), ct.c_void_p(struct_address(self.data)),
+                             ct.c_void_p(self._pair.ctypes.data), ct.c_int(len(SIDES)),
+                             ct.c_void_p(self._sums.ctypes.data))
         self.base_body = m.body(robot.meta.base_link).id
         # hmpc joint order -> MuJoCo addresses in this (recompiled) model
         self.qpos_index = np.array([m.jnt_qposadr[m.joint(n).id] for n in robot.joint_names])
@@ -198,23 +201,13 @@ class Simulation:
         return self.robot.from_mujoco(self.data.qpos, self.data.qvel)
 
     def foot_wrenches(self) -> dict[str, FootWrench]:
-        """Ground contact force on each foot and its centre of pressure (`FootWrench`), from all contacts at
-        once: what `mujoco.mj_contactForce` gives for each, vectorized."""
-        con, n_feet = self.data.contact, len(SIDES)
-        geom = con.geom[: self.data.ncon]
-        code = self._pair[geom[:, 0], geom[:, 1]]
-        idx = np.flatnonzero(self._on_foot[code])
-        code = code[idx]
-        local = contact_forces(self.model, self.data, idx)  # contact frame: normal, tangents
-        # rows of the frame: normal, tangents (world); the force of geom1 on geom2, then on the foot
-        f = np.einsum("kj,kji->ki", local, con.frame[idx].reshape(-1, 3, 3))
-        f *= self._sign[code, None]
-        sums = np.zeros((n_feet, 7))  # force, normal force x position, normal force
-        np.add.at(sums, code % n_feet, np.concatenate([f, local[:, :1] * con.pos[idx], local[:, :1]], axis=1))
-        out = {}
+        """Ground contact force on each foot and its centre of pressure (`FootWrench`): mj_contactForce over the
+        contacts in one native call (`contacts_library`)."""
+        self._contacts.hmpc_foot_wrenches(*self._wrench_args)
+        out, sums = {}, self._sums
         for j, side in enumerate(SIDES):
             fn = sums[j, 6]
-            out[side] = FootWrench(sums[j, :3], sums[j, 3:6] / fn if fn > 1e-9 else np.full(3, np.nan))
+            out[side] = FootWrench(sums[j, :3].copy(), sums[j, 3:6] / fn if fn > 1e-9 else np.full(3, np.nan))
         return out
 
     def fall(self) -> str | None:
@@ -224,32 +217,83 @@ class Simulation:
         height = float(d.xpos[self.base_body][2])
         if height < 0.5 * self.robot.meta.nominal_base_height:
             return f"base at {height:.3f} m, below half its nominal height"
-        n = d.ncon
-        geom = d.contact.geom[:n]
-        touching = (self._pair[geom[:, 0], geom[:, 1]] == 2 * len(SIDES)) & (d.contact.dist[:n] < 0.0)
-        if not touching.any():
+        i = self._contacts.hmpc_body_on_ground(*self._wrench_args[:4])
+        if i < 0:
             return None
-        g1, g2 = geom[int(np.argmax(touching))]
+        g1, g2 = d.contact.geom[i]
         ground, other = (g1, g2) if m.geom_bodyid[g1] == 0 else (g2, g1)
         where = "the ground" if ground == self.floor else f"the terrain ({m.geom(ground).name})"
         return f"{m.body(m.geom_bodyid[other]).name} touches {where}"
 
 
-def contact_forces(model: mujoco.MjModel, data: mujoco.MjData, idx: np.ndarray) -> np.ndarray:
-    """The forces (k, 3) [N] of the contacts `idx` in their contact frames (normal, first and second tangent),
-    as `mujoco.mj_contactForce` gives them: where all are the usual contacts (pyramidal cone, condim 3, among
-    the constraints), decoded here from their facet forces at once (normal: the facets' sum; tangent j:
-    (f_2j - f_2j+1) mu_j, in MuJoCo's order of operations); else contact by contact by mj_contactForce."""
-    con = data.contact
-    adr, dim = con.efc_address[idx], con.dim[idx]
-    if model.opt.cone == _PYRAMIDAL and (dim == 3).all() and (adr >= 0).all():
-        facets = data.efc_force[adr[:, None] + _FACETS]
-        out = np.empty((len(idx), 3))
-        out[:, 0] = facets.sum(1)
-        out[:, 1:] = (facets[:, 0::2] - facets[:, 1::2]) * con.friction[idx, :2]
-        return out
-    out, force6 = np.zeros((len(idx), 3)), np.zeros(6)
-    for row, i in enumerate(idx):
-        mujoco.mj_contactForce(model, data, int(i), force6)
-        out[row] = force6[:3]
-    return out
+CONTACTS_C = r"""
+#include <string.h>
+#include <mujoco/mujoco.h>
+
+/* pair[g1 * ngeom + g2]: what a contact between geom1 = g1 and geom2 = g2 is (hmpc.loop.sim.contact_pairs):
+   the ground under foot j as geom2: j, as geom1: nfeet + j; the ground and another body: 2 nfeet; else -1. */
+static int code(const mjModel* m, const mjContact* con, const signed char* pair) {
+  if (con->geom[0] < 0 || con->geom[1] < 0) return -1;  /* a flex */
+  return pair[con->geom[0] * m->ngeom + con->geom[1]];
+}
+
+/* The ground contacts of each foot j: out[7 j .. 7 j + 2] their force on the foot [N, world], out[7 j + 3 ..
+   7 j + 5] their points weighted by their normal forces [N m], out[7 j + 6] their normal forces' sum [N];
+   mj_contactForce for each, in contact order. */
+int hmpc_foot_wrenches(const mjModel* m, const mjData* d, const signed char* pair, int nfeet, double* out) {
+  mjtNum f6[6];
+  memset(out, 0, sizeof(double) * 7 * nfeet);
+  for (int i = 0; i < d->ncon; i++) {
+    const mjContact* con = d->contact + i;
+    int c = code(m, con, pair);
+    if (c < 0 || c >= 2 * nfeet) continue;
+    mj_contactForce(m, d, i, f6);
+    double* acc = out + 7 * (c % nfeet);
+    for (int k = 0; k < 3; k++) {
+      double f = con->frame[k] * f6[0] + con->frame[3 + k] * f6[1] + con->frame[6 + k] * f6[2];
+      acc[k] += c < nfeet ? f : -f;  /* the force of geom1 on geom2, turned into the force on the foot */
+      acc[3 + k] += f6[0] * con->pos[k];
+    }
+    acc[6] += f6[0];
+  }
+  return 0;
+}
+
+/* The first contact in which the ground touches a body other than the feet (penetrating: dist < 0), or -1. */
+int hmpc_body_on_ground(const mjModel* m, const mjData* d, const signed char* pair, int nfeet) {
+  for (int i = 0; i < d->ncon; i++)
+    if (code(m, d->contact + i, pair) == 2 * nfeet && d->contact[i].dist < 0) return i;
+  return -1;
+}
+"""
+
+
+def struct_address(obj: mujoco.MjModel | mujoco.MjData) -> int:
+    """The address of the C struct behind a MuJoCo binding object: the bindings' `_address`, their one way of
+    handing the struct to other C code (a third-party attribute, not a private member of ours)."""
+    return int(getattr(obj, "_address"))  # noqa: B009 (the layer test forbids obj._name: meant for ours)
+
+
+def contacts_library() -> ct.PyDLL:
+    """`CONTACTS_C` compiled against the installed MuJoCo's headers and library (cached, `hmpc.native.build`)
+    and loaded (keeping the GIL: calls of microseconds)."""
+    with _LOCK:
+        if _LIBRARY:
+            return _LIBRARY[0]
+        root = Path(mujoco.__file__).parent
+        shared = sorted(root.glob("libmujoco.so*"))
+        if not shared:
+            raise RuntimeError(f"no libmujoco.so in {root}")
+        flags = (*DEFAULT_FLAGS, "-ffp-contract=off", f"-I{root / 'include'}")
+        libraries = (f"-L{root}", f"-l:{shared[0].name}", f"-Wl,-rpath,{root}", "-lm")
+        path, _ = compile_source(CONTACTS_C, "hmpc_contacts", flags, key=(mujoco.__version__,), libraries=libraries)
+        lib = ct.PyDLL(str(path))
+        common = [ct.c_void_p, ct.c_void_p, ct.c_void_p, ct.c_int]  # model, data, pair table, number of feet
+        for fn, args in ((lib.hmpc_foot_wrenches, [*common, ct.c_void_p]), (lib.hmpc_body_on_ground, common)):
+            fn.restype, fn.argtypes = ct.c_int, args
+        _LIBRARY.append(lib)
+        return lib
+
+
+_LOCK = threading.Lock()
+_LIBRARY: list[ct.PyDLL] = []

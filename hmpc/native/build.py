@@ -91,9 +91,20 @@ def compile_functions(functions: list[ca.Function], name: str, flags: tuple[str,
     source = generate_source(functions, name)
     if len(source) > LARGE_SOURCE:
         flags = tuple(g for f in flags for g in (LARGE_SOURCE_LEVEL if f.startswith("-O") else (f,)))
+    library, elapsed = compile_source(source, name, flags, cache, key=(ca.__version__,))
+    loaded = {fn.name(): ca.external(fn.name(), str(library)) for fn in functions}
+    return CompiledLibrary(loaded, library, library.with_name(f"{name}.c"), elapsed)
+
+
+def compile_source(source: str, name: str, flags: tuple[str, ...] = DEFAULT_FLAGS, cache: Path | None = None,
+                   key: tuple[str, ...] = (), libraries: tuple[str, ...] = ("-lm",)) -> tuple[Path, float]:
+    """The C `source` compiled (or fetched from the cache) into the shared library lib`name`.so, linked with
+    `libraries`; cached by the SHA-256 of the source, the compiler, `flags`, `key` (what else the library depends
+    on), the libraries beyond -lm and the machine. (The library's path, the compile time [s], 0 from the cache.)"""
     cc = compiler()
-    key = hashlib.sha256("\n".join([source, cc, *flags, ca.__version__, machine_tag()]).encode()).hexdigest()[:20]
-    folder = (cache or cache_root()) / "codegen" / f"{name}-{key}"
+    extra = [lib for lib in libraries if lib != "-lm"]
+    digest = hashlib.sha256("\n".join([source, cc, *flags, *key, *extra, machine_tag()]).encode()).hexdigest()[:20]
+    folder = (cache or cache_root()) / "codegen" / f"{name}-{digest}"
     library = folder / f"lib{name}.so"
     elapsed = 0.0
     if not library.is_file():
@@ -102,13 +113,12 @@ def compile_functions(functions: list[ca.Function], name: str, flags: tuple[str,
         src.write_text(source)
         tmp_lib = folder / f".lib{name}.{os.getpid()}.so"
         start = time.perf_counter()
-        proc = subprocess.run([cc, *flags, str(src), "-o", str(tmp_lib), "-lm"], capture_output=True, text=True)
+        proc = subprocess.run([cc, *flags, str(src), "-o", str(tmp_lib), *libraries], capture_output=True, text=True)
         elapsed = time.perf_counter() - start
         if proc.returncode != 0:
             raise RuntimeError(f"compiling {src} failed: {proc.stderr.strip()[:2000]}")
         os.replace(tmp_lib, library)
-    loaded = {fn.name(): ca.external(fn.name(), str(library)) for fn in functions}
-    return CompiledLibrary(loaded, library, folder / f"{name}.c", elapsed)
+    return library, elapsed
 
 
 class CFunction:
