@@ -188,3 +188,17 @@ def test_feet_may_stand_on_terrain_and_a_knee_on_it_is_a_fall(robot):
     sim.reset(robot.nominal_state())
     why = sim.fall()
     assert why is not None and "touches the terrain (terrain0)" in why
+
+
+def test_a_run_takes_its_terrain_from_the_choreography(robot):
+    from hmpc.choreography import loading
+
+    class WithSurfaces:
+        def surfaces(self):
+            return [FLOOR, Surface(np.array([0.2, 0.08, 0.04]), np.array([0.0, 0.0, 1.0]))]
+
+    assert terrain.choreography_surfaces(WithSurfaces())[1].point[2] == 0.04
+    # the built-in dance: on the floor (or, before contact surfaces, none)
+    choreo = loading.load(None, robot)
+    expected = list(choreo.surfaces()) if hasattr(choreo, "surfaces") else []
+    assert terrain.choreography_surfaces(choreo) == expected and not terrain.terrain_boxes(expected)

@@ -50,6 +50,7 @@ from hmpc.loop.perturb import Measurement, Scenario, SolveFaults, robustness
 from hmpc.loop.realtime import Pacer, RealtimeController
 from hmpc.loop.run_log import RunRecorder, SignalDeriver, derive_signals
 from hmpc.loop.sim import SimConfig, Simulation
+from hmpc.loop.terrain import choreography_surfaces
 from hmpc.mpc.weights import effective_weights
 from hmpc.robot.meta import SIDES
 from hmpc.robot.model import Robot
@@ -98,7 +99,8 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
     ctrl = HybridController(reference, options, speed if mode == "realtime" else None, faults)
     config = SimConfig() if applied.friction is None else SimConfig(friction=applied.friction)
     sim = Simulation(robot, config, tuple(replace(p, time=p.time - t0) for p in applied.pushes),  # sim clock: 0 at t0
-                     applied.model_error, 1.0 if applied.torque_scale is None else applied.torque_scale)
+                     applied.model_error, 1.0 if applied.torque_scale is None else applied.torque_scale,
+                     terrain=choreography_surfaces(choreo))
     measure = Measurement(applied)
     deriver = SignalDeriver(robot)  # compiled before the clock starts
     sim.reset(ctrl.initial_state())

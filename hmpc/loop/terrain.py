@@ -120,6 +120,13 @@ def terrain_boxes(surfaces: Iterable[Surface], foot_extent: tuple[float, float] 
     return [terrain_box(s, foot_extent, margin) for s in surfaces if not is_floor(s)]
 
 
+def choreography_surfaces(choreo) -> list[Surface]:
+    """The contact surfaces of a choreography (`Choreography.surfaces()`, floor first), or none where the
+    choreography has no surfaces (one of before the contact kinds): the terrain of a run."""
+    surfaces = getattr(choreo, "surfaces", None)
+    return list(surfaces()) if callable(surfaces) else []
+
+
 def add_terrain(spec: mujoco.MjSpec, boxes: Sequence[TerrainBox], solref: Sequence[float]) -> list[str]:
     """Add `boxes` to `spec`'s world body as box geoms colliding with the robot (contype and conaffinity 1, as
     the floor), with contact `solref` (MuJoCo's (time constant [s], damping ratio)); their names, in order."""

@@ -634,11 +634,12 @@ def bench_loop(robot: Robot, choreo: Choreography, seconds: float = 2.0) -> dict
     from hmpc.loop.hybrid import HybridController
     from hmpc.loop.run_log import RunRecorder
     from hmpc.loop.sim import Simulation
+    from hmpc.loop.terrain import choreography_surfaces
 
     if not seconds > 0:
         raise ValueError("bench_loop: seconds must be positive")
     ctrl = HybridController(ReferenceMotion(choreo, robot))
-    sim = Simulation(robot)
+    sim = Simulation(robot, terrain=choreography_surfaces(choreo))
     sim.reset(ctrl.initial_state())
     n = int(round(min(seconds, choreo.times[-1] - choreo.times[0]) / sim.config.control_period))
     rec = RunRecorder(n)
