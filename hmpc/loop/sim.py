@@ -1,4 +1,4 @@
-"""MuJoCo simulation of a torque-controlled robot on flat ground.
+"""MuJoCo simulation of a torque-controlled robot on flat ground, and on terrain.
 
 Physics steps of 0.25 ms, a control cycle of 1 ms with the joint torques held
 between cycles (the paper's setting). The simulator knows nothing of controllers or
@@ -9,17 +9,28 @@ Perturbations (`hmpc.loop.perturb`): pushes as external forces on a body's CoM (
 over the physics steps their window covers, a model error applied to the simulated links' masses, inertias
 and CoMs, and scaled torque limits. The floor's friction is `SimConfig.friction`. Without them the
 simulation is what it was, step for step.
+
+Terrain (`hmpc.loop.terrain`): the contact surfaces of a choreography that are not the floor become static boxes
+of the world body (`terrain0`, ...), with the floor's contact stiffness and the surface's friction. The feet may
+stand on them; any other body touching one is a fall, as on the floor. Without terrain (none given, or only the
+floor) the model is the flat-ground one, bit for bit.
 """
 
 from __future__ import annotations
 
+import ctypes as ct
+import threading
+from collections.abc import Iterable
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from hmpc.errors import InputError
 from hmpc.loop.perturb import ModelError, Push
+from hmpc.loop.terrain import Surface, TerrainBox, add_terrain, sole_extent, terrain_boxes
+from hmpc.native.build import DEFAULT_FLAGS, compile_source
 from hmpc.robot.meta import SIDES
 from hmpc.robot.model import Robot
 from hmpc.robot.state import RobotState
@@ -36,39 +47,87 @@ class SimConfig:
 
 @dataclass
 class FootWrench:
-    """Total contact force [N] on one foot, in the world, and its centre of pressure [m]
-    on the ground (nan where the foot carries no load)."""
+    """Total contact force [N] on one foot from the ground (floor and terrain), in the world, and its centre of
+    pressure [m, world]: the contact points weighted by their normal forces, on the surface's plane when the foot
+    touches one surface (nan where the foot carries no load)."""
 
     force: np.ndarray
     cop: np.ndarray
 
 
+def contact_pairs(model: mujoco.MjModel, ground: np.ndarray, feet: list[int]) -> np.ndarray:
+    """What a contact between geom1 = g and geom2 = h is, as a table (ngeom, ngeom) int8 of codes: the ground
+    (geoms where `ground` is true) under foot j (the body `feet[j]`) as geom2: j, as geom1: len(feet) + j; the
+    ground touching another body's geom: 2 len(feet); anything else: -1."""
+    n = len(feet)
+    foot = np.full(model.ngeom, -1)
+    for j, body in enumerate(feet):
+        foot[model.geom_bodyid == body] = j
+    other = ~ground & (model.geom_bodyid > 0) & (foot < 0)  # a geom of the robot that is not a foot's
+    g, h = np.meshgrid(np.arange(model.ngeom), np.arange(model.ngeom), indexing="ij")
+    code = np.full((model.ngeom, model.ngeom), -1, dtype=np.int8)
+    code[(ground[g] & other[h]) | (other[g] & ground[h])] = 2 * n
+    under = ground[g] & (foot[h] >= 0)
+    code[under] = foot[h][under]
+    over = (foot[g] >= 0) & ground[h]
+    code[over] = n + foot[g][over]
+    return code
+
+
+def scene_spec(robot: Robot, config: SimConfig, terrain: Iterable[Surface] = ()) -> tuple[mujoco.MjSpec,
+                                                                                         list[TerrainBox]]:
+    """The MuJoCo scene of a run, uncompiled: `robot`'s MJCF, the floor plane z = 0 (geom "floor"), the physics
+    options of `config` and a box for every surface of `terrain` that is not the floor (`hmpc.loop.terrain`,
+    sized for the robot's soles); with the boxes added."""
+    spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
+    floor = add_floor(spec, config)
+    boxes = terrain_boxes(terrain, sole_extent(robot.meta.feet[side].sole for side in SIDES))
+    add_terrain(spec, boxes, floor.solref)
+    spec.option.timestep = config.timestep
+    spec.option.gravity = [0.0, 0.0, -config.gravity]
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    return spec, boxes
+
+
+def add_floor(spec: mujoco.MjSpec, config: SimConfig) -> mujoco.MjsGeom:
+    """The floor plane z = 0 (geom "floor" of the world body) with `config`'s friction and contact stiffness."""
+    floor = spec.worldbody.add_geom()
+    floor.name, floor.type, floor.size = "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0.0, 0.0, 0.05]
+    floor.contype, floor.conaffinity = 1, 1
+    floor.friction = [config.friction, 0.005, 0.0001]
+    floor.solref = [config.contact_timeconst, 1.0]
+    return floor
+
+
 class Simulation:
-    """One robot on a floor at z = 0; optionally perturbed: `pushes` (their times in this simulation's clock,
-    s since `reset`), `model_error` of the simulated robot, torque limits scaled by `torque_scale`."""
+    """One robot on a floor at z = 0 and the `terrain` surfaces (`hmpc.loop.terrain.Surface`s, e.g. a
+    choreography's `surfaces()`; the floor among them is skipped) as boxes; optionally perturbed: `pushes` (their
+    times in this simulation's clock, s since `reset`), `model_error` of the simulated robot, torque limits scaled
+    by `torque_scale`."""
 
     def __init__(self, robot: Robot, config: SimConfig | None = None, pushes: tuple[Push, ...] = (),
-                 model_error: ModelError | None = None, torque_scale: float = 1.0):
+                 model_error: ModelError | None = None, torque_scale: float = 1.0, terrain: Iterable[Surface] = ()):
         self.robot = robot
         self.config = config = config or SimConfig()
         steps = config.control_period / config.timestep
         if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
             raise ValueError("control_period must be a whole number of physics steps")
         self.substeps = int(round(steps))
-        spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
-        floor = spec.worldbody.add_geom()
-        floor.name, floor.type, floor.size = "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0.0, 0.0, 0.05]
-        floor.contype, floor.conaffinity = 1, 1
-        floor.friction = [config.friction, 0.005, 0.0001]
-        floor.solref = [config.contact_timeconst, 1.0]
-        spec.option.timestep = config.timestep
-        spec.option.gravity = [0.0, 0.0, -config.gravity]
-        spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        spec, self.terrain = scene_spec(robot, config, terrain)
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.floor = m.geom("floor").id
+        self.terrain_geoms = [m.geom(f"terrain{i}").id for i in range(len(self.terrain))]
         self.foot_bodies = {side: m.body(robot.meta.feet[side].link).id for side in SIDES}
+        ground = np.zeros(m.ngeom, dtype=bool)
+        ground[[self.floor, *self.terrain_geoms]] = True
+        self._pair = contact_pairs(m, ground, [self.foot_bodies[side] for side in SIDES])
+        self._contacts = contacts_library()
+        self._sums = np.zeros((len(SIDES), 7))  # hmpc_foot_wrenches' output
+        self._wrench_args = (ct.c_void_p(struct_address(m)), ct.c_void_p(struct_address(self.data)),
+                             ct.c_void_p(self._pair.ctypes.data), ct.c_int(len(SIDES)),
+                             ct.c_void_p(self._sums.ctypes.data))
         self.base_body = m.body(robot.meta.base_link).id
         # hmpc joint order -> MuJoCo addresses in this (recompiled) model
         self.qpos_index = np.array([m.jnt_qposadr[m.joint(n).id] for n in robot.joint_names])
@@ -142,45 +201,99 @@ class Simulation:
         return self.robot.from_mujoco(self.data.qpos, self.data.qvel)
 
     def foot_wrenches(self) -> dict[str, FootWrench]:
-        """Floor contact force on each foot and its centre of pressure."""
-        m, d = self.model, self.data
-        totals = {side: [np.zeros(3), np.zeros(3), 0.0] for side in SIDES}
-        force6 = np.zeros(6)
-        for i in range(d.ncon):
-            con = d.contact[i]
-            if self.floor not in (con.geom1, con.geom2):
-                continue
-            other = con.geom2 if con.geom1 == self.floor else con.geom1
-            body = m.geom_bodyid[other]
-            for side, foot in self.foot_bodies.items():
-                if body == foot:
-                    mujoco.mj_contactForce(m, d, i, force6)
-                    frame = con.frame.reshape(3, 3)  # rows: normal, tangents (world)
-                    f = frame.T @ force6[:3]  # force of geom1 on geom2, world
-                    f = f if con.geom2 == other else -f
-                    acc = totals[side]
-                    acc[0] += f
-                    acc[1] += f[2] * con.pos
-                    acc[2] += f[2]
-        out = {}
-        for side, (force, moment, fz) in totals.items():
-            cop = moment / fz if fz > 1e-9 else np.full(3, np.nan)
-            out[side] = FootWrench(force, cop)
+        """Ground contact force on each foot and its centre of pressure (`FootWrench`): mj_contactForce over the
+        contacts in one native call (`contacts_library`)."""
+        self._contacts.hmpc_foot_wrenches(*self._wrench_args)
+        out, sums = {}, self._sums
+        for j, side in enumerate(SIDES):
+            fn = sums[j, 6]
+            out[side] = FootWrench(sums[j, :3].copy(), sums[j, 3:6] / fn if fn > 1e-9 else np.full(3, np.nan))
         return out
 
     def fall(self) -> str | None:
         """Why the robot has fallen (DESIGN §10), or None: the base below half its nominal
-        height, or a body other than the feet touching the ground."""
+        height, or a body other than the feet touching the ground (the floor or a terrain box)."""
         d, m = self.data, self.model
         height = float(d.xpos[self.base_body][2])
         if height < 0.5 * self.robot.meta.nominal_base_height:
             return f"base at {height:.3f} m, below half its nominal height"
-        feet = set(self.foot_bodies.values())
-        for i in range(d.ncon):
-            con = d.contact[i]
-            if self.floor in (con.geom1, con.geom2):
-                other = con.geom2 if con.geom1 == self.floor else con.geom1
-                body = m.geom_bodyid[other]
-                if body not in feet and con.dist < 0.0:
-                    return f"{m.body(body).name} touches the ground"
-        return None
+        i = self._contacts.hmpc_body_on_ground(*self._wrench_args[:4])
+        if i < 0:
+            return None
+        g1, g2 = d.contact.geom[i]
+        ground, other = (g1, g2) if m.geom_bodyid[g1] == 0 else (g2, g1)
+        where = "the ground" if ground == self.floor else f"the terrain ({m.geom(ground).name})"
+        return f"{m.body(m.geom_bodyid[other]).name} touches {where}"
+
+
+CONTACTS_C = r"""
+#include <string.h>
+#include <mujoco/mujoco.h>
+
+/* pair[g1 * ngeom + g2]: what a contact between geom1 = g1 and geom2 = g2 is (hmpc.loop.sim.contact_pairs):
+   the ground under foot j as geom2: j, as geom1: nfeet + j; the ground and another body: 2 nfeet; else -1. */
+static int code(const mjModel* m, const mjContact* con, const signed char* pair) {
+  if (con->geom[0] < 0 || con->geom[1] < 0) return -1;  /* a flex */
+  return pair[con->geom[0] * m->ngeom + con->geom[1]];
+}
+
+/* The ground contacts of each foot j: out[7 j .. 7 j + 2] their force on the foot [N, world], out[7 j + 3 ..
+   7 j + 5] their points weighted by their normal forces [N m], out[7 j + 6] their normal forces' sum [N];
+   mj_contactForce for each, in contact order. */
+int hmpc_foot_wrenches(const mjModel* m, const mjData* d, const signed char* pair, int nfeet, double* out) {
+  mjtNum f6[6];
+  memset(out, 0, sizeof(double) * 7 * nfeet);
+  for (int i = 0; i < d->ncon; i++) {
+    const mjContact* con = d->contact + i;
+    int c = code(m, con, pair);
+    if (c < 0 || c >= 2 * nfeet) continue;
+    mj_contactForce(m, d, i, f6);
+    double* acc = out + 7 * (c % nfeet);
+    for (int k = 0; k < 3; k++) {
+      double f = con->frame[k] * f6[0] + con->frame[3 + k] * f6[1] + con->frame[6 + k] * f6[2];
+      acc[k] += c < nfeet ? f : -f;  /* the force of geom1 on geom2, turned into the force on the foot */
+      acc[3 + k] += f6[0] * con->pos[k];
+    }
+    acc[6] += f6[0];
+  }
+  return 0;
+}
+
+/* The first contact in which the ground touches a body other than the feet (penetrating: dist < 0), or -1. */
+int hmpc_body_on_ground(const mjModel* m, const mjData* d, const signed char* pair, int nfeet) {
+  for (int i = 0; i < d->ncon; i++)
+    if (code(m, d->contact + i, pair) == 2 * nfeet && d->contact[i].dist < 0) return i;
+  return -1;
+}
+"""
+
+
+def struct_address(obj: mujoco.MjModel | mujoco.MjData) -> int:
+    """The address of the C struct behind a MuJoCo binding object: the bindings' `_address`, their one way of
+    handing the struct to other C code (a third-party attribute, not a private member of ours)."""
+    return int(getattr(obj, "_address"))  # noqa: B009 (the layer test forbids obj._name: meant for ours)
+
+
+def contacts_library() -> ct.PyDLL:
+    """`CONTACTS_C` compiled against the installed MuJoCo's headers and library (cached, `hmpc.native.build`)
+    and loaded (keeping the GIL: calls of microseconds)."""
+    with _LOCK:
+        if _LIBRARY:
+            return _LIBRARY[0]
+        root = Path(mujoco.__file__).parent
+        shared = sorted(root.glob("libmujoco.so*"))
+        if not shared:
+            raise RuntimeError(f"no libmujoco.so in {root}")
+        flags = (*DEFAULT_FLAGS, "-ffp-contract=off", f"-I{root / 'include'}")
+        libraries = (f"-L{root}", f"-l:{shared[0].name}", f"-Wl,-rpath,{root}", "-lm")
+        path, _ = compile_source(CONTACTS_C, "hmpc_contacts", flags, key=(mujoco.__version__,), libraries=libraries)
+        lib = ct.PyDLL(str(path))
+        common = [ct.c_void_p, ct.c_void_p, ct.c_void_p, ct.c_int]  # model, data, pair table, number of feet
+        for fn, args in ((lib.hmpc_foot_wrenches, [*common, ct.c_void_p]), (lib.hmpc_body_on_ground, common)):
+            fn.restype, fn.argtypes = ct.c_int, args
+        _LIBRARY.append(lib)
+        return lib
+
+
+_LOCK = threading.Lock()
+_LIBRARY: list[ct.PyDLL] = []

@@ -519,10 +519,11 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
     breakdown["summary"] = _dominant(breakdown)
     result = {
         "cd": {"horizon": cd_opt.horizon, "iterations": cd_opt.iterations, "solves": len(cd_ms),
-               "iterations_mean": cd_its_mean, "converged_share": float(np.mean(cd_ok)), **_stats(cd_ms),
+               "iterations_mean": cd_its_mean, "converged_fraction": float(np.mean(cd_ok)), **_stats(cd_ms),
                "tau_min": float(np.min(run.cd_tau_min))},
         "wb": {"horizon": wb_opt.horizon, "iterations": wb_opt.iterations, "solves": len(wb_ms),
-               "period_s": wb_period, "ok_share": float(np.mean(wb_ok)), **_stats(wb_ms), "first_ms": wb_first_ms},
+               "period_s": wb_period, "ok_share": float(np.mean(wb_ok)), **_stats(wb_ms), "first_ms": wb_first_ms,
+               "build_ms": wb_prob},  # building the problem (reference lookup, re-timing, scaling, guess), mean
         "threads_speedup": speed["speedup"],
         "threads": {"wb_cddp": speed, "wb_mpc_solve": speed_mpc},
         "targets": {"cd_mean_ms": 12.0, "wb_mean_ms": 7.0, "threads_speedup": 1.6},
@@ -633,11 +634,12 @@ def bench_loop(robot: Robot, choreo: Choreography, seconds: float = 2.0) -> dict
     from hmpc.loop.hybrid import HybridController
     from hmpc.loop.run_log import RunRecorder
     from hmpc.loop.sim import Simulation
+    from hmpc.loop.terrain import choreography_surfaces
 
     if not seconds > 0:
         raise ValueError("bench_loop: seconds must be positive")
     ctrl = HybridController(ReferenceMotion(choreo, robot))
-    sim = Simulation(robot)
+    sim = Simulation(robot, terrain=choreography_surfaces(choreo))
     sim.reset(ctrl.initial_state())
     n = int(round(min(seconds, choreo.times[-1] - choreo.times[0]) / sim.config.control_period))
     rec = RunRecorder(n)
