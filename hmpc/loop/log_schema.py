@@ -180,7 +180,8 @@ def run_columns(key_times: np.ndarray, joint_names: Sequence[str], options: Any,
 
 def run_identity(robot, choreo, **extra) -> dict:
     """What identifies a run's robot (name, metadata and MJCF paths, joints) and choreography (name,
-    source, key frames, and a SHA-256 of its key-frame arrays), with `extra` items (mode, ...)."""
+    source, key frames, a SHA-256 of its key-frame arrays, and its contact surfaces: point [m], normal, friction,
+    world), with `extra` items (mode, ...)."""
     digest = hashlib.sha256()
     for name in ("times", "transition", "base_pos", "base_quat", "joints", "foot_pos", "foot_quat", "contact"):
         digest.update(np.ascontiguousarray(getattr(choreo, name), dtype=float).tobytes())
@@ -193,6 +194,8 @@ def run_identity(robot, choreo, **extra) -> dict:
             "robot_mjcf": str(robot.mjcf_path), "n_dof": robot.n_dof,
             "choreography": choreo.name, "choreography_source": str(choreo.source) if choreo.source else None,
             "n_keyframes": choreo.n_keyframes, "choreography_sha256": digest.hexdigest(),
+            "surfaces": [{"point": [float(v) for v in s.point], "normal": [float(v) for v in s.normal],
+                          "friction": float(s.friction)} for s in choreo.surfaces()],
             "hmpc_version": version, **extra}
 
 
@@ -412,3 +415,18 @@ def key_table(keys: Iterable[Key] = KEYS) -> str:
     rows += [f"| `{k.name}` | ({', '.join(map(str, k.shape))}) | {k.dtype if k.stored else 'memory only'} | "
              f"{k.unit} | {k.doc} |" for k in keys]
     return "\n".join(rows)
+
+
+@dataclass(frozen=True)
+class LoggedSurface:
+    """A contact surface as a run log records it (`run_identity`): point [m], unit normal, friction; world."""
+
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    friction: float
+
+
+def surfaces(log: Mapping[str, np.ndarray]) -> list[LoggedSurface]:
+    """The contact surfaces of a run (floor first; none in a log of a run before contact surfaces)."""
+    return [LoggedSurface(tuple(s["point"]), tuple(s["normal"]), float(s["friction"]))
+            for s in read_json(log, "run_info").get("surfaces", [])]

@@ -43,7 +43,7 @@ if not _has_display() and "mujoco" not in sys.modules:
 import importlib  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
-from collections.abc import Iterator  # noqa: E402
+from collections.abc import Iterator, Mapping  # noqa: E402
 from contextlib import contextmanager  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -274,10 +274,10 @@ def _make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Ren
         ) from None
 
 
-def replay_sim(robot: Robot) -> Simulation:
-    """The run's MuJoCo model and data (`Simulation`: robot and floor), restyled for rendering:
-    a lighter floor and a brighter headlight."""
-    sim = Simulation(robot)
+def replay_sim(robot: Robot, log: Mapping[str, np.ndarray] | None = None) -> Simulation:
+    """The run's MuJoCo model and data (`Simulation`: robot, floor and the terrain of the run's contact surfaces
+    in `log`), restyled for rendering: a lighter floor and a brighter headlight."""
+    sim = Simulation(robot, terrain=[] if log is None else log_schema.surfaces(log))
     m = sim.model
     m.geom_rgba[sim.floor] = (*_FLOOR_RGB, 1.0)
     m.vis.headlight.ambient[:] = 0.35
@@ -331,7 +331,7 @@ def render_video(run_dir: Path, robot: Robot, out: Path | None = None, fps: int 
     rows = frame_rows(log["t"], fps)
     stills = np.linspace(0, len(rows) - 1, strip).round().astype(int).tolist()  # frame numbers, may repeat
     view = camera or Camera()
-    sim, deco, cam = replay_sim(robot), _Decorations(log, robot), _camera(view)
+    sim, deco, cam = replay_sim(robot, log), _Decorations(log, robot), _camera(view)
     renderer = make_renderer(sim.model, width, height, antialias)
     kept: dict[int, np.ndarray] = {}
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -394,7 +394,7 @@ def watch(run_dir: Path, robot: Robot, speed: float = 1.0) -> None:
         raise InputError(None, f"bad replay speed {speed}: must be > 0")
     log = load_log(Path(run_dir), robot)
     _check_glfw()
-    sim, deco, t = replay_sim(robot), _Decorations(log, robot), log["t"]
+    sim, deco, t = replay_sim(robot, log), _Decorations(log, robot), log["t"]
     sim.reset(state_at(log, 0))
     try:
         import mujoco.viewer
