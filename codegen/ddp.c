@@ -697,14 +697,14 @@ static void al_set_rho(const hmpc_ddp_al_problem *ap, double *params, double rho
 /* The outer loop [AugmentedLagrangian.solve]. */
 int hmpc_ddp_solve_al(const hmpc_ddp_al_problem *pb, const hmpc_ddp_options *opt, const hmpc_ddp_al_options *al,
                       const double *x0, double *params, const double *refs, const double *weights, double *rho,
-                      double *xs, double *us, double *gains, hmpc_ddp_result *res, hmpc_ddp_al_result *ares,
-                      void *work) {
+                      double previous, double *xs, double *us, double *gains, hmpc_ddp_result *res,
+                      hmpc_ddp_al_result *ares, void *work) {
     al_work_t aw;
     al_layout(pb, (char *)work, &aw);
     aw.opt = opt, aw.params = params, aw.xs = xs, aw.us = us, aw.offset = 0;
     hmpc_ddp_options inner = *opt;
     if (opt->callback) inner.callback = al_report, inner.user = &aw;
-    double *alphas = res->alphas, previous = INFINITY, violation = NAN, penalty = 0.0, r = *rho;
+    double *alphas = res->alphas, violation = NAN, penalty = 0.0, r = *rho;
     int outer = 0, iterations = 0, n_alphas = 0, status;
     al_set_rho(pb, params, r);
     for (;;) {
@@ -727,12 +727,12 @@ int hmpc_ddp_solve_al(const hmpc_ddp_al_problem *pb, const hmpc_ddp_options *opt
         }
         status = st == HMPC_DDP_REGULARIZATION_EXCEEDED || st == HMPC_DDP_LINE_SEARCH_FAILED ? st
                                                                                                : HMPC_DDP_MAX_OUTER;
-        if (outer >= al->max_outer) break;
-        if (violation > 0.25 * previous) {
+        if (violation > 0.25 * previous) { /* (also after the last one: the penalty of a warm start) */
             const double grown = r * al->rho_factor;
             r = al->rho_max < grown ? al->rho_max : grown; /* Python's min(rho * factor, rho_max) */
         }
         previous = violation;
+        if (outer >= al->max_outer) break;
         al_set_rho(pb, params, r);
     }
     res->alphas = alphas;

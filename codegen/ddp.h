@@ -152,15 +152,17 @@ size_t hmpc_ddp_al_work_size(const hmpc_ddp_al_problem *pb);
  * Solve the constrained OCP from the guess in (xs, us) (overwritten with the result). params: the inner
  * problem's parameters, per stage (p_k, lambda_k, rho) where nc_k > 0 (p_k alone where 0): lambda_k is read as
  * the starting multipliers and overwritten with the final ones (signed: > 0 at an active upper bound); the rho
- * entries are set to *rho, and *rho receives the final penalty. refs, weights: the inner problem's (those of the
+ * entries are set to *rho, and *rho receives the penalty for a warm start of the next solve (raised after the
+ * last outer iteration too, where its violation fell less than 4x). previous: the violation the first outer
+ * iteration must reduce 4x to keep rho (INFINITY; a warm start: the last solve's). refs, weights: the inner problem's (those of the
  * OCP followed, per constrained stage, by nc zeros and nc ones). res: the last inner solve's figures, but for
  * iterations (their total) and alphas (every accepted step; max_outer * max_iter entries). opt->callback, if
  * set, receives HMPC_DDP_AL_FIGURES numbers per iteration. Returns ares->status (an HMPC_DDP_* code).
  */
 int hmpc_ddp_solve_al(const hmpc_ddp_al_problem *pb, const hmpc_ddp_options *opt, const hmpc_ddp_al_options *al,
                       const double *x0, double *params, const double *refs, const double *weights, double *rho,
-                      double *xs, double *us, double *gains, hmpc_ddp_result *res, hmpc_ddp_al_result *ares,
-                      void *work);
+                      double previous, double *xs, double *us, double *gains, hmpc_ddp_result *res,
+                      hmpc_ddp_al_result *ares, void *work);
 
 #ifdef __cplusplus
 }

@@ -28,11 +28,11 @@ def double_integrator(N: int = 30, u_max: float = 1.0, v_max: float = 0.55) -> O
     return OCP([stage] * N, term, np.zeros(2), params=params, refs=refs)
 
 
-def point_mass(N: int = 25, mu: float = 0.5, obstacle: tuple = (0.8, 0.3, 0.25)) -> OCP:
+def point_mass(N: int = 25, mu: float = 0.3, obstacle: tuple = (0.8, 0.5, 0.25)) -> OCP:
     """A 1 kg mass in the vertical x-z plane, x = (p_x, p_z [m], v_x, v_z [m/s]), pushed by a contact force
     u = (f_t, f_n) [N] against gravity (semi-implicit Euler of DT). Stage constraints, with the obstacle and mu
     in p = (c_x, c_z, radius, mu): outside the circle ((p - c)^2 - radius^2 >= 0), f_n >= 1 N, and the smooth
-    friction cone mu f_n - sqrt(f_t^2 + 1e-4) >= 0; terminal: position = p_N (equalities), v_z <= 0.
+    friction cone mu f_n - sqrt(f_t^2 + 1e-4) >= 0; terminal: position = p_N (equalities), v_x >= 0.1 m/s.
     Cost: reach (1.6, 0.6) m, small forces about the weight."""
     x, u, p = ca.SX.sym("x", 4), ca.SX.sym("u", 2), ca.SX.sym("p", 4)
     g = 9.81
@@ -44,9 +44,9 @@ def point_mass(N: int = 25, mu: float = 0.5, obstacle: tuple = (0.8, 0.3, 0.25))
     stage = StageModel(F, y, np.array([2.0, 2.0, 0.3, 0.3]),
                        constraint=Constraint(h, np.array([0.0, 1.0, 0.0]), np.full(3, np.inf)))
     xN, pN = ca.SX.sym("x", 4), ca.SX.sym("p", 2)
-    hN = ca.Function("hN", [xN, pN], [ca.vertcat(xN[:2] - pN, xN[3])])
+    hN = ca.Function("hN", [xN, pN], [ca.vertcat(xN[:2] - pN, xN[2])])
     term = TerminalModel(ca.Function("yN", [xN, pN], [xN[2:]]), np.array([1.0, 1.0]),
-                         constraint=Constraint(hN, np.array([0.0, 0.0, -np.inf]), np.array([0.0, 0.0, 0.0])))
+                         constraint=Constraint(hN, np.array([0.0, 0.0, 0.1]), np.array([0.0, 0.0, np.inf])))
     target = np.array([1.6, 0.6])
     refs = [np.r_[target, 0.0, 0.0]] * N + [np.zeros(2)]
     params = [np.array([*obstacle, mu])] * N + [target]

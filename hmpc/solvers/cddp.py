@@ -143,7 +143,8 @@ def solver_library(cache: Path | None = None) -> tuple[ct.CDLL, float]:
         lib.hmpc_ddp_al_work_size.argtypes = [ct.POINTER(_ALProblem)]
         lib.hmpc_ddp_al_work_size.restype = ct.c_size_t
         lib.hmpc_ddp_solve_al.argtypes = [ct.POINTER(_ALProblem), ct.POINTER(_Options), ct.POINTER(_ALOptions),
-                                          *[_ptr] * 8, ct.POINTER(_Result), ct.POINTER(_ALResult), _ptr]
+                                          *[_ptr] * 5, ct.c_double,
+                                          *[_ptr] * 3, ct.POINTER(_Result), ct.POINTER(_ALResult), _ptr]
         lib.hmpc_ddp_solve_al.restype = ct.c_int
         _SOLVER_LIBS[library] = lib
     return lib, elapsed
@@ -324,7 +325,9 @@ class CDDP(Solver):
             buffers = [a.ctypes.data for a in (x0, params, refs, weights)]
             status = self._lib.hmpc_ddp_solve_al(
                 ct.byref(self._al_problem), ct.byref(opts), ct.byref(al), *buffers, ct.addressof(c_rho),
-                *(a.ctypes.data for a in (xs, us, gains)), ct.byref(res), ct.byref(ares), work.ctypes.data)
+                ct.c_double(self._al.previous), *(a.ctypes.data for a in (xs, us, gains)), ct.byref(res),
+                ct.byref(ares), work.ctypes.data)
+            self._al.last_violation = ares.violation
         if status not in STATUS:
             raise RuntimeError(f"CDDP: a generated model function failed (status {status})")
         report.finish()

@@ -349,6 +349,7 @@ class AugmentedLagrangian:
         self.inner_stages = [augmented(s) for s in ocp.stages]
         self.inner_terminal = augmented(ocp.terminal)
         self._armed: tuple[list, float] | None = None
+        self.last_violation = self.previous = np.inf  # of the last solve; the one a solve starts from
 
     def inner_ocp(self, ocp: OCP, lam: list, rho: float) -> OCP:
         """The inner problem of `ocp`'s data: parameters (p, lambda, rho), references (r, 0), weights (w, 1)."""
@@ -361,10 +362,13 @@ class AugmentedLagrangian:
         return [p if n == 0 else np.r_[p, lam_k, rho] for p, lam_k, n in zip(ocp.params, lam, self.nc)]
 
     def start(self, multipliers: Sequence | None, rho: float | None, rho0: float) -> tuple[list, float]:
-        """The multipliers and penalty a solve starts from: the arguments, else those `arm` left, else zeros, rho0."""
+        """The multipliers and penalty a solve starts from: the arguments, else those `arm` left, else zeros, rho0.
+        A warm start (multipliers given or armed) also takes the last solve's violation as the one its first
+        outer iteration must reduce 4x to keep rho (`previous`; a cold start: inf)."""
         armed, self._armed = self._armed, None
         if multipliers is None and armed is not None:
             multipliers, rho = armed[0], armed[1] if rho is None else rho
+        self.previous = np.inf if multipliers is None else self.last_violation
         if multipliers is None:
             multipliers = [None if n == 0 else np.zeros(n) for n in self.nc]
         if len(multipliers) != len(self.nc) or any(
@@ -400,7 +404,7 @@ class AugmentedLagrangian:
         """The outer loop (module docstring) with `ddp`'s inner solver from (xs, us), multipliers lam, penalty rho."""
         o, ocp, inner = ddp.options, ddp.ocp, ddp._inner
         inner._ocp = self.inner_ocp(ocp, lam, rho)
-        iterations, outer, previous, alphas = 0, 0, np.inf, []
+        iterations, outer, previous, alphas = 0, 0, self.previous, []
 
         def inner_report(it: int, cost: float, defect: float, stationarity: float, step: float, mu: float) -> None:
             if it and report.callbacks:
@@ -417,12 +421,13 @@ class AugmentedLagrangian:
             if status == "converged" and step.violation <= o.constraint_tol:
                 break
             status = status if status in ("regularization_exceeded", "line_search_failed") else "max_outer"
-            if outer >= o.max_outer:
-                break
-            if step.violation > 0.25 * previous:
+            if step.violation > 0.25 * previous:  # (also after the last one: the penalty of a warm start)
                 rho = min(rho * o.rho_factor, o.rho_max)
             previous = step.violation
+            if outer >= o.max_outer:
+                break
             inner._ocp.params = self.inner_params(ocp, lam, rho)
+        self.last_violation = step.violation
         info = {**run.info, "status": status, "alphas": alphas, "outer_iterations": outer, "rho": rho,
                 "constraint_violation": step.violation, "multipliers": lam}
         return Solution(xs, us, cost, iterations, run.max_defect, status == "converged", ddp.name, 0.0, run.gains,
