@@ -40,7 +40,8 @@ def point_mass(N: int = 25, mu: float = 0.3, obstacle: tuple = (0.8, 0.5, 0.25))
     F = ca.Function("F", [x, u, p], [ca.vertcat(x[:2] + DT * v_next, v_next)])
     y = ca.Function("y", [x, u, p], [ca.vertcat(x[:2], u[0], u[1] - g)])
     d = x[:2] - p[:2]
-    h = ca.Function("h", [x, u, p], [ca.vertcat(ca.sumsqr(d) - p[2] ** 2, u[1], p[3] * u[1] - ca.sqrt(u[0] ** 2 + 1e-4))])
+    cone = p[3] * u[1] - ca.sqrt(u[0] ** 2 + 1e-4)
+    h = ca.Function("h", [x, u, p], [ca.vertcat(ca.sumsqr(d) - p[2] ** 2, u[1], cone)])
     stage = StageModel(F, y, np.array([2.0, 2.0, 0.3, 0.3]),
                        constraint=Constraint(h, np.array([0.0, 1.0, 0.0]), np.full(3, np.inf)))
     xN, pN = ca.SX.sym("x", 4), ca.SX.sym("p", 2)
