@@ -8,8 +8,8 @@ detection needs (`structure_detection="auto"`, the gaps and the rows with lower 
 with the other sign it stops with "gap-closing constraints must be like this: x_{k+1}-F(xk,uk)"; the rows of
 stage k must involve x_k, u_k only, so they precede the gap that brings in x_{k+1}). Their multipliers are
 lam_g's rows (CasADi's sign: > 0 at an active upper bound, < 0 at a lower one). Cost:
-sum_k 1/2 |w_k * (y_k - r_k)|^2, as `OCP.cost`. The OCP's data (x0, params, refs, weights) are NLP parameters, so one built solver
-serves every solve of an MPC; the models' x/u box bounds become variable bounds, read at every solve
+sum_k 1/2 |w_k * (y_k - r_k)|^2, as `OCP.cost`. The OCP's data (x0, params, refs, weights) are NLP
+parameters, so one built solver serves every solve of an MPC; the models' x/u box bounds become variable bounds, read at every solve
 (so stage models that differ only in their bounds share one solver). The graph is MX
 with one call node per stage (compact to build); `expand=True` (default) turns it into SX inside
 nlpsol, which evaluates faster (measured about 2x on small models).
