@@ -1,16 +1,16 @@
 """An hmpc `OCP` as a multiple-shooting NLP solved by CasADi `nlpsol` (back-ends "ipopt" and "fatrop").
 
 Decision variables w = (x_0, u_0, x_1, u_1, ..., x_N); constraints, stage by stage,
-g = (x_0 - x0, h_0(x_0, u_0, p_0), x_1 - F_0(x_0, u_0, p_0), h_1, ..., x_N - F_{N-1}(...), h_N(x_N, p_N)):
-the gaps = 0, each model's `Constraint` rows h_k in [lower_k, upper_k] (where it has one) before the gap that
-leaves its stage. That is the order and the sign (x_{k+1} - F, not F - x_{k+1}) that FATROP's structure
-detection needs (`structure_detection="auto"`, the gaps and the rows with lower == upper flagged as equalities;
-with the other sign it stops with "gap-closing constraints must be like this: x_{k+1}-F(xk,uk)"; the rows of
-stage k must involve x_k, u_k only, so they precede the gap that brings in x_{k+1}). Their multipliers are
-lam_g's rows (CasADi's sign: > 0 at an active upper bound, < 0 at a lower one). Cost:
-sum_k 1/2 |w_k * (y_k - r_k)|^2, as `OCP.cost`. The OCP's data (x0, params, refs, weights) are NLP
-parameters, so one built solver serves every solve of an MPC; the models' x/u box bounds become variable bounds, read at every solve
-(so stage models that differ only in their bounds share one solver). The graph is MX
+g = (x_0 - x0, x_1 - F_0(x_0, u_0, p_0), h_0(x_0, u_0, p_0), x_2 - F_1(...), h_1, ..., x_N - F_{N-1}(...),
+h_{N-1}, h_N(x_N, p_N)): the gaps = 0, and each model's `Constraint` rows h_k in [lower_k, upper_k] (where it
+has one) right after the gap that leaves its stage. That is the order and the sign (x_{k+1} - F, not
+F - x_{k+1}) that FATROP's structure detection needs (`structure_detection="auto"`, the gaps and the rows with
+lower == upper flagged as equalities): with the other sign it stops with "gap-closing constraints must be like
+this: x_{k+1}-F(xk,uk)", and with h_k before the gap it fails too (CasADi documents the order [gap0 lincon0
+gap1 lincon1 ...]). The multipliers of the rows h_k are lam_g's (CasADi's sign: > 0 at an active upper bound,
+< 0 at a lower one). Cost: sum_k 1/2 |w_k * (y_k - r_k)|^2, as `OCP.cost`. The OCP's data (x0, params, refs,
+weights) are NLP parameters, so one built solver serves every solve of an MPC; the models' x/u box bounds
+become variable bounds, read at every solve (so stage models that differ only in their bounds share one solver). The graph is MX
 with one call node per stage (compact to build); `expand=True` (default) turns it into SX inside
 nlpsol, which evaluates faster (measured about 2x on small models).
 
