@@ -11,8 +11,8 @@ gap1 lincon1 ...]). The multipliers of the rows h_k are lam_g's (CasADi's sign: 
 < 0 at a lower one). Cost: sum_k 1/2 |w_k * (y_k - r_k)|^2, as `OCP.cost`. The OCP's data (x0, params, refs,
 weights) are NLP parameters, so one built solver serves every solve of an MPC; the models' x/u box bounds
 become variable bounds, read at every solve (so stage models that differ only in their bounds share one
-solver). The graph is MX with one call node per stage (compact to build); `expand=True` (default) turns it into SX inside
-nlpsol, which evaluates faster (measured about 2x on small models).
+solver). The graph is MX with one call node per stage (compact to build); `expand=True` (default) turns it
+into SX inside nlpsol, which evaluates faster (measured about 2x on small models).
 
 Hessian: "exact" (default; the Lagrangian Hessian by AD) or, for Ipopt only, "gauss-newton"
 (J_r' J_r of the stacked residuals passed as nlpsol's `hess_lag`, constraint curvature dropped:
