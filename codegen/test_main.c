@@ -15,6 +15,14 @@
  *                                           refs, weights, xs, us (the initial guess), then "result STATUS
  *                                           ITERATIONS COST MAX_DEFECT" and the keyed xs, us, gains (N x nu x
  *                                           nx, row-major per stage) of the result
+ *   ddp_al PREFIX N NX NU NPAR NY NPAR_N NY_N NC NC_N   a constrained solve (hmpc_ddp_solve_al) with the inner
+ *                                           problem's functions PREFIX_* (NPAR, NY: its sizes) and NC rows of
+ *                                           PREFIX_constraint per stage, NC_N of PREFIX_terminal_constraint;
+ *                                           then options, "al" (constraint_tol, rho_factor, rho_max, max_outer,
+ *                                           rho), lower, upper, lower_N, upper_N, x0, params (the inner ones: p,
+ *                                           lambda, rho per stage), refs, weights, xs, us; "result STATUS
+ *                                           ITERATIONS OUTER COST VIOLATION" and the keyed xs, us, multipliers
+ *                                           (N x NC then NC_N) of the result
  *   end
  *
  * Values are written as Python's repr (the shortest decimal that reads back exactly), so strtod reads
@@ -200,13 +208,22 @@ static double worst_error(long n, const double *c, const double *r, double worst
 }
 
 static const char *status_name(long status) {
-    static const char *names[] = {"converged", "max_iter", "regularization_exceeded", "line_search_failed"};
-    return status >= 0 && status <= 3 ? names[status] : status == HMPC_DDP_EVAL_FAILED ? "eval_failed" : "?";
+    static const char *names[] = {"converged", "max_iter", "regularization_exceeded", "line_search_failed",
+                                  "max_outer"};
+    return status >= 0 && status <= 4 ? names[status] : status == HMPC_DDP_EVAL_FAILED ? "eval_failed" : "?";
 }
 
-static int check_ddp(const char *prefix) {
-    long N = next_long(), nx = next_long(), nu = next_long(), npar = next_long(), ny = next_long();
-    long npar_N = next_long(), ny_N = next_long();
+/* The DDP problem over PREFIX_linearization, _rollout, _terminal_linearization and _terminal_cost (one stage model
+   for all N stages), with the sizes of a ddp block checked against the functions; its arrays are allocated. */
+typedef struct {
+    hmpc_ddp_model model;
+    hmpc_ddp_problem pb;
+    int *stage_model;
+    hmpc_int *p_offset, *y_offset;
+} ddp_setup;
+
+static void setup_ddp(const char *prefix, long N, long nx, long nu, long npar, long ny, long npar_N, long ny_N,
+                      ddp_setup *s) {
     const hmpc_function *lin = need(prefix, "linearization"), *roll = need(prefix, "rollout");
     const hmpc_function *term_lin = need(prefix, "terminal_linearization");
     const hmpc_function *term_cost = need(prefix, "terminal_cost");
@@ -214,7 +231,38 @@ static int check_ddp(const char *prefix) {
         nnz(lin->sparsity_in(3)) != ny || nnz(term_lin->sparsity_in(1)) != npar_N ||
         nnz(term_lin->sparsity_in(2)) != ny_N)
         bad_file("the sizes of a ddp block do not match its functions");
-    double *o = read_vector("options", 10);
+    s->model = (hmpc_ddp_model){(hmpc_casadi_fn)lin->eval, (hmpc_casadi_fn)roll->eval, lin->sparsity_out(1),
+                                lin->sparsity_out(3)}; /* the patterns of F_z and r_zT */
+    s->stage_model = alloc((size_t)N, sizeof(int));
+    s->p_offset = alloc((size_t)N + 2, sizeof(hmpc_int)), s->y_offset = alloc((size_t)N + 2, sizeof(hmpc_int));
+    for (long k = 0; k <= N + 1; ++k) {
+        s->p_offset[k] = k <= N ? k * npar : N * npar + npar_N;
+        s->y_offset[k] = k <= N ? k * ny : N * ny + ny_N;
+    }
+    s->pb = (hmpc_ddp_problem){(int)N, (int)nx, (int)nu, (int)(ny > ny_N ? ny : ny_N), 1, &s->model, s->stage_model,
+                               (hmpc_casadi_fn)term_lin->eval, term_lin->sparsity_out(1),
+                               (hmpc_casadi_fn)term_cost->eval, s->p_offset, s->y_offset, 0, 0, 0, 0};
+    max_work(lin, &s->pb), max_work(roll, &s->pb), max_work(term_lin, &s->pb), max_work(term_cost, &s->pb);
+}
+
+static void free_ddp(ddp_setup *s) {
+    free(s->stage_model), free(s->p_offset), free(s->y_offset);
+}
+
+static hmpc_ddp_options read_options(double **o) {
+    *o = read_vector("options", 10);
+    const double *v = *o;
+    return (hmpc_ddp_options){(int)v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], (int)v[9],
+                              NULL, NULL}; /* no per-iteration callback */
+}
+
+static int check_ddp(const char *prefix) {
+    long N = next_long(), nx = next_long(), nu = next_long(), npar = next_long(), ny = next_long();
+    long npar_N = next_long(), ny_N = next_long();
+    ddp_setup s;
+    setup_ddp(prefix, N, nx, nu, npar, ny, npar_N, ny_N, &s);
+    double *o;
+    hmpc_ddp_options opt = read_options(&o);
     double *x0 = read_vector("x0", nx);
     double *params = read_vector("params", N * npar + npar_N);
     double *refs = read_vector("refs", N * ny + ny_N), *weights = read_vector("weights", N * ny + ny_N);
@@ -225,29 +273,14 @@ static int check_ddp(const char *prefix) {
     double *xs_ref = read_vector("xs", (N + 1) * nx), *us_ref = read_vector("us", N * nu);
     double *gains_ref = read_vector("gains", N * nu * nx);
 
-    hmpc_ddp_model model = {(hmpc_casadi_fn)lin->eval, (hmpc_casadi_fn)roll->eval, lin->sparsity_out(1),
-                            lin->sparsity_out(3)}; /* the patterns of F_z and r_zT */
-    int *stage_model = alloc((size_t)N, sizeof(int));
-    hmpc_int *p_offset = alloc((size_t)N + 2, sizeof(hmpc_int)), *y_offset = alloc((size_t)N + 2, sizeof(hmpc_int));
-    for (long k = 0; k <= N + 1; ++k) {
-        p_offset[k] = k <= N ? k * npar : N * npar + npar_N;
-        y_offset[k] = k <= N ? k * ny : N * ny + ny_N;
-    }
-    hmpc_ddp_problem pb = {(int)N, (int)nx, (int)nu, (int)(ny > ny_N ? ny : ny_N), 1, &model, stage_model,
-                           (hmpc_casadi_fn)term_lin->eval, term_lin->sparsity_out(1),
-                           (hmpc_casadi_fn)term_cost->eval, p_offset, y_offset, 0, 0, 0, 0};
-    max_work(lin, &pb), max_work(roll, &pb), max_work(term_lin, &pb), max_work(term_cost, &pb);
-    int max_iter = (int)o[0];
-    hmpc_ddp_options opt = {max_iter, o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], (int)o[9],
-                            NULL, NULL}; /* no per-iteration callback */
     double *gains = alloc((size_t)(N * nu * nx), sizeof(double));
-    double *alphas = alloc((size_t)max_iter + 1, sizeof(double));
+    double *alphas = alloc((size_t)opt.max_iter + 1, sizeof(double));
     hmpc_ddp_result result;
     memset(&result, 0, sizeof result);
     result.alphas = alphas;
-    void *work = alloc(hmpc_ddp_work_size(&pb), 1);
+    void *work = alloc(hmpc_ddp_work_size(&s.pb), 1);
     clock_t start = clock();
-    int status = hmpc_ddp_solve(&pb, &opt, x0, params, refs, weights, xs, us, gains, &result, work);
+    int status = hmpc_ddp_solve(&s.pb, &opt, x0, params, refs, weights, xs, us, gains, &result, work);
     double ms = 1e3 * (double)(clock() - start) / CLOCKS_PER_SEC;
     double worst = worst_error((N + 1) * nx, xs, xs_ref, 0.0);
     worst = worst_error(N * nu, us, us_ref, worst);
@@ -260,7 +293,72 @@ static int check_ddp(const char *prefix) {
            result.iterations, iterations_ref, result.cost, worst, worst <= DDP_RTOL ? "" : " > 1e-8", ms);
     free(o), free(x0), free(params), free(refs), free(weights), free(xs), free(us);
     free(xs_ref), free(us_ref), free(gains_ref);
-    free(stage_model), free(p_offset), free(y_offset), free(gains), free(alphas), free(work);
+    free_ddp(&s), free(gains), free(alphas), free(work);
+    return failed;
+}
+
+/* A constrained solve (hmpc_ddp_solve_al) with the inner functions PREFIX_* and PREFIX_constraint,
+   PREFIX_terminal_constraint: the Python DDP's augmented Lagrangian from the same guess, the same multipliers. */
+static int check_ddp_al(const char *prefix) {
+    long N = next_long(), nx = next_long(), nu = next_long(), npar = next_long(), ny = next_long();
+    long npar_N = next_long(), ny_N = next_long(), nc = next_long(), nc_N = next_long();
+    ddp_setup s;
+    setup_ddp(prefix, N, nx, nu, npar, ny, npar_N, ny_N, &s);
+    const hmpc_function *h = nc ? need(prefix, "constraint") : NULL;
+    const hmpc_function *h_N = nc_N ? need(prefix, "terminal_constraint") : NULL;
+    double *o;
+    hmpc_ddp_options opt = read_options(&o);
+    double *a = read_vector("al", 5); /* constraint_tol, rho_factor, rho_max, max_outer, rho */
+    hmpc_ddp_al_options al = {a[0], a[1], a[2], (int)a[3]};
+    double *lower = read_vector("lower", nc), *upper = read_vector("upper", nc);
+    double *lower_N = read_vector("lower_N", nc_N), *upper_N = read_vector("upper_N", nc_N);
+    double *x0 = read_vector("x0", nx);
+    double *params = read_vector("params", N * npar + npar_N);
+    double *refs = read_vector("refs", N * ny + ny_N), *weights = read_vector("weights", N * ny + ny_N);
+    double *xs = read_vector("xs", (N + 1) * nx), *us = read_vector("us", N * nu);
+    expect("result");
+    long status_ref = next_long(), iterations_ref = next_long(), outer_ref = next_long();
+    double cost_ref = next_double(), violation_ref = next_double();
+    double *xs_ref = read_vector("xs", (N + 1) * nx), *us_ref = read_vector("us", N * nu);
+    double *lam_ref = read_vector("multipliers", N * nc + nc_N);
+
+    hmpc_ddp_constraint stage_c = {(int)nc, h ? (hmpc_casadi_fn)h->eval : NULL, lower, upper};
+    hmpc_ddp_al_problem ap = {&s.pb, &stage_c, {(int)nc_N, h_N ? (hmpc_casadi_fn)h_N->eval : NULL, lower_N, upper_N},
+                              0, 0, 0, 0};
+    hmpc_ddp_problem sizes = {0};
+    if (h) max_work(h, &sizes);
+    if (h_N) max_work(h_N, &sizes);
+    ap.sz_arg = sizes.sz_arg, ap.sz_res = sizes.sz_res, ap.sz_iw = sizes.sz_iw, ap.sz_w = sizes.sz_w;
+    double *gains = alloc((size_t)(N * nu * nx), sizeof(double));
+    double *alphas = alloc((size_t)(opt.max_iter + 1) * (size_t)(al.max_outer + 1), sizeof(double));
+    hmpc_ddp_result result;
+    hmpc_ddp_al_result ares;
+    memset(&result, 0, sizeof result);
+    result.alphas = alphas;
+    void *work = alloc(hmpc_ddp_al_work_size(&ap), 1);
+    double rho = a[4];
+    clock_t start = clock();
+    int status = hmpc_ddp_solve_al(&ap, &opt, &al, x0, params, refs, weights, &rho, INFINITY, xs, us, gains,
+                                   &result, &ares, work);
+    double ms = 1e3 * (double)(clock() - start) / CLOCKS_PER_SEC;
+    double worst = worst_error((N + 1) * nx, xs, xs_ref, 0.0);
+    worst = worst_error(N * nu, us, us_ref, worst);
+    worst = worst_error(1, &ares.cost, &cost_ref, worst);
+    /* the multipliers: in params after each stage's own parameters (npar - nc - 1 of them), then rho */
+    for (long k = 0; k <= N; ++k) {
+        const long n = k < N ? nc : nc_N, end = (long)s.p_offset[k + 1];
+        worst = worst_error(n, params + end - 1 - n, lam_ref + k * nc, worst);
+    }
+    int failed = status != status_ref || result.iterations != iterations_ref ||
+                 ares.outer_iterations != outer_ref || !(worst <= DDP_RTOL) ||
+                 !(fabs(ares.violation - violation_ref) <= DDP_RTOL);
+    printf("%s ddp_al %-25s N %ld, %s (expected %s), %d iterations in %d outer (expected %ld in %ld), cost %.6e, "
+           "violation %.1e, max error %.1e%s, %.2f ms\n", failed ? "FAIL" : "ok  ", prefix, N, status_name(status),
+           status_name(status_ref), result.iterations, ares.outer_iterations, iterations_ref, outer_ref, ares.cost,
+           ares.violation, worst, worst <= DDP_RTOL ? "" : " > 1e-8", ms);
+    free(o), free(a), free(lower), free(upper), free(lower_N), free(upper_N), free(x0), free(params), free(refs);
+    free(weights), free(xs), free(us), free(xs_ref), free(us_ref), free(lam_ref);
+    free_ddp(&s), free(gains), free(alphas), free(work);
     return failed;
 }
 
@@ -283,8 +381,10 @@ int main(int argc, char **argv) {
             failures += check_function(name, cases);
         } else if (strcmp(word, "ddp") == 0) {
             failures += check_ddp(name);
+        } else if (strcmp(word, "ddp_al") == 0) {
+            failures += check_ddp_al(name);
         } else {
-            bad_file("expected \"function\", \"ddp\" or \"end\"");
+            bad_file("expected \"function\", \"ddp\", \"ddp_al\" or \"end\"");
         }
         ++checks;
     }

@@ -5,6 +5,8 @@ Ipopt's; the real-time variant (one multiplier update per solve, warm-started)."
 
 from __future__ import annotations
 
+import re
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -181,3 +183,28 @@ def test_constraint_checks_its_input():
     F = ca.Function("F", [x, u, p], [x])
     with pytest.raises(ValueError, match="the constraint 'h2' takes inputs of sizes"):
         StageModel(F, F, np.ones(2), constraint=Constraint(ca.Function("h2", [x, p], [x]), [0, 0], [1, 1]))
+
+
+def test_the_c_tree_of_a_constrained_ocp_checks_its_constraints_without_python(tmp_path):
+    """write_ocp_tree of a constrained OCP: the tree carries NAME_constraint and NAME_terminal_constraint, and
+    `make test` (plain C) checks them at recorded points and solves the OCP with hmpc_ddp_solve_al to the Python
+    DDP's result; a wrong multiplier in reference.txt fails it."""
+    from hmpc.deploy.ocp_tree import write_ocp_tree
+    from hmpc.deploy.tree import build
+
+    ocp = double_integrator(N=25)
+    tree = write_ocp_tree(ocp, tmp_path / "tree", name="di", options=DDP_TIGHT, jobs=2)
+    assert {"di_constraint", "di_terminal_constraint"} <= set(tree.functions)
+    for check in ("di_constraint ", "di_terminal_constraint "):
+        assert re.search(rf"^ok   {check}\s*3 cases, max error 0.0e\+00", tree.log, re.M), tree.log
+    assert re.search(r"^ok   ddp_al di\s+N 25, converged \(expected converged\)", tree.log, re.M), tree.log
+    assert "passed: 11 of 11 checks passed" in tree.log
+    reference = (tmp_path / "tree" / "reference.txt").read_text().splitlines()
+    row = next(i for i, ln in enumerate(reference) if ln.startswith("multipliers "))
+    values = reference[row].split()
+    k = next(i for i, v in enumerate(values[2:], start=2) if abs(float(v)) > 1e-3)  # an active row's multiplier
+    values[k] = repr(float(values[k]) * (1 + 1e-6))
+    reference[row] = " ".join(values)
+    (tmp_path / "tree" / "reference.txt").write_text("\n".join(reference) + "\n")
+    with pytest.raises(RuntimeError, match=r"FAIL ddp_al di"):
+        build(tmp_path / "tree", jobs=2)

@@ -10,8 +10,15 @@ them (as for a robot's models) and the whole OCP solved in C from the same initi
 when the C DDP reaches the Python DDP's status and iterations, and its trajectories, gains and cost within
 codegen/test_main.c's tolerances.
 
-The tree holds one stage model: every stage must share its dynamics and output Functions (`model_key`; stages
-may differ in their data). Bounds are not part of the tree (the DDP ignores them).
+The tree holds one stage model: every stage must share its dynamics and output Functions and its constraint
+(`model_key`; stages may differ in their data). Box bounds are not part of the tree (the DDP ignores them).
+
+An OCP with constraints (`hmpc.ocp.Constraint`) is solved by the DDP's augmented Lagrangian: then the tree's
+model and DDP functions are those of its inner models (`hmpc.solvers.ddp.augmented`: parameters (p, lambda, rho),
+outputs (y, r_c)), sampled at the solution's multipliers and penalty, beside NAME_constraint and
+NAME_terminal_constraint (the h of the stage and terminal constraints, on the model's own parameters), and the
+whole OCP is solved again in C by `hmpc_ddp_solve_al` (a `ddp_al` check: the same status, inner and outer
+iterations, trajectories, cost and multipliers as the Python DDP).
 """
 
 from __future__ import annotations
@@ -20,9 +27,19 @@ from pathlib import Path
 
 import numpy as np
 
-from hmpc.deploy.tree import CASES, DeployResult, Family, Sample, TreeInfo, ddp_block, tree_stamp, write_families
+from hmpc.deploy.tree import (
+    CASES,
+    DeployResult,
+    Family,
+    Sample,
+    TreeInfo,
+    constrained_ddp_block,
+    ddp_block,
+    tree_stamp,
+    write_families,
+)
 from hmpc.ocp import OCP
-from hmpc.solvers.ddp import DDP, DDPOptions, model_key
+from hmpc.solvers.ddp import DDP, AugmentedLagrangian, DDPOptions, model_key
 
 
 def ocp_family(ocp: OCP, name: str, xs: np.ndarray, us: np.ndarray, cases: int = CASES) -> Family:
@@ -57,7 +74,17 @@ def write_ocp_tree(ocp: OCP, out: Path | str, *, name: str = "ocp", options: DDP
     xs0 = np.tile(np.asarray(ocp.x0, float), (n + 1, 1)) if xs_init is None else np.reshape(xs_init, (n + 1, nx))
     us0 = np.zeros((n, nu)) if us_init is None else np.reshape(us_init, (n, nu))
     sol = DDP(ocp, options).solve(xs0, us0)
-    block = ddp_block(name, ocp, options, xs0, us0, sol)
+    family = ocp_family(ocp, name, sol.xs, sol.us)
+    if ocp.has_constraints:  # the inner problem's functions, with the constraints' beside them
+        al = AugmentedLagrangian(ocp)
+        lam0, rho0 = al.start(None, None, options.rho0)
+        block = constrained_ddp_block(name, ocp, al.inner_ocp(ocp, lam0, rho0), options, rho0, xs0, us0, sol)
+        family = ocp_family(al.inner_ocp(ocp, sol.info["multipliers"], sol.info["rho"]), name, sol.xs, sol.us)
+        family.extras = {kind: m.constraint.function for kind, m in
+                         (("constraint", ocp.stages[0]), ("terminal_constraint", ocp.terminal)) if m.constraint}
+        family.sizes |= {"NC": ocp.stages[0].nc, "NC_N": ocp.terminal.nc}
+    else:
+        block = ddp_block(name, ocp, options, xs0, us0, sol)
     info = TreeInfo(name, f"OCP {name}", "the model functions of its stage and terminal", (
         f"Generated C of the functions a DDP needs for the OCP {name} ({n} stages of one stage model;",
         f"{name}_*), and hmpc's DDP solver in C, written by hmpc.deploy.ocp_tree.write_ocp_tree. Building and",
@@ -65,5 +92,5 @@ def write_ocp_tree(ocp: OCP, out: Path | str, *, name: str = "ocp", options: DDP
         "solves the whole OCP in C from the initial guess Python solved it from (the last ddp check).",
     ))
     key = Path(__file__).read_bytes() + "\n".join(block).encode()  # the samples are rows of the solution
-    return write_families(out, [ocp_family(ocp, name, sol.xs, sol.us)], info, compile_check=compile_check,
-                          jobs=jobs, extra_reference=block, key=key)
+    return write_families(out, [family], info, compile_check=compile_check, jobs=jobs, extra_reference=block,
+                          key=key)

@@ -67,7 +67,7 @@ CASES = 3  # reference inputs per function
 SEED = 0
 DDP_N = 3  # stages of the reference DDP solve
 DDP_OPTIONS = DDPOptions(max_iter=3, tol=1e-10)  # stops at max_iter, far from the tolerance (no borderline test)
-STATUS_CODES = {"converged": 0, "max_iter": 1, "regularization_exceeded": 2, "line_search_failed": 3}
+STATUS_CODES = {"converged": 0, "max_iter": 1, "regularization_exceeded": 2, "line_search_failed": 3, "max_outer": 4}
 BUILD_PRODUCTS = ("libhmpc_models.a", "libhmpc_models.so", "test_main", "test_main.o")
 
 # names of the inputs and outputs of the DDP functions (hmpc.solvers.ddp._build_stage / _build_terminal)
@@ -80,8 +80,13 @@ _IO = {
     "output": (("x", "u", "p"), ("y",)),
     "terminal_output": (("x", "p"), ("y",)),
     "stage_targets": (("in",), ("targets",)),
+    "constraint": (("x", "u", "p"), ("h",)),
+    "terminal_constraint": (("x", "p"), ("h",)),
 }
 _DOC = {
+    "constraint": "h(x, u, p) of the stage constraint lower <= h <= upper (hmpc.ocp.Constraint; p: the model's own "
+                  "parameters, the first entries of the inner model's)",
+    "terminal_constraint": "h_N(x, p) of the terminal constraint lower <= h_N <= upper",
     "dynamics": "x+ = F(x, u, p): the stage dynamics",
     "output": "y(x, u, p): the stage output (the cost is 1/2 |w .* (y - ref)|^2)",
     "terminal_output": "y_N(x, p): the terminal output",
@@ -285,7 +290,7 @@ def _renamed(f: ca.Function, name: str, kind: str) -> ca.Function:
     sym = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
     names_in, names_out = _IO[kind]
     outs = f.call(sym)
-    if kind in ("dynamics", "output", "terminal_output"):
+    if kind in ("dynamics", "output", "terminal_output", "constraint", "terminal_constraint"):
         outs = [ca.densify(o) for o in outs]
     return ca.Function(name, sym, outs, list(names_in), list(names_out))
 
@@ -447,6 +452,10 @@ def _inputs(entry: Entry, fam: Family, s: Sample, rng: np.random.Generator) -> l
     """Inputs of a function at an operating point: refs near the outputs there, the model weights."""
     if entry.kind == "stage_targets":
         return [_target_column(rng, fam.standing)]
+    if entry.kind in ("constraint", "terminal_constraint"):  # the model's own parameters: the first of the inner's
+        x, p = entry.fn.size1_in(0), entry.fn.size1_in(entry.fn.n_in() - 1)
+        head = [s.x[:x], s.u] if entry.kind == "constraint" else [s.x[:x]]
+        return [*head, (s.p if entry.kind == "constraint" else s.p_terminal)[:p]]
     st, te = fam.stage, fam.terminal
     y = np.asarray(st.output(s.x, s.u, s.p)).ravel()
     ref, w = y + 0.1 * rng.normal(size=y.size), np.asarray(st.weights, dtype=float)
@@ -553,6 +562,32 @@ def ddp_block(prefix: str, ocp: OCP, options: DDPOptions, xs0: np.ndarray, us0: 
         _vector("xs", xs0), _vector("us", us0),
         f"result {STATUS_CODES[sol.info['status']]} {sol.iterations} {sol.cost!r} {sol.max_defect!r}",
         _vector("xs", sol.xs), _vector("us", sol.us), _vector("gains", gains),  # (N, nu, nx) C order
+    ]
+
+
+def constrained_ddp_block(prefix: str, ocp: OCP, inner: OCP, options: DDPOptions, rho0: float, xs0: np.ndarray,
+                          us0: np.ndarray, sol: Solution) -> list[str]:
+    """The `ddp_al` block of reference.txt (codegen/test_main.c): the constrained `ocp`, whose stages share one
+    model, solved by the augmented Lagrangian from (xs0, us0), zero multipliers and penalty rho0 with `options`:
+    its inner problem `inner` (the functions PREFIX_*) at those multipliers, and the Python `DDP`'s solution."""
+    st, te, n = inner.stages[0], inner.terminal, ocp.N
+    nc, nc_n = ocp.stages[0].nc, ocp.terminal.nc
+    o = options
+    opts = [o.max_iter, o.tol, o.mu0, o.mu_min, o.mu_max, o.mu_factor, o.alpha_min, o.accept_ratio, o.merit_rho,
+            int(o.final_expansion)]
+    bounds = [(c.lower, c.upper) if c is not None else (np.zeros(0), np.zeros(0))
+              for c in (ocp.stages[0].constraint, ocp.terminal.constraint)]
+    lam = [np.zeros(m.nc) if v is None else v for m, v in zip([*ocp.stages, ocp.terminal], sol.info["multipliers"])]
+    return [
+        f"ddp_al {prefix} {n} {st.nx} {st.nu} {st.npar} {st.ny} {te.npar} {te.ny} {nc} {nc_n}",
+        _vector("options", opts), _vector("al", [o.constraint_tol, o.rho_factor, o.rho_max, o.max_outer, rho0]),
+        _vector("lower", bounds[0][0]), _vector("upper", bounds[0][1]), _vector("lower_N", bounds[1][0]),
+        _vector("upper_N", bounds[1][1]), _vector("x0", ocp.x0), _vector("params", np.concatenate(inner.params)),
+        _vector("refs", np.concatenate(inner.refs)), _vector("weights", np.concatenate(inner.weights)),
+        _vector("xs", xs0), _vector("us", us0),
+        f"result {STATUS_CODES[sol.info['status']]} {sol.iterations} {sol.info['outer_iterations']} {sol.cost!r} "
+        f"{sol.info['constraint_violation']!r}",
+        _vector("xs", sol.xs), _vector("us", sol.us), _vector("multipliers", np.concatenate(lam)),
     ]
 
 
