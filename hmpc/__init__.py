@@ -6,8 +6,8 @@ formulations never import MuJoCo):
 - robots: `Robot` (`Robot.load()`: the default robot), `RobotState`;
 - choreographies: `load_choreography(spec, robot)` (a built-in name such as "part1", our YAML or a Choreonoid
   .pseq: `hmpc.choreography.load`), `Choreography`, `ReferenceMotion`;
-- optimal control: `OCP`, `StageModel`, `TerminalModel`, `Solution`, `make_solver(ocp, name)` of the back-ends
-  `SOLVERS` (ddp, cddp, ipopt, fatrop) with `DDPOptions` / `NLPOptions`; the formulations stay in the
+- optimal control: `OCP`, `StageModel`, `TerminalModel`, `Constraint`, `Solution`, `make_solver(ocp, name)` of
+  the back-ends `SOLVERS` (ddp, cddp, ipopt, fatrop) with `DDPOptions` / `NLPOptions`; the formulations stay in the
   top-level package `formulations` (`formulations.centroidal`, `formulations.whole_body`);
 - generated C: `compile_functions` / `CFunction` (compiled and cached at run time), `write_ocp_tree` (the C
   tree of an OCP) and `write_tree` (a robot's, as `hmpc codegen`), with their `DeployResult`;
@@ -31,6 +31,7 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     'OCP': 'hmpc.ocp',
     'StageModel': 'hmpc.ocp',
     'TerminalModel': 'hmpc.ocp',
+    'Constraint': 'hmpc.ocp',
     'Solution': 'hmpc.ocp',
     'make_solver': 'hmpc.solvers',
     'SOLVERS': 'hmpc.solvers',

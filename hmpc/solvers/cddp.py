@@ -22,6 +22,11 @@ ignores, e.g. the CD-MPC's contact modes) share one pair of generated functions.
 Both are compiled with -ffp-contract=off so no fused multiply-add changes the rounding of the reference.
 Each thread has its own workspace, so one `CDDP` may be used by several threads at once. Models that
 CasADi cannot generate C for (e.g. integrators) are not supported; box bounds are not enforced (as `DDP`).
+
+Constraints: the generated functions are those of the inner models of `DDP`'s augmented Lagrangian
+(`hmpc.solvers.ddp.augmented`), beside each constraint's h, and the outer loop runs in C too
+(`hmpc_ddp_solve_al` in codegen/ddp.c, calling `hmpc_ddp_solve`), so a constrained solve is one C call with
+the iterates of the Python `DDP` to round-off (measured 1e-14 on tests/test_constraints.py's problems).
 """
 
 from __future__ import annotations

@@ -37,6 +37,32 @@ Regularization schedule: mu starts at `mu0` (0: a pure Gauss-Newton step). A fai
 Q_uu + mu I, or a failed line search, raises mu to max(mu_min, mu * mu_factor) and repeats the
 backward pass; every accepted step lowers it to mu / mu_factor, and to 0 below mu_min. Above
 mu_max the solve stops unconverged. Box bounds of the models are not enforced by this solver.
+
+Constraints (`hmpc.ocp.Constraint`, lower <= h(x, u, p) <= upper): an augmented Lagrangian, the
+Powell-Hestenes-Rockafellar form as ALTRO uses it (Howell, Jackson, Manchester 2019, "ALTRO: a fast solver
+for constrained trajectory optimization"; Nocedal & Wright 2006, §17.4 for inequalities). For multipliers
+lambda (signed) and a penalty rho > 0, each constrained model's output gains the rows
+
+    r_c = sqrt(rho) * ( max(0, h - upper + lambda/rho) + min(0, h - lower + lambda/rho) )
+
+(a term of an infinite bound absent; an equality: sqrt(rho) (h - b + lambda/rho)), with weight 1 and
+reference 0: the penalty 1/2 |r_c|^2 is the PHR augmented Lagrangian up to a constant, and its Gauss-Newton
+Hessian rho h_z' h_z is exact on the active set. lambda and rho are appended to the model's parameters
+(`augmented`, built once per model and cached like `compiled`), so the DDP above runs unchanged as the inner
+solver, in Python and in C. Outer loop (`AugmentedLagrangian.solve`; codegen/ddp.c hmpc_ddp_solve_al):
+solve the inner problem from the last iterate; v = max violation of h; stop if v <= constraint_tol and the
+inner solve converged; else lambda <- rho (max(0, h - upper + lambda/rho) + min(0, h - lower + lambda/rho))
+and, if v > 0.25 v_prev, rho <- min(rho rho_factor, rho_max); at most `max_outer` times. Why this method:
+(1) the least-squares structure that the whole solver is built on stays (an interior point or a barrier would
+add non-quadratic terms and a second line-search criterion); (2) it is exact after convergence, not a
+relaxation: the multipliers absorb the constraint forces, so rho stays moderate (1e3..1e4 on the tests) and
+the result agrees with Ipopt's and FATROP's to 1e-9 (tests/test_constraints.py); (3) the multipliers warm
+start: an MPC solve can start from the last solve's (`warm_start_shift` shifts them by one stage, or pass
+`multipliers=` and `rho=`), and `max_outer=1` is the real-time variant, one multiplier update per MPC solve,
+whose violation falls solve after solve. The reported cost is the OCP's (the inner cost less the penalty);
+the multipliers (info["multipliers"]) are the updated lambda at the result, the first-order estimate
+lambda+ = rho e whose sign convention is Ipopt's (> 0 at an active upper bound). Without constraints nothing
+of this runs: the iterates are those of the plain DDP, bit for bit.
 """
 
 from __future__ import annotations
