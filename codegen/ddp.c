@@ -96,6 +96,15 @@ static void take_pattern(char *base, size_t *off, hmpc_sparsity sp, pattern_t *p
     if (base) unpack_pattern(sp, p);
 }
 
+/* The work arrays w, iw, arg, res of generated functions whose work sizes are at most sz_* (CasADi's fn_work). */
+static void take_fn_work(char *base, size_t *off, hmpc_int sz_arg, hmpc_int sz_res, hmpc_int sz_iw, hmpc_int sz_w,
+                         double **w, hmpc_int **iw, const double ***arg, double ***res) {
+    *w = take(base, off, (size_t)sz_w * sizeof(double) + sizeof(double));
+    *iw = take(base, off, (size_t)sz_iw * sizeof(hmpc_int) + sizeof(hmpc_int));
+    *arg = take(base, off, (size_t)sz_arg * sizeof(double *) + sizeof(double *));
+    *res = take(base, off, (size_t)sz_res * sizeof(double *) + sizeof(double *));
+}
+
 /* Lay the workspace out over `base`; returns its size in bytes. */
 static size_t layout(const hmpc_ddp_problem *pb, char *base, work_t *wk) {
     const size_t N = (size_t)pb->N, nx = (size_t)pb->nx, nu = (size_t)pb->nu, nz = nx + nu;
@@ -139,10 +148,7 @@ static size_t layout(const hmpc_ddp_problem *pb, char *base, work_t *wk) {
     wk->dx = take(base, &off, nx * D);
     wk->dz = take(base, &off, nz * D);
     wk->dxn = take(base, &off, nx * D);
-    wk->w = take(base, &off, (size_t)pb->sz_w * D + D);
-    wk->iw = take(base, &off, (size_t)pb->sz_iw * sizeof(hmpc_int) + sizeof(hmpc_int));
-    wk->arg = take(base, &off, (size_t)pb->sz_arg * sizeof(double *) + sizeof(double *));
-    wk->res = take(base, &off, (size_t)pb->sz_res * sizeof(double *) + sizeof(double *));
+    take_fn_work(base, &off, pb->sz_arg, pb->sz_res, pb->sz_iw, pb->sz_w, &wk->w, &wk->iw, &wk->arg, &wk->res);
     return off;
 }
 
@@ -618,10 +624,7 @@ static size_t al_layout(const hmpc_ddp_al_problem *ap, char *base, al_work_t *aw
     aw->ap = ap;
     aw->h = take(base, &off, nc * D + D);
     aw->e = take(base, &off, nc * D + D);
-    aw->w = take(base, &off, (size_t)ap->sz_w * D + D);
-    aw->iw = take(base, &off, (size_t)ap->sz_iw * sizeof(hmpc_int) + sizeof(hmpc_int));
-    aw->arg = take(base, &off, (size_t)ap->sz_arg * sizeof(double *) + sizeof(double *));
-    aw->res = take(base, &off, (size_t)ap->sz_res * sizeof(double *) + sizeof(double *));
+    take_fn_work(base, &off, ap->sz_arg, ap->sz_res, ap->sz_iw, ap->sz_w, &aw->w, &aw->iw, &aw->arg, &aw->res);
     return off;
 }
 
