@@ -259,6 +259,27 @@ class CDDP(Solver):
             self.work_bytes = int(self._lib.hmpc_ddp_al_work_size(ct.byref(self._al_problem)))
         self._local = threading.local()  # one workspace per thread, reused (no page faults per solve)
 
+    def _inner_data(self, params: np.ndarray, refs: np.ndarray, weights: np.ndarray, lam: list,
+                    rho: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The inner problem's parameters, references and weights (flat, `AugmentedLagrangian.inner_ocp`'s) from
+        the OCP's (flat) and the multipliers and penalty: scattered by index arrays built once."""
+        if not hasattr(self, "_scatter"):
+            p_own, lam_at, rho_at, y_own = [], [], [], []
+            for k, (n, npar, ny) in enumerate(zip(self._al.nc, self._npar, self._ny)):
+                p0, y0 = int(self._p_offset[k]), int(self._y_offset[k])
+                p_own.append(np.arange(p0, p0 + npar))
+                lam_at.append(np.arange(p0 + npar, p0 + npar + n))
+                rho_at.append(np.arange(p0 + npar + n, p0 + npar + n + (n > 0)))
+                y_own.append(np.arange(y0, y0 + ny))
+            self._scatter = tuple(np.concatenate(a) for a in (p_own, lam_at, rho_at, y_own))
+        p_own, lam_at, rho_at, y_own = self._scatter
+        inner_p, inner_r, inner_w = np.empty(self._p_offset[-1]), np.zeros(self._y_offset[-1]), np.ones(
+            self._y_offset[-1])
+        inner_p[p_own], inner_p[rho_at] = params, rho
+        inner_p[lam_at] = np.concatenate([v for v in lam if v is not None])
+        inner_r[y_own], inner_w[y_own] = refs, weights
+        return inner_p, inner_r, inner_w
+
     def _constraint_problem(self, models: list, names: list[str], h_fns: set[str]) -> _ALProblem:
         """The hmpc_ddp_al_problem of the constraints of `models` (the stage models, then the terminal) whose
         generated h functions are `names`; the arrays it points to are kept by this object."""
@@ -299,15 +320,12 @@ class CDDP(Solver):
         x0 = np.ascontiguousarray(ocp.x0, dtype=float).ravel()
         if x0.size != self.nx:
             raise ValueError(f"CDDP: x0 must have {self.nx} entries")
-        if self._al is None:
-            params, refs, weights = ocp.params, ocp.refs, ocp.weights
-        else:
+        params = _flat(ocp.params, self._npar, "params")
+        refs = _flat(ocp.refs, self._ny, "refs")
+        weights = _flat(ocp.weights, self._ny, "weights")
+        if self._al is not None:  # the inner problem's data: (p, lambda, rho), (r, 0), (w, 1) where constrained
             lam, rho = self._al.start(multipliers, rho, o.rho0)
-            inner = self._al.inner_ocp(ocp, lam, rho)
-            params, refs, weights = inner.params, inner.refs, inner.weights
-        params = _flat(params, self._inner_npar, "params")
-        refs = _flat(refs, self._inner_ny, "refs")
-        weights = _flat(weights, self._inner_ny, "weights")
+            params, refs, weights = self._inner_data(params, refs, weights, lam, rho)
         gains = np.empty((ocp.N, self.nu, self.nx))
         alphas = np.empty(max(max_iter, 1) * (1 if self._al is None else max(o.max_outer, 1)))
         work = getattr(self._local, "work", None)
@@ -346,7 +364,7 @@ class CDDP(Solver):
             cost = ares.cost
             info |= {"outer_iterations": ares.outer_iterations, "rho": ares.rho, "constraint_violation": ares.violation,
                      "multipliers": [None if n == 0 else params[end - 1 - n : end - 1].copy()
-                                     for n, end in zip(self._al.nc, self._p_offset[1:])]}
+                                     for n, end in zip(self._al.nc, self._p_offset[1:].tolist())]}
         return Solution(
             xs=xs,
             us=us,
