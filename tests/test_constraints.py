@@ -208,3 +208,15 @@ def test_the_c_tree_of_a_constrained_ocp_checks_its_constraints_without_python(t
     (tmp_path / "tree" / "reference.txt").write_text("\n".join(reference) + "\n")
     with pytest.raises(RuntimeError, match=r"FAIL ddp_al di"):
         build(tmp_path / "tree", jobs=2)
+
+
+def test_the_verbose_printer_adds_a_violation_column_for_a_constrained_solve(capsys):
+    from hmpc.solvers import CallbackVerbose, Iteration
+
+    printer = CallbackVerbose()
+    printer(Iteration("ddp", 1, 2.0, 1e-3, 0.5, 1.0, 0.0, 0.001, 2.5e-2))
+    printer(Iteration("ddp", 2, 1.0, 0.0, 0.25, 1.0, 0.0, 0.002, 1.25e-9))
+    printer(Iteration("ipopt", 1, 1.0, 0.0, 0.25, 1.0, 0.0, 0.001))  # a solve without constraints: no column
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split()[-2:] == ["violation", "(ddp)"] and lines[1].split()[-1] == "2.500e-02"
+    assert lines[2].split()[-1] == "1.250e-09" and "violation" not in lines[3] and len(lines[4].split()) == 7
