@@ -96,6 +96,15 @@ static void take_pattern(char *base, size_t *off, hmpc_sparsity sp, pattern_t *p
     if (base) unpack_pattern(sp, p);
 }
 
+/* The work arrays w, iw, arg, res of generated functions whose work sizes are at most sz_* (CasADi's fn_work). */
+static void take_fn_work(char *base, size_t *off, hmpc_int sz_arg, hmpc_int sz_res, hmpc_int sz_iw, hmpc_int sz_w,
+                         double **w, hmpc_int **iw, const double ***arg, double ***res) {
+    *w = take(base, off, (size_t)sz_w * sizeof(double) + sizeof(double));
+    *iw = take(base, off, (size_t)sz_iw * sizeof(hmpc_int) + sizeof(hmpc_int));
+    *arg = take(base, off, (size_t)sz_arg * sizeof(double *) + sizeof(double *));
+    *res = take(base, off, (size_t)sz_res * sizeof(double *) + sizeof(double *));
+}
+
 /* Lay the workspace out over `base`; returns its size in bytes. */
 static size_t layout(const hmpc_ddp_problem *pb, char *base, work_t *wk) {
     const size_t N = (size_t)pb->N, nx = (size_t)pb->nx, nu = (size_t)pb->nu, nz = nx + nu;
@@ -139,10 +148,7 @@ static size_t layout(const hmpc_ddp_problem *pb, char *base, work_t *wk) {
     wk->dx = take(base, &off, nx * D);
     wk->dz = take(base, &off, nz * D);
     wk->dxn = take(base, &off, nx * D);
-    wk->w = take(base, &off, (size_t)pb->sz_w * D + D);
-    wk->iw = take(base, &off, (size_t)pb->sz_iw * sizeof(hmpc_int) + sizeof(hmpc_int));
-    wk->arg = take(base, &off, (size_t)pb->sz_arg * sizeof(double *) + sizeof(double *));
-    wk->res = take(base, &off, (size_t)pb->sz_res * sizeof(double *) + sizeof(double *));
+    take_fn_work(base, &off, pb->sz_arg, pb->sz_res, pb->sz_iw, pb->sz_w, &wk->w, &wk->iw, &wk->arg, &wk->res);
     return off;
 }
 
@@ -618,10 +624,7 @@ static size_t al_layout(const hmpc_ddp_al_problem *ap, char *base, al_work_t *aw
     aw->ap = ap;
     aw->h = take(base, &off, nc * D + D);
     aw->e = take(base, &off, nc * D + D);
-    aw->w = take(base, &off, (size_t)ap->sz_w * D + D);
-    aw->iw = take(base, &off, (size_t)ap->sz_iw * sizeof(hmpc_int) + sizeof(hmpc_int));
-    aw->arg = take(base, &off, (size_t)ap->sz_arg * sizeof(double *) + sizeof(double *));
-    aw->res = take(base, &off, (size_t)ap->sz_res * sizeof(double *) + sizeof(double *));
+    take_fn_work(base, &off, ap->sz_arg, ap->sz_res, ap->sz_iw, ap->sz_w, &aw->w, &aw->iw, &aw->arg, &aw->res);
     return off;
 }
 
@@ -697,14 +700,14 @@ static void al_set_rho(const hmpc_ddp_al_problem *ap, double *params, double rho
 /* The outer loop [AugmentedLagrangian.solve]. */
 int hmpc_ddp_solve_al(const hmpc_ddp_al_problem *pb, const hmpc_ddp_options *opt, const hmpc_ddp_al_options *al,
                       const double *x0, double *params, const double *refs, const double *weights, double *rho,
-                      double *xs, double *us, double *gains, hmpc_ddp_result *res, hmpc_ddp_al_result *ares,
-                      void *work) {
+                      double previous, double *xs, double *us, double *gains, hmpc_ddp_result *res,
+                      hmpc_ddp_al_result *ares, void *work) {
     al_work_t aw;
     al_layout(pb, (char *)work, &aw);
     aw.opt = opt, aw.params = params, aw.xs = xs, aw.us = us, aw.offset = 0;
     hmpc_ddp_options inner = *opt;
     if (opt->callback) inner.callback = al_report, inner.user = &aw;
-    double *alphas = res->alphas, previous = INFINITY, violation = NAN, penalty = 0.0, r = *rho;
+    double *alphas = res->alphas, violation = NAN, penalty = 0.0, r = *rho;
     int outer = 0, iterations = 0, n_alphas = 0, status;
     al_set_rho(pb, params, r);
     for (;;) {
@@ -727,12 +730,12 @@ int hmpc_ddp_solve_al(const hmpc_ddp_al_problem *pb, const hmpc_ddp_options *opt
         }
         status = st == HMPC_DDP_REGULARIZATION_EXCEEDED || st == HMPC_DDP_LINE_SEARCH_FAILED ? st
                                                                                                : HMPC_DDP_MAX_OUTER;
-        if (outer >= al->max_outer) break;
-        if (violation > 0.25 * previous) {
+        if (violation > 0.25 * previous) { /* (also after the last one: the penalty of a warm start) */
             const double grown = r * al->rho_factor;
             r = al->rho_max < grown ? al->rho_max : grown; /* Python's min(rho * factor, rho_max) */
         }
         previous = violation;
+        if (outer >= al->max_outer) break;
         al_set_rho(pb, params, r);
     }
     res->alphas = alphas;

@@ -37,6 +37,32 @@ Regularization schedule: mu starts at `mu0` (0: a pure Gauss-Newton step). A fai
 Q_uu + mu I, or a failed line search, raises mu to max(mu_min, mu * mu_factor) and repeats the
 backward pass; every accepted step lowers it to mu / mu_factor, and to 0 below mu_min. Above
 mu_max the solve stops unconverged. Box bounds of the models are not enforced by this solver.
+
+Constraints (`hmpc.ocp.Constraint`, lower <= h(x, u, p) <= upper): an augmented Lagrangian, the
+Powell-Hestenes-Rockafellar form as ALTRO uses it (Howell, Jackson, Manchester 2019, "ALTRO: a fast solver
+for constrained trajectory optimization"; Nocedal & Wright 2006, §17.4 for inequalities). For multipliers
+lambda (signed) and a penalty rho > 0, each constrained model's output gains the rows
+
+    r_c = sqrt(rho) * ( max(0, h - upper + lambda/rho) + min(0, h - lower + lambda/rho) )
+
+(a term of an infinite bound absent; an equality: sqrt(rho) (h - b + lambda/rho)), with weight 1 and
+reference 0: the penalty 1/2 |r_c|^2 is the PHR augmented Lagrangian up to a constant, and its Gauss-Newton
+Hessian rho h_z' h_z is exact on the active set. lambda and rho are appended to the model's parameters
+(`augmented`, built once per model and cached like `compiled`), so the DDP above runs unchanged as the inner
+solver, in Python and in C. Outer loop (`AugmentedLagrangian.solve`; codegen/ddp.c hmpc_ddp_solve_al):
+solve the inner problem from the last iterate; v = max violation of h; stop if v <= constraint_tol and the
+inner solve converged; else lambda <- rho (max(0, h - upper + lambda/rho) + min(0, h - lower + lambda/rho))
+and, if v > 0.25 v_prev, rho <- min(rho rho_factor, rho_max); at most `max_outer` times. Why this method:
+(1) the least-squares structure that the whole solver is built on stays (an interior point or a barrier would
+add non-quadratic terms and a second line-search criterion); (2) it is exact after convergence, not a
+relaxation: the multipliers absorb the constraint forces, so rho stays moderate (1e3..1e4 on the tests) and
+the result agrees with Ipopt's and FATROP's to 1e-9 (tests/test_constraints.py); (3) the multipliers warm
+start: an MPC solve can start from the last solve's (`warm_start_shift` shifts them by one stage, or pass
+`multipliers=` and `rho=`), and `max_outer=1` is the real-time variant, one multiplier update per MPC solve,
+whose violation falls solve after solve. The reported cost is the OCP's (the inner cost less the penalty);
+the multipliers (info["multipliers"]) are the updated lambda at the result, the first-order estimate
+lambda+ = rho e whose sign convention is Ipopt's (> 0 at an active upper bound). Without constraints nothing
+of this runs: the iterates are those of the plain DDP, bit for bit.
 """
 
 from __future__ import annotations
@@ -349,6 +375,7 @@ class AugmentedLagrangian:
         self.inner_stages = [augmented(s) for s in ocp.stages]
         self.inner_terminal = augmented(ocp.terminal)
         self._armed: tuple[list, float] | None = None
+        self.last_violation = self.previous = np.inf  # of the last solve; the one a solve starts from
 
     def inner_ocp(self, ocp: OCP, lam: list, rho: float) -> OCP:
         """The inner problem of `ocp`'s data: parameters (p, lambda, rho), references (r, 0), weights (w, 1)."""
@@ -361,10 +388,13 @@ class AugmentedLagrangian:
         return [p if n == 0 else np.r_[p, lam_k, rho] for p, lam_k, n in zip(ocp.params, lam, self.nc)]
 
     def start(self, multipliers: Sequence | None, rho: float | None, rho0: float) -> tuple[list, float]:
-        """The multipliers and penalty a solve starts from: the arguments, else those `arm` left, else zeros, rho0."""
+        """The multipliers and penalty a solve starts from: the arguments, else those `arm` left, else zeros, rho0.
+        A warm start (multipliers given or armed) also takes the last solve's violation as the one its first
+        outer iteration must reduce 4x to keep rho (`previous`; a cold start: inf)."""
         armed, self._armed = self._armed, None
         if multipliers is None and armed is not None:
             multipliers, rho = armed[0], armed[1] if rho is None else rho
+        self.previous = np.inf if multipliers is None else self.last_violation
         if multipliers is None:
             multipliers = [None if n == 0 else np.zeros(n) for n in self.nc]
         if len(multipliers) != len(self.nc) or any(
@@ -400,7 +430,7 @@ class AugmentedLagrangian:
         """The outer loop (module docstring) with `ddp`'s inner solver from (xs, us), multipliers lam, penalty rho."""
         o, ocp, inner = ddp.options, ddp.ocp, ddp._inner
         inner._ocp = self.inner_ocp(ocp, lam, rho)
-        iterations, outer, previous, alphas = 0, 0, np.inf, []
+        iterations, outer, previous, alphas = 0, 0, self.previous, []
 
         def inner_report(it: int, cost: float, defect: float, stationarity: float, step: float, mu: float) -> None:
             if it and report.callbacks:
@@ -417,12 +447,13 @@ class AugmentedLagrangian:
             if status == "converged" and step.violation <= o.constraint_tol:
                 break
             status = status if status in ("regularization_exceeded", "line_search_failed") else "max_outer"
-            if outer >= o.max_outer:
-                break
-            if step.violation > 0.25 * previous:
+            if step.violation > 0.25 * previous:  # (also after the last one: the penalty of a warm start)
                 rho = min(rho * o.rho_factor, o.rho_max)
             previous = step.violation
+            if outer >= o.max_outer:
+                break
             inner._ocp.params = self.inner_params(ocp, lam, rho)
+        self.last_violation = step.violation
         info = {**run.info, "status": status, "alphas": alphas, "outer_iterations": outer, "rho": rho,
                 "constraint_violation": step.violation, "multipliers": lam}
         return Solution(xs, us, cost, iterations, run.max_defect, status == "converged", ddp.name, 0.0, run.gains,
