@@ -730,8 +730,9 @@ int hmpc_ddp_solve_al(const hmpc_ddp_al_problem *pb, const hmpc_ddp_options *opt
         }
         status = st == HMPC_DDP_REGULARIZATION_EXCEEDED || st == HMPC_DDP_LINE_SEARCH_FAILED ? st
                                                                                                : HMPC_DDP_MAX_OUTER;
-        /* (also after the last one: the penalty of a warm start); a violation within tolerance never raises rho */
-        if (violation > 0.25 * previous && violation > al->constraint_tol) {
+        /* (also after the last one: the penalty of a warm start); rho rises only after a converged inner solve
+           outside the tolerance */
+        if (st == HMPC_DDP_CONVERGED && violation > 0.25 * previous && violation > al->constraint_tol) {
             const double grown = r * al->rho_factor;
             r = al->rho_max < grown ? al->rho_max : grown; /* Python's min(rho * factor, rho_max) */
         }

@@ -52,7 +52,9 @@ Hessian rho h_z' h_z is exact on the active set. lambda and rho are appended to 
 solver, in Python and in C. Outer loop (`AugmentedLagrangian.solve`; codegen/ddp.c hmpc_ddp_solve_al):
 solve the inner problem from the last iterate; v = max violation of h; stop if v <= constraint_tol and the
 inner solve converged; else lambda <- rho (max(0, h - upper + lambda/rho) + min(0, h - lower + lambda/rho))
-and, if v > max(0.25 v_prev, constraint_tol), rho <- min(rho rho_factor, rho_max); at most `max_outer` times. Why this method:
+and, if the inner solve converged and v > max(0.25 v_prev, constraint_tol), rho <- min(rho rho_factor, rho_max)
+(a truncated inner solve, as in the real-time variant, keeps rho: the multipliers carry the constraint across
+solves); at most `max_outer` times. Why this method:
 (1) the least-squares structure that the whole solver is built on stays (an interior point or a barrier would
 add non-quadratic terms and a second line-search criterion); (2) it is exact after convergence, not a
 relaxation: the multipliers absorb the constraint forces, so rho stays moderate (1e3..1e4 on the tests) and
@@ -447,8 +449,9 @@ class AugmentedLagrangian:
             if status == "converged" and step.violation <= o.constraint_tol:
                 break
             status = status if status in ("regularization_exceeded", "line_search_failed") else "max_outer"
-            # (also after the last one: the penalty of a warm start); a violation within tolerance never raises rho
-            if step.violation > max(0.25 * previous, o.constraint_tol):
+            # (also after the last one: the penalty of a warm start); rho rises only after a converged inner solve (a
+            # truncated one, as the real-time variant's, says nothing of the penalty) outside the tolerance
+            if run.info["status"] == "converged" and step.violation > max(0.25 * previous, o.constraint_tol):
                 rho = min(rho * o.rho_factor, o.rho_max)
             previous = step.violation
             if outer >= o.max_outer:
