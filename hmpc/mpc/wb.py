@@ -64,6 +64,7 @@ class WBMPCOptions:
     # previous solution's multipliers (1: the real-time variant, as the 2 iterations are).
     wrench_constraints: bool = True
     outer_iterations: int = 1
+    penalty: float = 1e4  # the augmented Lagrangian's ρ (DDPOptions.rho0; it stays there: the solves are truncated)
 
 
 @dataclass
@@ -289,8 +290,8 @@ class WholeBodyMPC:
             if first is not None:
                 self._solvers[thread] = first.for_thread()
             else:
-                options = (DDPOptions(final_expansion=opt.final_expansion, max_outer=opt.outer_iterations)
-                           if opt.solver in ("ddp", "cddp") else None)
+                options = (DDPOptions(final_expansion=opt.final_expansion, max_outer=opt.outer_iterations,
+                                      rho0=opt.penalty) if opt.solver in ("ddp", "cddp") else None)
                 self._solvers[thread] = make_solver(ocp, opt.solver, options)
 
     def solver(self, thread: int = 0) -> Solver:
