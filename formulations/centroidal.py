@@ -238,7 +238,7 @@ NX, NU = X["right_rpy"].stop, U["right_omega"].stop
 PAR_CONTACT = slice(0, 2)  # stage parameters: contact flags (left, right) ∈ {0, 1}, then per sub-step j
 PAR_PER_SUBSTEP = 12  # I_j (9, row-major) [kg m²], L̂_j (3) [kg m²/s]; then the feet's CMP regions (2 x 4)
 DEFAULT_SOLE = (-0.10, 0.15, -0.05, 0.05)  # m, the reference controller's flat CoP region (x_min, x_max, y_min, y_max)
-DEFAULT_REGION = np.array([DEFAULT_SOLE, DEFAULT_SOLE])  # per foot, of a level foot heading along x
+DEFAULT_REGION = np.array([(*DEFAULT_SOLE, 0.0)] * 2)  # per foot (region, heading): a level foot heading along x
 
 TABLE_1B_WEIGHTS: dict[str, float] = {  # paper Table I(b), applied to the normalized variables (the paper's values)
     "com_position": 10.0, "com_velocity": 10.0, "base_rotation": 10.0, "angular_momentum": 10.0,
@@ -295,23 +295,25 @@ def cd_mpc_dynamics(x: Expr, u: Expr, par: Expr, mass: float, n_substeps: int, g
 def stage_parameters(contact: Sequence[bool], inertias: np.ndarray, local_momenta: np.ndarray,
                      regions: np.ndarray | None = None, rolling: Sequence[bool] = (False, False)) -> np.ndarray:
     """Stage parameter vector: contact flags (left, right), then per sub-step I_j (row-major 9), L̂_j (3), then per
-    foot the region (x_lo, x_hi, y_lo, y_hi) [m] of its CMP offset in its heading frame (`formulations.contact.
-    cop_region`; default `DEFAULT_REGION`, a flat contact of the reference controller's sole), then the rolling
-    flags (left, right: 1 for a stance foot rolling about its toe or heel line, which may move)."""
+    foot the region (x_lo, x_hi, y_lo, y_hi) [m] of its CMP offset in the frame of its heading ψ [rad], and ψ
+    (`formulations.contact.cop_region`; default `DEFAULT_REGION`, a flat contact of the reference controller's
+    sole heading along x), then the rolling flags (left, right: 1 for a stance foot rolling about its toe or heel
+    line, which may move)."""
     inertias = np.asarray(inertias, dtype=float).reshape(-1, 9)
     local_momenta = np.asarray(local_momenta, dtype=float).reshape(-1, 3)
-    regions = np.broadcast_to(DEFAULT_REGION if regions is None else np.asarray(regions, dtype=float), (2, 4))
+    regions = np.broadcast_to(DEFAULT_REGION if regions is None else np.asarray(regions, dtype=float), (2, 5))
     return np.concatenate([np.asarray(contact, dtype=float), np.hstack([inertias, local_momenta]).ravel(),
                            regions.ravel(), np.asarray(rolling, dtype=float)])
 
 
 def cmp_constraint(x: Expr, u: Expr, par: Expr) -> tuple[Expr, np.ndarray, np.ndarray]:
     """The CD-MPC's stage constraint: h(x, u, p) with its bounds, each stance foot's CMP offset r inside its region
-    (the 8 parameters before the rolling flags, `stage_parameters`) in the frame of its heading (the yaw of its
-    rpy), normalized by `formulations.contact.MOMENT_LENGTH`; a swing foot's rows are 0."""
-    start = par.numel() - 10
-    rows = [cmp_rows(u[U[f"{side}_r"]], x[X[f"{side}_rpy"]][2], par[PAR_CONTACT][i],
-                     par[start + 4 * i:start + 4 * i + 4], MOMENT_LENGTH) for i, side in enumerate(FEET)]
+    (the 10 parameters before the rolling flags, `stage_parameters`) in the frame of its heading there (a parameter,
+    the reference's, not the state's yaw: the rows stay linear, so Gauss-Newton steps on the penalty are exact),
+    normalized by `formulations.contact.MOMENT_LENGTH`; a swing foot's rows are 0."""
+    start = par.numel() - 12
+    rows = [cmp_rows(u[U[f"{side}_r"]], par[start + 5 * i + 4], par[PAR_CONTACT][i],
+                     par[start + 5 * i:start + 5 * i + 4], MOMENT_LENGTH) for i, side in enumerate(FEET)]
     return (ca.vertcat(*(r[0] for r in rows)), np.concatenate([r[1] for r in rows]),
             np.concatenate([r[2] for r in rows]))
 
@@ -365,7 +367,7 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     base rotation vector [rad] (world, R = Exp), then per foot (left, right) position [m] and
     roll-pitch-yaw [rad] (R = Rz Ry Rx). Input u (25): τ [s], then per foot λ [1/s], r (x, y) [m],
     η [N m], v [m/s], rpy rate [rad/s] (= the world angular velocity for a level foot).
-    Stage parameters (2 + 12 n_substeps + 10): contact flags, the I_j / L̂_j samples, the feet's CMP regions and
+    Stage parameters (2 + 12 n_substeps + 12): contact flags, the I_j / L̂_j samples, the feet's CMP regions and
     rolling flags (`stage_parameters`), which the stage constraint `cmp_constraint` reads (every stage model's, unless
     `cmp_constraints` is off).
     Output y = [x / x_scale, u / u_scale] weighted by `weights`: every key of TABLE_1B_WEIGHTS and no other
@@ -384,7 +386,7 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     scales = scales or Scales(mass, length=length, gravity=float(np.linalg.norm(gravity)))
     w = complete_weights(weights, TABLE_1B_WEIGHTS, "CD-MPC")
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
-    par = ca.SX.sym("p", PAR_CONTACT.stop + PAR_PER_SUBSTEP * n_substeps + 10)
+    par = ca.SX.sym("p", PAR_CONTACT.stop + PAR_PER_SUBSTEP * n_substeps + 12)
     x_scale, u_scale = scales.vector(_X_FIELDS), scales.vector(_U_FIELDS)
     y_x = x / ca.DM(x_scale)
     dynamics = ca.Function("cd_dynamics", [x, u, par], [cd_mpc_dynamics(x, u, par, mass, n_substeps, gravity)],
@@ -484,8 +486,8 @@ def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray
     contacts = [tuple(bool(c) for c in row) for row in contact]
     kinds = np.where(contact, "flat", "free") if kinds is None else np.asarray(kinds)
     soles = [DEFAULT_SOLE] * 2 if soles is None else soles
-    regions = [[cop_region(str(kinds[k, i]), np.array(rpy_matrix(foot_rpy[k, i])), soles[i]) for i in range(2)]
-               for k in range(n)]
+    regions = [[(*cop_region(str(kinds[k, i]), np.array(rpy_matrix(foot_rpy[k, i])), soles[i]), foot_rpy[k, i, 2])
+                for i in range(2)] for k in range(n)]
     params = [stage_parameters(contact[k], inertias[k], local_momenta[k], np.array(regions[k]), rolling[k])
               for k in range(n)]
     params.append(np.zeros(0))

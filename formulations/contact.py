@@ -7,7 +7,10 @@ world offset d = a − o from the sole frame's origin o (`contact_parameters`):
 
 - flat: the sole rectangle about the sole centre (d = 0);
 - toe / heel: the line across the sole at its front / back edge, d = R_foot (x_max, 0, 0) / R_foot (x_min, 0, 0),
-  x_lo = x_hi = 0 (the reference controller's 0.15 m / −0.10 m are humanoid32's x_max / x_min);
+  as a strip x_lo = −w, x_hi = w of half-width w = `LINE_HALF_WIDTH` (the reference controller's 0.15 m /
+  −0.10 m are humanoid32's x_max / x_min). Why a strip, not x_lo = x_hi = 0: at one line the two CoP-x rows
+  are exact opposites, both active at every solution, which no constraint qualification allows (the augmented
+  Lagrangian's Gauss-Newton steps cycle between them, Ipopt's multipliers are not unique);
 - free: no wrench at all.
 
 For the wrench (f, η) on the foot, both in world axes and η about o, the moment about a is η_a = η − d × f; in C,
@@ -37,6 +40,7 @@ KINDS = ("free", "flat", "toe", "heel")
 FRICTION = 2.0  # μ of the reference controller, every kind
 MIN_FORCE_FRACTION = 0.01  # of the weight: the least normal force of a foot in contact
 MOMENT_LENGTH = 0.1  # m, the length that normalizes moment rows (the order of a sole's half length)
+LINE_HALF_WIDTH = 0.005  # m, of the strip a toe or heel line contact is (the module docstring)
 
 # Parameters of one foot's contact, in this order (n_par = 18).
 PARAM = layout_slices([Field(n, k, "") for n, k in (
@@ -106,7 +110,7 @@ def contact_parameters(kind, normal: np.ndarray, foot_rotation: np.ndarray,
     edge = np.where(kind == "toe", x_max, np.where(kind == "heel", x_min, 0.0))
     offset = rot[..., :, 0] * edge[..., None]
     line = np.isin(kind, ("toe", "heel"))[..., None]
-    cop = np.where(line, [0.0, 0.0, y_min, y_max], [x_min, x_max, y_min, y_max])
+    cop = np.where(line, [-LINE_HALF_WIDTH, LINE_HALF_WIDTH, y_min, y_max], [x_min, x_max, y_min, y_max])
     cop = np.where((kind == "free")[..., None], 0.0, cop)
     frame = contact_frame(normal, rot)
     lead = kind.shape
@@ -127,7 +131,8 @@ def cop_region(kind: str, foot_rotation: np.ndarray, sole: tuple[float, float, f
     c, s = np.cos(heading), np.sin(heading)
     to_heading = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
     x_min, x_max, y_min, y_max = (float(v) for v in sole)
-    xs = {"toe": (x_max, x_max), "heel": (x_min, x_min)}.get(kind, (x_min, x_max))
+    w = LINE_HALF_WIDTH
+    xs = {"toe": (x_max - w, x_max + w), "heel": (x_min - w, x_min + w)}.get(kind, (x_min, x_max))
     corners = np.array([to_heading @ rot @ np.array([x, y, 0.0]) for x in xs for y in (y_min, y_max)])
     return np.array([corners[:, 0].min(), corners[:, 0].max(), corners[:, 1].min(), corners[:, 1].max()])
 

@@ -406,7 +406,7 @@ MODES = [(True, True), (True, False), (False, True), (False, False)]
 def test_model_sizes(models):
     for mode in MODES:
         s = models.stage(mode)
-        assert (s.nx, s.nu, s.npar, s.ny) == (25, 25, 2 + 12 * N_SUB + 10, 50)
+        assert (s.nx, s.nu, s.npar, s.ny) == (25, 25, 2 + 12 * N_SUB + 12, 50)
         assert s.weights.shape == (50,) and s.u_bounds[0].shape == (25,)
     assert (models.terminal.nx, models.terminal.npar, models.terminal.ny) == (25, 0, 25)
     w = models.stage(MODES[0]).weights
@@ -492,7 +492,7 @@ def test_static_stiffness():
 def test_reference_of_standing_is_an_equilibrium(models):
     ref = cd.cd_mpc_reference(models, *standing_schedule())
     ocp = cd.cd_mpc_ocp(models, ref)
-    assert ocp.N == 4 and len(ref.params[0]) == 2 + 12 * N_SUB + 10 and ref.refs[0].shape == (50,)
+    assert ocp.N == 4 and len(ref.params[0]) == 2 + 12 * N_SUB + 12 and ref.refs[0].shape == (50,)
     assert np.abs(ocp.defects(ref.x_ref, ref.u_ref)).max() < 1e-12
     assert ocp.cost(ref.x_ref, ref.u_ref) < 1e-20
     assert ref.u_ref[0, cd.U["left_lambda"]][0] == pytest.approx(math.sqrt(9.80665 / (2 * 0.9)))

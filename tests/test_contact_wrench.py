@@ -88,8 +88,8 @@ def test_flat_contact_rows_catch_each_violation():
 
 @pytest.mark.parametrize("kind,edge", [("toe", SOLE[1]), ("heel", SOLE[0])])
 def test_line_contact_holds_forces_on_its_line_only(kind, edge):
-    """A foot pitched onto its toe (heel) edge on the floor: forces on the edge line pass with the CoP-x rows at 0;
-    a force a centimetre off the line violates one of them."""
+    """A foot pitched onto its toe (heel) edge on the floor: forces on the edge line pass, the CoP in the middle of
+    the line's strip; a force a centimetre off the line (beyond the strip's half-width) violates a row."""
     pitch = 0.3 if kind == "toe" else -0.3
     rot = _rotation(0.0, pitch, 0.7)
     line = rot @ np.array([edge, 0.0, 0.0])
@@ -104,7 +104,8 @@ def test_line_contact_holds_forces_on_its_line_only(kind, edge):
     f, eta = _wrench(points, forces, origin)
     h = _rows(kind, normal, rot, f, eta)
     assert np.all(h[: wc.N_CONTACT_ROWS] > -1e-12)
-    np.testing.assert_allclose(h[5:7], 0.0, atol=1e-12)
+    strip = wc.LINE_HALF_WIDTH * (f @ normal) / (WEIGHT * wc.MOMENT_LENGTH)  # the CoP in the strip's middle
+    np.testing.assert_allclose(h[5:7], strip, rtol=1e-10)
     off = points[:1] + 0.01 * frame[:, 0]
     f, eta = _wrench(off, forces[:1], origin)
     assert min(_rows(kind, normal, rot, f, eta)[5:7]) < -1e-4
@@ -135,7 +136,8 @@ def test_cop_region_in_the_heading_frame():
     flat = wc.cop_region("flat", _rotation(0.0, 0.0, yaw), SOLE)
     np.testing.assert_allclose(flat, SOLE, atol=1e-12)
     toe = wc.cop_region("toe", _rotation(0.0, 0.4, yaw), SOLE)
-    np.testing.assert_allclose(toe, [SOLE[1] * np.cos(0.4)] * 2 + list(SOLE[2:]), atol=1e-12)
+    w = wc.LINE_HALF_WIDTH
+    np.testing.assert_allclose(toe, [(SOLE[1] - w) * np.cos(0.4), (SOLE[1] + w) * np.cos(0.4), *SOLE[2:]], atol=1e-12)
     np.testing.assert_allclose(wc.cop_region("free", np.eye(3), SOLE), 0.0)
     with pytest.raises(ValueError, match="unknown contact kind"):
         wc.cop_region("tiptoe", np.eye(3), SOLE)
@@ -148,7 +150,8 @@ def test_cd_mpc_cmp_rows_bound_the_offset_in_the_heading_frame():
     x, u = np.zeros(cd.NX), np.zeros(cd.NU)
     yaw = 0.8
     x[cd.X["left_rpy"]] = [0.0, 0.0, yaw]
-    region = np.array([wc.cop_region("flat", _rotation(0, 0, yaw), SOLE), wc.cop_region("toe", np.eye(3), SOLE)])
+    region = np.array([(*wc.cop_region("flat", _rotation(0, 0, yaw), SOLE), yaw),
+                       (*wc.cop_region("toe", np.eye(3), SOLE), 0.0)])
     p = cd.stage_parameters([True, True], np.tile(np.eye(3), (2, 1, 1)), np.zeros((2, 3)), region)
     inside = np.array([np.cos(yaw), np.sin(yaw)]) * 0.14  # 0.14 m ahead along the left foot's heading
     u[cd.U["left_r"]] = inside
@@ -156,7 +159,7 @@ def test_cd_mpc_cmp_rows_bound_the_offset_in_the_heading_frame():
     h = np.array(models.cmp_constraint(x, u, p)).ravel()
     np.testing.assert_allclose(h[:4], np.array([0.14 - SOLE[0], SOLE[1] - 0.14, 0.05, 0.05]) / wc.MOMENT_LENGTH,
                                atol=1e-12)
-    np.testing.assert_allclose(h[4:6], 0.0, atol=1e-12)
+    np.testing.assert_allclose(h[4:6], wc.LINE_HALF_WIDTH / wc.MOMENT_LENGTH, atol=1e-12)  # the strip's middle
     u[cd.U["left_r"]] = inside * 0.16 / 0.14  # past the toe edge
     assert np.array(models.cmp_constraint(x, u, p)).ravel()[1] < 0
     p_swing = cd.stage_parameters([False, True], np.tile(np.eye(3), (2, 1, 1)), np.zeros((2, 3)), region)

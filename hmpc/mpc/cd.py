@@ -47,9 +47,10 @@ class CDMPCOptions:
     weights: Mapping[str, float] = field(default_factory=lambda: default_weights("cd"))
     # Each stance foot's CMP offset inside the CoP region of its contact kind (formulations.contact.cop_region);
     # the DDPs by an augmented Lagrangian of at most `outer_iterations` multiplier updates a solve (of `iterations`
-    # each), warm-started from the previous plan's multipliers.
+    # each), warm-started from the previous plan's multipliers (1: one update a key frame, as the WB-MPC's).
     cmp_constraints: bool = True
-    outer_iterations: int = 3
+    outer_iterations: int = 1
+    penalty: float = 1e4  # the augmented Lagrangian's first ρ (DDPOptions.rho0)
 
 
 @dataclass
@@ -226,7 +227,8 @@ class CentroidalMPC:
         their bounds, which every back-end reads as data (the DDPs ignore them): a dance builds one solver."""
         if self._solver is None:
             opt = self.options
-            options = DDPOptions(max_outer=opt.outer_iterations) if opt.solver in ("ddp", "cddp") else None
+            options = (DDPOptions(max_outer=opt.outer_iterations, rho0=opt.penalty)
+                       if opt.solver in ("ddp", "cddp") else None)
             self._solver = make_solver(ocp, opt.solver, options)
         else:
             self._solver.set_problem(ocp)
