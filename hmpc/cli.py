@@ -34,6 +34,9 @@ EXAMPLES = {
              "  hmpc dance --mode realtime --speed 0.2 --duration 6 --out runs/realtime",
     "reproduce": "hmpc reproduce\n  hmpc reproduce --seconds 2 --instances 1 --out runs/quick_study",
     "plot": "hmpc plot runs/dance\n  hmpc plot runs/dance --video",
+    "study": "hmpc study examples/study_pushes.yaml --out runs/pushes --json\n"
+             "  hmpc study examples/study_pushes.yaml --address ray-head:6379",
+    "tune": "hmpc tune examples/tune_weights.yaml --trials 20 --out runs/tune --json",
     "choreo info": "hmpc choreo info --json\n  hmpc choreo info ../shared/reference/choreonoid/motion/boxstep.pseq",
     "choreo check": "hmpc choreo check my_dance.yaml",
     "choreo import": "hmpc choreo import boxstep.pseq -o boxstep.yaml\n  hmpc choreo info boxstep.yaml",
@@ -349,6 +352,51 @@ def _reproduce(args: argparse.Namespace) -> tuple[dict, str]:
     return study, "\n".join(lines)
 
 
+def _study(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc.study.study import load_study, run_study
+
+    study = load_study(args.file)
+    _check_cpus(args)
+    out = output_folder(args.out or study.out or Path("runs") / Path(args.file).stem)
+    r = run_study(study, out, address=args.address, num_cpus=args.num_cpus, progress=not args.quiet,
+                  retry_failed=args.retry_failed)
+    status = "interrupted" if r["interrupted"] else "done"
+    lines = [f"study {args.file}: {status}, {r['finished']} of {r['runs']} runs finished ({r['resumed']} from an "
+             f"earlier run, {r['launched']} launched), {r['failed']} failed, {r['wall_s'] / 60:.1f} min",
+             f"  table {r['table']}"] + [f"  figure {f}" for f in r["figures"]]
+    return r, "\n".join(lines)
+
+
+def _tune(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc.study.tune import load_tune, tune, tune_text
+
+    spec = load_tune(args.file)
+    _check_cpus(args)
+    if args.trials is not None and args.trials < 1:
+        raise InputError(None, "--trials must be at least 1")
+    out = output_folder(args.out or spec.out or Path("runs") / Path(args.file).stem)
+    r = tune(spec, out, trials=args.trials, address=args.address, num_cpus=args.num_cpus, progress=not args.quiet)
+    return r, tune_text(r)
+
+
+def _check_cpus(args: argparse.Namespace) -> None:
+    if args.num_cpus is not None and args.num_cpus < 1:
+        raise InputError(None, "--num-cpus must be at least 1")
+
+
+def _add_ray_args(p: argparse.ArgumentParser) -> None:
+    """The options of the commands that run on Ray (`study`, `tune`)."""
+    p.add_argument("file", metavar="FILE.yaml", help="study file (docs/studies.md)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder (default: the file's `out`, else runs/<file name>); a rerun into the same "
+                        "folder resumes")
+    p.add_argument("--address", default=None, metavar="A",
+                   help="join the Ray cluster at A (host:port, or auto); default: a local Ray, one worker a core")
+    p.add_argument("--num-cpus", type=int, default=None, metavar="N",
+                   help="local Ray: N workers (default: the number of cores)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
 def _codegen(args: argparse.Namespace) -> tuple[dict, str]:
     from hmpc.deploy.tree import write_tree
     from hmpc.robot.model import Robot
@@ -547,6 +595,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-strip", action="store_true", help="no strip of stills (no offscreen rendering)")
     p.add_argument("--video", action="store_true", help="also an MP4 of each part")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    p = command(sub, "study", "study", _study,
+                "Run a study (docs/studies.md): every run of the study file's choreographies x robots x scenarios x "
+                "weights x seeds a Ray task dancing in simulation mode; writes DIR/table.csv (one row a run, kept "
+                "as runs finish, resumed on a rerun) and the figures its inputs allow.")
+    _add_ray_args(p)
+    p.add_argument("--retry-failed", action="store_true", help="rerun the failed rows of an earlier run too")
+    p = command(sub, "tune", "tune", _tune,
+                "Tune MPC weights with Optuna (TPE, seeded) on the file's training runs through the study engine, "
+                "then judge the best and the default weights on its validation runs; writes DIR/best_weights.yaml "
+                "(for hmpc dance --weights), DIR/trials.csv, DIR/optuna.db (a rerun resumes).")
+    _add_ray_args(p)
+    p.add_argument("--trials", type=int, default=None, metavar="N", help="trials in all (default: the file's, else 20)")
 
     p = command(sub, "codegen", "codegen", _codegen,
                 "Write a self-contained C tree of the robot's CD-MPC and WB-MPC model functions and the DDP solver "
