@@ -21,7 +21,6 @@ Ray is imported only here, when a study runs: `import hmpc` does not pay for it.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import hashlib
 import json
@@ -33,7 +32,7 @@ import socket
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, is_dataclass, replace
 from itertools import product
 from pathlib import Path
@@ -514,10 +513,14 @@ def _cell(value: Any) -> str:
     return str(value)
 
 
+TEXT_COLUMNS = ("run_id", "choreography", "robot", "weights", "scenario", "status", "error", "node")
+
+
 def read_table(path: str | Path) -> list[dict[str, Any]]:
-    """The rows of a study table with typed cells: numbers, True/False, None for empty cells, text otherwise."""
+    """The rows of a study table with typed cells: numbers, True/False, None for empty cells, text otherwise (and
+    always in `TEXT_COLUMNS`: a run id may be all digits)."""
     with Path(path).open(newline="") as f:
-        return [{k: _typed(v) for k, v in row.items()} for row in csv.DictReader(f)]
+        return [{k: v if k in TEXT_COLUMNS else _typed(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
 def _typed(text: str) -> Any:
@@ -538,37 +541,57 @@ def _typed(text: str) -> Any:
 # ---- Ray ---------------------------------------------------------------------------------------------------
 
 
-@contextlib.contextmanager
-def ray_session(address: str | None = None, num_cpus: int | None = None) -> Iterator[Any]:
-    """Ray, started for the block and shut down after it: a local Ray with `num_cpus` workers (default one a core),
-    or the cluster at `address`; quiet, without the dashboard. An already initialized Ray is used as it is (and
-    left running). Ray's driver installs its own SIGTERM handler: the one before it comes back at once."""
-    import ray
+class RaySession:
+    """Ray, started on first use (`get`) and shut down by `close` (or the end of a `with` block): a local Ray with
+    `num_cpus` workers (default one a core) or the cluster at `address`; quiet, without the dashboard. An already
+    initialized Ray is used as it is and left running. Ray's driver installs its own SIGTERM handler: the one before
+    it comes back at once (so `hmpc.stop` keeps the signal)."""
 
-    if ray.is_initialized():
-        yield ray
-        return
-    main = threading.current_thread() is threading.main_thread()
-    term = signal.getsignal(signal.SIGTERM) if main else None
-    kw = {"include_dashboard": False, "logging_level": logging.ERROR, "log_to_driver": False}
-    try:
-        if address:
-            ray.init(address=address, **kw)
-        else:
-            ray.init(num_cpus=num_cpus or os.cpu_count(), **kw)
-    except (ConnectionError, ValueError, RuntimeError) as exc:
-        raise InputError(None, f"--address {address}: cannot join the Ray cluster: {_one_line(exc, 200)}") \
-            if address else exc from None
-    finally:
-        if main and term is not None:
-            signal.signal(signal.SIGTERM, term)
-    try:
-        yield ray
-    finally:
-        ray.shutdown()
+    def __init__(self, address: str | None = None, num_cpus: int | None = None):
+        self.address, self.num_cpus = address, num_cpus
+        self.ray: Any = None
+        self.owned = False
+
+    def get(self):
+        """The ray module, initialized."""
+        if self.ray is not None:
+            return self.ray
+        import ray
+
+        if not ray.is_initialized():
+            main = threading.current_thread() is threading.main_thread()
+            term = signal.getsignal(signal.SIGTERM) if main else None
+            kw = {"include_dashboard": False, "logging_level": logging.ERROR, "log_to_driver": False}
+            try:
+                if self.address:
+                    ray.init(address=self.address, **kw)
+                else:
+                    ray.init(num_cpus=self.num_cpus or os.cpu_count(), **kw)
+            except (ConnectionError, ValueError, RuntimeError) as exc:
+                if not self.address:
+                    raise
+                raise InputError(None, f"--address {self.address}: cannot join the Ray cluster: "
+                                       f"{_one_line(exc, 200)}") from None
+            finally:
+                if main and term is not None:
+                    signal.signal(signal.SIGTERM, term)
+            self.owned = True
+        self.ray = ray
+        return ray
+
+    def close(self) -> None:
+        if self.owned:
+            self.ray.shutdown()
+        self.ray, self.owned = None, False
+
+    def __enter__(self) -> RaySession:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
-def _fetch(ray, ref, run: Run) -> dict[str, Any]:
+def _fetch(ray, ref) -> dict[str, Any]:
     """The row of a finished task: its columns, or a failed row for a dead worker or a task that raised."""
     from ray import exceptions as rex
 
@@ -617,10 +640,11 @@ def _duration(s: float) -> str:
 
 def run_study(study: Study, out: Path, address: str | None = None, num_cpus: int | None = None,
               progress: bool = True, runner: Runner = run_dance, retry_failed: bool = False,
-              draw: bool = True) -> dict[str, Any]:
-    """Run the study's runs not yet in OUT/table.csv (failed ones too with `retry_failed`) as Ray tasks (a local Ray
-    with `num_cpus` workers, or the cluster at `address`), `runner` dancing each (a test hook; it must be
-    importable or pickled by value in the workers), then draw the figures (`hmpc.study.study_figures`).
+              draw: bool = True, session: RaySession | None = None) -> dict[str, Any]:
+    """Run the study's runs not yet in OUT/table.csv (failed ones too with `retry_failed`) as Ray tasks (on
+    `session`, else a local Ray with `num_cpus` workers or the cluster at `address`, started only if a run is to be
+    done), `runner` dancing each (a test hook; it must be importable or pickled by value in the workers), then draw
+    the figures (`hmpc.study.study_figures`).
     Returns the figures of DESIGN §11 (`runs`, `finished`, `failed`, `table`, `figures`) and `launched`,
     `resumed`, `interrupted`, `wall_s`."""
     out = Path(out)
@@ -636,10 +660,14 @@ def run_study(study: Study, out: Path, address: str | None = None, num_cpus: int
         check_runs(todo, study.path)
         kept = [i for i in ids if i in done and i not in {r.id for r in todo}]
         bar = _Progress(len(ids), len(kept), sum(done[i]["status"] in FAILED for i in kept), progress)
+        own = session is None
+        session = session or RaySession(address, num_cpus)
         try:
-            interrupted = _launch(todo, table, out if study.logs else None, address, num_cpus, runner, bar)
+            interrupted = _launch(todo, table, out if study.logs else None, session.get(), runner, bar)
         finally:
             table.rewrite(ids)
+            if own:
+                session.close()
     elif done and list(done) != [i for i in ids if i in done]:
         table.rewrite(ids)
     rows = [table.rows[i] for i in ids if i in table.rows]
@@ -656,34 +684,31 @@ def run_study(study: Study, out: Path, address: str | None = None, num_cpus: int
     return result
 
 
-def _launch(todo: Sequence[Run], table: RunTable, logs: Path | None, address: str | None, num_cpus: int | None,
-            runner: Runner, bar: _Progress) -> bool:
+def _launch(todo: Sequence[Run], table: RunTable, logs: Path | None, ray, runner: Runner, bar: _Progress) -> bool:
     """Run `todo` on Ray, appending each row as it finishes; True if a stop (Ctrl-C, SIGTERM) ended it early, the
     runs not finished cancelled. A run that comes back interrupted (its worker got the Ctrl-C too) is no row: it is
     not finished."""
-    with ray_session(address, num_cpus) as ray:
-        task = ray.remote(num_cpus=1, max_calls=1, max_retries=1, retry_exceptions=False)(_task)
-        pending = {task.remote(runner, run, None if logs is None else str(logs / "runs" / run.id)): run
-                   for run in todo}
-        try:
-            with stop.polling():  # a signal only requests the stop; taken between two waits
-                while pending:
-                    stop.raise_if_requested()
-                    ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
-                    for ref in ready:
-                        run = pending.pop(ref)
-                        row = _fetch(ray, ref, run)
-                        if row.pop("interrupted", False):
-                            continue
-                        row = run.inputs() | row
-                        table.append(row)
-                        bar.update(row, len(pending))
-                    if not ready:
-                        bar.update(None, len(pending))
-        except KeyboardInterrupt:
-            for ref in pending:
-                ray.cancel(ref, force=True)
-            return True
-        finally:
-            bar.close()
+    task = ray.remote(num_cpus=1, max_calls=1, max_retries=1, retry_exceptions=False)(_task)
+    pending = {task.remote(runner, run, None if logs is None else str(logs / "runs" / run.id)): run for run in todo}
+    try:
+        with stop.polling():  # a signal only requests the stop; taken between two waits
+            while pending:
+                stop.raise_if_requested()
+                ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
+                for ref in ready:
+                    run = pending.pop(ref)
+                    row = _fetch(ray, ref)
+                    if row.pop("interrupted", False):
+                        continue
+                    row = run.inputs() | row
+                    table.append(row)
+                    bar.update(row, len(pending))
+                if not ready:
+                    bar.update(None, len(pending))
+    except KeyboardInterrupt:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        return True
+    finally:
+        bar.close()
     return False
