@@ -556,9 +556,10 @@ class RaySession:
         """The ray module, initialized."""
         if self.ray is not None:
             return self.ray
-        import ray
+        ray = require("ray")
 
         if not ray.is_initialized():
+            _check_reachable(self.address)
             main = threading.current_thread() is threading.main_thread()
             term = signal.getsignal(signal.SIGTERM) if main else None
             kw = {"include_dashboard": False, "logging_level": logging.ERROR, "log_to_driver": False}
@@ -633,6 +634,31 @@ class _Progress:
 
 def _duration(s: float) -> str:
     return f"{s / 3600:.1f} h" if s >= 3600 else f"{int(s // 60)} min {int(s % 60):02d} s" if s >= 60 else f"{s:.0f} s"
+
+
+def _check_reachable(address: str | None, timeout: float = 3.0) -> None:
+    """An InputError at once if `address` (HOST:PORT) does not accept a connection (Ray itself would wait minutes);
+    None, `auto` and other schemes are left to Ray."""
+    if not address or address == "auto" or "://" in address:
+        return
+    host, _, port = address.rpartition(":")
+    if not host or not port.isdigit():
+        raise InputError(None, f"--address {address}: expected HOST:PORT or auto")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise InputError(None, f"--address {address}: no Ray cluster answers there ({exc.strerror or exc})") from None
+
+
+def require(module: str):
+    """Import `module` of the `study` extra (ray, optuna); InputError saying how to install it where it is missing."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise InputError(None, f"studies need {module}, which is not installed: pip install 'hmpc[study]' (in the "
+                               "repository: pip install -e '.[study]')") from None
 
 
 # ---- the engine --------------------------------------------------------------------------------------------

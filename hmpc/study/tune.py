@@ -30,7 +30,18 @@ import yaml
 
 from hmpc.choreography.files import read_yaml
 from hmpc.errors import InputError
-from hmpc.study.study import FAILED, RaySession, Run, Study, StudyReader, read_table, run_dance, run_study, runs_of
+from hmpc.study.study import (
+    FAILED,
+    RaySession,
+    Run,
+    Study,
+    StudyReader,
+    read_table,
+    require,
+    run_dance,
+    run_study,
+    runs_of,
+)
 
 TOP_KEYS = ("train", "validation", "robots", "seeds", "duration", "weights", "ranges", "trials", "seed", "out")
 SET_KEYS = ("choreographies", "scenarios", "scenario_grid")
@@ -187,7 +198,7 @@ def tune(spec: TuneSpec, out: Path, trials: int | None = None, address: str | No
     """Run the search of `spec` to `trials` finished trials in all (default the file's), then the validation; see
     the module docstring. Returns `best` {`trial`, `weights`, `train`, `validation`}, `baseline` (the same for the
     starting weights), `trials` (finished), `beats_baseline` (on validation), the paths written, `interrupted`."""
-    import optuna
+    optuna = require("optuna")
     from optuna.distributions import FloatDistribution
     from optuna.trial import TrialState
 
