@@ -86,6 +86,23 @@ def test_runs_are_the_product_with_stable_ids_and_a_seeded_sample(tmp_path):
         (5, 0, 3.0), (5, 90, 3.0), (10, 0, 3.0), (10, 90, 3.0)]
 
 
+def test_table_cells_round_trip(tmp_path):
+    import numpy as np
+
+    from hmpc.study.study import RunTable
+
+    table = RunTable(tmp_path / "t.csv", ["run_id", "a", "b", "c", "d"])
+    table.append({"run_id": "0123", "a": np.float64(0.1) + 0.2, "b": np.bool_(True), "c": None, "d": [1.5, None]})
+    (row,) = read_table(tmp_path / "t.csv")
+    assert row == {"run_id": "0123", "a": 0.1 + 0.2, "b": True, "c": None, "d": "[1.5, null]"}
+
+
+@pytest.mark.parametrize("name, runs", [("examples/study_pushes.yaml", 16), ("results/robustness/study.yaml", 42)])
+def test_committed_study_files_are_valid(name, runs):
+    study = load_study(Path(__file__).resolve().parents[1] / name)
+    assert len(study.runs) == runs and len({r.id for r in study.runs}) == runs
+
+
 def _descendants(pid: int) -> set[int]:
     """The processes below `pid` (from /proc)."""
     parents = {}

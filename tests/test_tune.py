@@ -48,6 +48,15 @@ def test_bad_tune_file_is_exit_2_naming_file_and_key(tmp_path, capsys, text, key
     assert len(err.splitlines()) == 1 and str(path) in err and key in err, err
 
 
+def test_example_tune_file_is_valid():
+    from hmpc.study.tune import load_tune
+
+    spec = load_tune(Path(__file__).resolve().parents[1] / "examples" / "tune_weights.yaml")
+    assert (len(spec.train), len(spec.validation), spec.trials) == (2, 2, 20)
+    assert {r.key for r in spec.ranges} == {"wb.com_position", "wb.angular_momentum", "wb.base_rotation",
+                                            "cd.base_rotation"}
+
+
 def test_score_puts_falls_first():
     rows = [{"status": "ok", "fell": False, "com_rms_err": 0.002, "L_peak_measured": 5.0},
             {"status": "ok", "fell": True, "com_rms_err": 0.004, "L_peak_measured": 15.0},

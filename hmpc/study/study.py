@@ -506,6 +506,8 @@ class RunTable:
 def _cell(value: Any) -> str:
     if value is None:
         return ""
+    if isinstance(value, np.generic):  # numpy's scalars print as np.float64(...)
+        value = value.item()
     if isinstance(value, float):
         return repr(value)
     if isinstance(value, (list, tuple, dict)):

@@ -3,7 +3,8 @@
 * fall_rate.png: the share of runs that fell [%] against the push impulse [N s], a line per push direction
   (runs with no push at impulse 0 in every line; needs two impulses or more);
 * com_err_vs_model_error.png: the CoM RMS error [m] (against the choreography's CoM) against the simulated
-  robot's mass over the model's (`model_error.mass_scale`), runs without a push (needs two mass scales);
+  robot's mass over the model's (`model_error.mass_scale`), runs without a push, marked by what else perturbs them
+  (a CoM offset, other perturbations), a line through the runs of a mass scale alone (needs two mass scales);
 * largest_impulse_survived.png: the largest push impulse [N s] survived against the time of the push [s, on the
   choreography's clock], a line per direction (needs two push times).
 
@@ -12,6 +13,7 @@ Failed runs (an error, a dead worker) are left out of every figure.
 
 from __future__ import annotations
 
+import json
 from collections import defaultdict
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -33,16 +35,16 @@ def draw_study(rows: Sequence[Mapping[str, Any]], out: Path) -> list[Path]:
     return paths
 
 
-def _direction(row: Mapping[str, Any]) -> str:
-    d = row.get("push_direction")
-    return "no push" if d is None else f"{d:g} deg"
+def _direction(row: Mapping[str, Any]) -> float:
+    """The push direction [deg] of a pushed row, the key of its line."""
+    return float(row["push_direction"])
 
 
 def _fall_rate(rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
     impulses = {r["push_impulse"] for r in rows}
     if len(impulses) < 2:
         return False
-    by_dir: dict[str, dict[float, list[bool]]] = defaultdict(lambda: defaultdict(list))
+    by_dir: dict[float, dict[float, list[bool]]] = defaultdict(lambda: defaultdict(list))
     unpushed = [r for r in rows if not r["push_impulse"]]
     for r in rows:
         if r["push_impulse"]:
@@ -50,16 +52,30 @@ def _fall_rate(rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
     if not by_dir:
         return False
     fig, ax = _axes()
-    for label, cells in sorted(by_dir.items()):
+    for k, (d, cells) in enumerate(sorted(by_dir.items())):
         cells = dict(cells)
         if unpushed:
             cells[0.0] = [bool(r["fell"]) for r in unpushed]
         xs = sorted(cells)
-        ax.plot(xs, [100.0 * sum(cells[x]) / len(cells[x]) for x in xs], "o-", label=f"direction {label}")
+        n = sum(len(cells[x]) for x in xs if x)
+        ax.plot(xs, [100.0 * sum(cells[x]) / len(cells[x]) for x in xs], "o-", ms=7 - 1.2 * k, alpha=0.85,
+                label=f"direction {d:g} deg ({n} pushed runs)")
     ax.set(xlabel="push impulse [N s]", ylabel="runs that fell [%]", ylim=(-5, 105),
-           title=f"Fall rate against push impulse ({len(rows)} runs)")
+           title="Fall rate against push impulse" + (f" (0 N s: {len(unpushed)} runs without a push)" if unpushed
+                                                     else ""))
     ax.legend()
     return _save(fig, path)
+
+
+OTHER_PERTURBATIONS = ("noise.", "latency.", "faults.", "friction", "torque_scale", "model_error.links.")
+
+
+def _model_group(row: Mapping[str, Any]) -> str:
+    """How an unpushed row is perturbed besides its mass scale: "mass", "CoM offset" or "other"."""
+    if any(v is not None for k, v in row.items() if k.startswith(OTHER_PERTURBATIONS)):
+        return "other"
+    offset = row.get("model_error.com_offset")
+    return "CoM offset" if offset is not None and any(json.loads(offset)) else "mass"
 
 
 def _com_vs_mass(rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
@@ -68,14 +84,22 @@ def _com_vs_mass(rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
     if len(scales) < 2:
         return False
     fig, ax = _axes()
+    styles = {"mass": ("o", "mass scaled only"), "CoM offset": ("s", "mass scaled, CoM moved"),
+              "other": ("^", "with noise, latency, faults, ...")}
+    for group, (marker, label) in styles.items():
+        these = [r for r in calm if _model_group(r) == group]
+        if these:
+            ax.plot([r["mass_scale"] for r in these], [r["com_rms_err"] for r in these], marker, ls="none",
+                    label=label, alpha=0.85)
     fell = [r for r in calm if r["fell"]]
-    stood = [r for r in calm if not r["fell"]]
-    ax.plot([r["mass_scale"] for r in stood], [r["com_rms_err"] for r in stood], "o", label="danced on")
     if fell:
-        ax.plot([r["mass_scale"] for r in fell], [r["com_rms_err"] for r in fell], "rx", label="fell (to the fall)")
-    means = [sum(r["com_rms_err"] for r in calm if r["mass_scale"] == s) / sum(r["mass_scale"] == s for r in calm)
-             for s in scales]
-    ax.plot(scales, means, "k-", lw=1, label="mean")
+        ax.plot([r["mass_scale"] for r in fell], [r["com_rms_err"] for r in fell], "rx", ms=10, label="fell")
+    pure = [r for r in calm if _model_group(r) == "mass"]
+    xs = sorted({r["mass_scale"] for r in pure})
+    if len(xs) > 1:
+        means = [sum(r["com_rms_err"] for r in pure if r["mass_scale"] == x) / sum(r["mass_scale"] == x for r in pure)
+                 for x in xs]
+        ax.plot(xs, means, "k-", lw=1)
     ax.set(xlabel="simulated mass / model mass", ylabel="CoM RMS error [m]",
            title=f"CoM tracking against model error ({len(calm)} runs without a push)")
     ax.legend()
@@ -86,16 +110,16 @@ def _largest_survived(rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
     pushed = [r for r in rows if r["push_impulse"] and r.get("push_time") is not None]
     if len({r["push_time"] for r in pushed}) < 2:
         return False
-    by_dir: dict[str, dict[float, float]] = defaultdict(dict)
+    by_dir: dict[float, dict[float, float]] = defaultdict(dict)
     for r in pushed:
         cell = by_dir[_direction(r)]
         best = cell.get(r["push_time"], 0.0)
         cell[r["push_time"]] = max(best, 0.0 if r["fell"] else float(r["push_impulse"]))
     tested = max(r["push_impulse"] for r in pushed)
     fig, ax = _axes()
-    for label, cell in sorted(by_dir.items()):
+    for k, (d, cell) in enumerate(sorted(by_dir.items())):
         xs = sorted(cell)
-        ax.plot(xs, [cell[x] for x in xs], "o-", label=f"direction {label}")
+        ax.plot(xs, [cell[x] for x in xs], "o-", ms=7 - 1.2 * k, alpha=0.85, label=f"direction {d:g} deg")
     ax.axhline(tested, color="0.6", ls="--", lw=1, label=f"largest tested ({tested:g} N s)")
     ax.set(xlabel="push time [s]", ylabel="largest impulse survived [N s]", ylim=(0, 1.1 * tested),
            title="The largest push survived over the dance (0: none survived)")
