@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from hmpc.cli import main
+from hmpc.errors import InputError
 from hmpc.study.study import INPUT_COLUMNS, WALL_COLUMNS, RaySession, load_study, parse_study, read_table, run_study
 
 ray = pytest.importorskip("ray")
@@ -95,6 +96,12 @@ def test_table_cells_round_trip(tmp_path):
     table.append({"run_id": "0123", "a": np.float64(0.1) + 0.2, "b": np.bool_(True), "c": None, "d": [1.5, None]})
     (row,) = read_table(tmp_path / "t.csv")
     assert row == {"run_id": "0123", "a": 0.1 + 0.2, "b": True, "c": None, "d": "[1.5, null]"}
+    grown = RunTable(tmp_path / "t.csv", ["run_id", "e", "a"])  # a study with a new column resumes its table
+    assert list(grown.load()) == ["0123"] and grown.columns == ["run_id", "e", "a", "b", "c", "d"]
+    assert read_table(tmp_path / "t.csv") == [{**row, "e": None}]
+    (tmp_path / "x.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(InputError, match="not a study table"):
+        RunTable(tmp_path / "x.csv", ["run_id"]).load()
 
 
 @pytest.mark.parametrize("name, runs", [("examples/study_pushes.yaml", 16), ("results/robustness/study.yaml", 42)])

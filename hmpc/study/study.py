@@ -461,8 +461,9 @@ class RunTable:
         self.rows: dict[str, dict[str, str]] = {}  # by run id, as the cells are written
 
     def load(self) -> dict[str, dict[str, str]]:
-        """The rows already in the file (a torn last line of a killed study skipped); InputError if its columns are
-        not this study's."""
+        """The rows already in the file (a torn last line of a killed study skipped). A table of other columns (the
+        study has grown new scenario fields since) takes this study's columns, then its own others, and is
+        rewritten so at once; InputError if it is no study table."""
         if not self.path.is_file():
             return {}
         with self.path.open(newline="") as f:
@@ -470,12 +471,15 @@ class RunTable:
             header = next(reader, None)
             if header is None:
                 return {}
-            if header != self.columns:
-                raise InputError(self.path, "its columns are not this study's (a table of another study?): "
-                                            "give another --out or remove it")
+            if header[:1] != ["run_id"]:
+                raise InputError(self.path, "not a study table (no run_id column first): give another --out")
             for cells in reader:
                 if len(cells) == len(header) and cells[0]:
                     self.rows[cells[0]] = dict(zip(header, cells))
+        if header != self.columns:
+            self.columns += [c for c in header if c not in self.columns]
+            self.rows = {rid: {c: row.get(c, "") for c in self.columns} for rid, row in self.rows.items()}
+            self.rewrite(list(self.rows))
         return self.rows
 
     def append(self, row: Mapping[str, Any]) -> None:
