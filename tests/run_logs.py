@@ -65,6 +65,7 @@ def synthetic_log(n: int = 400, cd_starts: tuple[float, ...] = (0.0, 0.2), fligh
         "solve_ms": np.linspace(5.0, 40.0, len(starts))[order],
         "solve_iterations": np.arange(1, len(starts) + 1, dtype=np.int64)[order],
         "solve_ok": np.ones(len(starts), dtype=bool), "solve_thread": (np.arange(len(starts)) % 5)[order],
+        "solve_violation": np.zeros(len(starts)),
     }
     run = {"robot": "humanoid32", "robot_meta": None, "choreography": "synthetic"}
     return log | log_schema.run_columns(np.array([0.0, 0.1, 0.25, 0.4, 1.0]), joint_names, HybridOptions(), run)

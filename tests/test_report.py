@@ -13,7 +13,7 @@ from run_logs import RIGHT_YAW, rot_z, synthetic_log, write_run
 from hmpc.errors import InputError
 from hmpc.study.report import DEADLINE_MS, _footprints, draw_run, timing_table
 
-FILES = {"footsteps.png", "com_zmp.png", "angular_momentum.png", "joint_tracking.png", "solve_times.png",
+FILES = {"footsteps.png", "com_zmp.png", "angular_momentum.png", "joint_tracking.png", "cop.png", "solve_times.png",
          "timing.md", "timing.csv"}
 SOLE = (-0.10, 0.15, -0.05, 0.05)  # humanoid32's sole rectangle [m], sole frame
 

@@ -180,8 +180,9 @@ def run_columns(key_times: np.ndarray, joint_names: Sequence[str], options: Any,
 
 def run_identity(robot, choreo, **extra) -> dict:
     """What identifies a run's robot (name, metadata and MJCF paths, joints) and choreography (name,
-    source, key frames, a SHA-256 of its key-frame arrays, and its contact surfaces: point [m], normal, friction,
-    world), with `extra` items (mode, ...)."""
+    source, key frames, a SHA-256 of its key-frame arrays, its contact surfaces: point [m], normal, friction,
+    world, and its contacts: per foot the runs of one contact kind, `Choreography.contact_intervals`, then the hold
+    after the last key frame in that key's kind, its end null), with `extra` items (mode, ...)."""
     digest = hashlib.sha256()
     for name in ("times", "transition", "base_pos", "base_quat", "joints", "foot_pos", "foot_quat", "contact"):
         digest.update(np.ascontiguousarray(getattr(choreo, name), dtype=float).tobytes())
@@ -196,7 +197,17 @@ def run_identity(robot, choreo, **extra) -> dict:
             "n_keyframes": choreo.n_keyframes, "choreography_sha256": digest.hexdigest(),
             "surfaces": [{"point": [float(v) for v in s.point], "normal": [float(v) for v in s.normal],
                           "friction": float(s.friction)} for s in choreo.surfaces()],
+            "contacts": _logged_contacts(choreo),
             "hmpc_version": version, **extra}
+
+
+def _logged_contacts(choreo) -> dict[str, list[dict]]:
+    """Per foot, the choreography's contact intervals {start, end [s], kind} and the hold after its last key frame
+    (that key's kind, end None)."""
+    runs = choreo.contact_intervals()
+    hold = float(choreo.times[-1])
+    return {side: runs[side] + [{"start": hold, "end": None, "kind": str(choreo.kind[-1, i])}]
+            for i, side in enumerate(SIDES)}
 
 
 def complete(log: Mapping[str, np.ndarray], dims: Mapping[str, int]) -> dict[str, np.ndarray]:
@@ -430,3 +441,109 @@ def surfaces(log: Mapping[str, np.ndarray]) -> list[LoggedSurface]:
     """The contact surfaces of a run (floor first; none in a log of a run before contact surfaces)."""
     return [LoggedSurface(tuple(s["point"]), tuple(s["normal"]), float(s["friction"]))
             for s in read_json(log, "run_info").get("surfaces", [])]
+
+
+# ---- contact kinds and the planned centre of pressure ------------------------------------------
+
+COP_WEIGHT_SHARE = 0.02  # a planned CoP where the normal force is below this share of the robot's weight is nan
+WRENCH_SIZE = 12  # the WB-MPC input's wrenches after its joint accelerations: f, eta of the left then the right sole
+LINE_EDGE = {"toe": 1, "heel": 0}  # the sole rectangle's edge (index of x_max, x_min) a line contact is on
+
+
+def contact_kinds(log: Mapping[str, np.ndarray]) -> np.ndarray:
+    """(n, 2) str: each foot's contact kind (free, flat, toe, heel) at each row, from the choreography's contacts
+    in `run_info` (`run_identity`: the run with start <= t < end, end None open); a log without them (a run before
+    contact kinds): flat where the reference sole is in stance (``ref_stance``), else free."""
+    t = np.asarray(log["t"], dtype=float)
+    runs = read_json(log, "run_info").get("contacts")
+    if not runs:
+        return np.where(np.asarray(log["ref_stance"], dtype=bool), "flat", "free").astype("<U4")
+    out = np.full((len(t), 2), "free", dtype="<U4")
+    for i, side in enumerate(SIDES):
+        for run in runs.get(side, []):
+            end = np.inf if run["end"] is None else float(run["end"])
+            out[(t >= float(run["start"])) & (t < end), i] = run["kind"]
+    return out
+
+
+def wb_wrenches(log: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The applied WB-MPC contact wrenches from ``wb_u`` (`formulations.whole_body.Layout` u: ddtheta (j), f_left,
+    eta_left, f_right, eta_right): forces (n, 2, 3) [N] and moments (n, 2, 3) [N m] about each sole frame's origin,
+    world axes; feet (left, right)."""
+    u = np.asarray(log["wb_u"], dtype=float)
+    j = len(log["joint_names"])
+    if u.shape[1] != j + WRENCH_SIZE:
+        raise ValueError(f"wb_u has {u.shape[1]} columns, not the {j} joint accelerations and {WRENCH_SIZE} wrenches")
+    wrench = u[:, j:].reshape(len(u), 2, 2, 3)
+    return wrench[:, :, 0], wrench[:, :, 1]
+
+
+def cop_on_plane(force: np.ndarray, moment: np.ndarray, origin: np.ndarray, point: np.ndarray, normal: np.ndarray,
+                 min_force: float) -> np.ndarray:
+    """Centre of pressure [m] of wrenches (force f [N], moment eta [N m] about `origin` o) on the plane through
+    `point` a with unit `normal` n: p = a + n x eta_a / (n . f), eta_a = eta - (a - o) x f, the point of the plane
+    about which the wrench has no moment along the plane; nan where n . f < `min_force` [N]. Arrays (..., 3),
+    broadcast; one frame (world)."""
+    force, point, normal = np.asarray(force, float), np.asarray(point, float), np.asarray(normal, float)
+    eta = np.asarray(moment, float) - np.cross(point - np.asarray(origin, float), force)
+    fn = np.sum(normal * force, axis=-1, keepdims=True)
+    loaded = fn >= min_force
+    return np.where(loaded, point + np.cross(normal, eta) / np.where(loaded, fn, 1.0), np.nan)
+
+
+def contact_planes(log: Mapping[str, np.ndarray], soles: Mapping[str, tuple],
+                   kinds: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Each foot's contact plane at each row: a point (n, 2, 3) [m] and unit normal (n, 2, 3), world. The normal
+    is the logged contact surface's (`surfaces`) nearest the contact (of the floor and the surfaces within a sole
+    length of it); the point, for a toe or heel contact (`kinds`, default `contact_kinds`), the line's centre
+    o + R (x_edge, 0, 0) (o, R the measured sole frame, x_edge the sole's x_max or x_min), else o's projection on
+    the surface."""
+    kinds = contact_kinds(log) if kinds is None else kinds
+    origin = np.asarray(log["foot_pose_pos"], dtype=float)
+    rot = np.asarray(log["foot_pose_rot"], dtype=float)
+    point, normal = origin.copy(), np.zeros_like(origin)
+    for i, side in enumerate(SIDES):
+        for kind, edge in LINE_EDGE.items():
+            line = kinds[:, i] == kind
+            point[line, i] += rot[line, i, :, 0] * soles[side][edge]
+        s_point, s_normal = _nearest_surface(point[:, i], max(s[1] - s[0] for s in soles.values()), surfaces(log))
+        flat = ~np.isin(kinds[:, i], tuple(LINE_EDGE))
+        height = np.sum((point[:, i] - s_point) * s_normal, axis=-1, keepdims=True)
+        point[flat, i] -= (height * s_normal)[flat]
+        normal[:, i] = s_normal
+    return point, normal
+
+
+def _nearest_surface(points: np.ndarray, reach: float, logged: Sequence[LoggedSurface]) -> tuple[np.ndarray, ...]:
+    """Per point (n, 3) [m], the point and normal (n, 3) of the surface whose plane is nearest it, of the floor
+    and the other surfaces within `reach` [m] of their recorded point (the floor without a logged surface)."""
+    floor = [s for s in logged if _is_floor(s)] or [LoggedSurface((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 0.0)]
+    cands = floor[:1] + [s for s in logged if not _is_floor(s)]
+    s_point, s_normal = np.array([s.point for s in cands], float), np.array([s.normal for s in cands], float)
+    height = np.abs(np.einsum("nmi,mi->nm", points[:, None] - s_point, s_normal))
+    far = np.linalg.norm(points[:, None] - s_point, axis=-1) > reach
+    far[:, 0] = False  # the floor reaches everywhere
+    best = np.argmin(np.where(far, np.inf, height), axis=1)
+    return s_point[best], s_normal[best]
+
+
+def _is_floor(s: LoggedSurface, tol: float = 1e-6) -> bool:
+    return abs(s.point[2]) <= tol and abs(s.normal[2] - 1.0) <= tol
+
+
+def planned_cop(log: Mapping[str, np.ndarray], soles: Mapping[str, tuple], weight: float) -> np.ndarray:
+    """The WB-MPC's planned centre of pressure of each sole (n, 2, 3) [m], world: its applied wrench (`wb_wrenches`)
+    on the contact plane (`contact_planes`, `cop_on_plane`); nan where the normal force is under `COP_WEIGHT_SHARE`
+    of the robot's `weight` [N]. The wrench is taken about the measured sole origin (the WB-MPC's own sole, from its
+    state, lies within millimetres of it and is not logged)."""
+    force, moment = wb_wrenches(log)
+    point, normal = contact_planes(log, soles)
+    return cop_on_plane(force, moment, np.asarray(log["foot_pose_pos"], dtype=float), point, normal,
+                        COP_WEIGHT_SHARE * weight)
+
+
+def in_sole_frame(log: Mapping[str, np.ndarray], points: np.ndarray) -> np.ndarray:
+    """World points (n, 2, 3) [m] of each foot in its measured sole frame (x forward, y left, z out of the sole):
+    R^T (p - o), with o, R of ``foot_pose_pos`` and ``foot_pose_rot``; nan stays nan."""
+    rel = np.asarray(points, dtype=float) - np.asarray(log["foot_pose_pos"], dtype=float)
+    return np.einsum("nfji,nfj->nfi", np.asarray(log["foot_pose_rot"], dtype=float), rel)

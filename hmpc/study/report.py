@@ -15,6 +15,11 @@ present, ``summary.json`` (the fall, for the title), and writes into DIR:
   the joint motion, base-frame axes) of the reference and the measured motion.
 * ``joint_tracking.png``: reference and measured angles [rad] of the torso, shoulder, hip and
   knee joints, and the RMS tracking error [rad] of every joint.
+* ``cop.png``: per foot (left, right), the centre of pressure x and y [m] in the measured sole frame (x
+  forward, y left) over time: planned (the WB-MPC's applied wrench on the contact plane,
+  `log_schema.planned_cop`) and measured (MuJoCo's contact forces), with the sole's edges x_min, x_max and
+  y_min, y_max as lines, and the choreography's contact kind of each interval (`log_schema.contact_kinds`)
+  shaded: free white, flat grey, toe and heel coloured. On a toe (heel) contact both lie on x = x_max (x_min).
 * ``solve_times.png``: the wall-clock time [ms] of every solve, plotted at the simulation time
   [s] where it starts: CD-MPC, and WB-MPC coloured by thread. The deadline is drawn too.
 * ``timing.md`` and ``timing.csv`` (Table II): the rows of `timing_table`.
@@ -41,11 +46,12 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon
 
+from formulations.common import STANDARD_GRAVITY
 from hmpc.errors import InputError
 from hmpc.loop import log_schema
 from hmpc.loop.support import sole_corners
-from hmpc.robot.meta import SIDES, RobotMeta
-from hmpc.robot.model import resolve_metadata
+from hmpc.robot.meta import SIDES
+from hmpc.robot.model import Robot
 
 DEADLINE_MS = 20.0  # WB-MPC release delay [ms] of a run without one (HybridOptions.debug())
 MPCS = (("cd", "CD-MPC"), ("wb", "WB-MPC"))
@@ -101,7 +107,7 @@ def timing_table(log: Mapping[str, np.ndarray], deadline_ms: float = DEADLINE_MS
 def draw_run(run_dir: Path, robot: str | Path | None = None, deadline_ms: float | None = None) -> list[Path]:
     """Draw the figures and write the timing table of a run folder (see the module docstring);
     returns the paths written. `robot` (a ROBOT argument) overrides the log's robot, which gives
-    the sole rectangles; `deadline_ms` the run's WB-MPC delay (else DEADLINE_MS)."""
+    the sole rectangles and the weight; `deadline_ms` the run's WB-MPC delay (else DEADLINE_MS)."""
     run_dir = Path(run_dir)
     log_path = run_dir / log_schema.LOG_NAME
     log = log_schema.load(log_path)
@@ -109,13 +115,15 @@ def draw_run(run_dir: Path, robot: str | Path | None = None, deadline_ms: float 
     if deadline_ms is None:
         deadline_ms = 1e3 * float(log_schema.read_json(log, "options").get("delay") or 0.0) or DEADLINE_MS
     summary = _load_summary(run_dir / "summary.json")
-    soles = _soles(robot if robot is not None else log_schema.robot_spec(log), log_path)
+    model = _robot(robot if robot is not None else log_schema.robot_spec(log), log_path)
+    soles = {side: model.meta.feet[side].sole for side in SIDES}
     title = _run_title(log, summary)
     figures = {
         "footsteps.png": _footsteps_figure(log, soles),
         "com_zmp.png": _com_zmp_figure(log),
         "angular_momentum.png": _angular_momentum_figure(log),
         "joint_tracking.png": _joint_tracking_figure(log),
+        "cop.png": _cop_figure(log, soles, model.mass * STANDARD_GRAVITY),
         "solve_times.png": _solve_times_figure(log, deadline_ms),
     }
     paths = [_save(fig, run_dir / name, title) for name, fig in figures.items()]
@@ -137,13 +145,13 @@ def _load_summary(path: Path) -> dict:
     return summary if isinstance(summary, dict) else {}
 
 
-def _soles(spec: str | Path | None, log_path: Path) -> dict[str, tuple[float, float, float, float]]:
-    """Sole rectangles (x_min, x_max, y_min, y_max) [m], sole frame, per side, from the metadata."""
+def _robot(spec: str | Path | None, log_path: Path) -> Robot:
+    """The run's robot (its metadata gives the sole rectangles (x_min, x_max, y_min, y_max) [m], sole frame; its
+    model the mass)."""
     try:
-        meta = RobotMeta.load(resolve_metadata(spec))
+        return Robot.load(spec)
     except InputError as exc:
         raise InputError(log_path, f"run_info: robot of the run: {exc}") from None
-    return {side: meta.feet[side].sole for side in SIDES}
 
 
 def _run_title(log: Mapping[str, np.ndarray], summary: Mapping) -> str:
@@ -303,6 +311,57 @@ def _joint_tracking_figure(log: Mapping[str, np.ndarray]) -> Figure:
     bars.set(ylabel="RMS error [rad]", title="RMS joint tracking error, measured - reference (coloured: drawn above)")
     bars.grid(alpha=0.3, axis="y")
     return fig
+
+
+KIND_COLORS = {"free": "white", "flat": to_rgba("0.5", 0.18), "toe": to_rgba("tab:blue", 0.2),
+               "heel": to_rgba("tab:purple", 0.22)}  # the shading of each contact kind in cop.png
+
+
+def _cop_figure(log: Mapping[str, np.ndarray], soles: Mapping[str, tuple], weight: float) -> Figure:
+    fig = _figure(12.0, 6.5)
+    axes = _time_axes(fig, 2, 2)
+    t, kinds = log["t"], log_schema.contact_kinds(log)
+    planned = log_schema.in_sole_frame(log, log_schema.planned_cop(log, soles, weight))
+    measured = log_schema.in_sole_frame(log, log["foot_cop"])
+    for col, side in enumerate(SIDES):
+        for row, axis in enumerate("xy"):
+            ax = axes[row, col]
+            _kind_spans(ax, t, kinds[:, col])
+            edges = soles[side][2 * row:2 * row + 2]
+            for edge in edges:
+                ax.axhline(edge, color="k", ls="--", lw=0.8, zorder=2)
+            ax.plot(t, planned[:, col, row], color=WB.color, lw=1.2, label="planned (WB-MPC)", zorder=3)
+            ax.plot(t, measured[:, col, row], color=MEASURED.color, lw=1.0, label="measured (MuJoCo)", zorder=3)
+            ax.set_ylim(*_cop_limits(edges, planned[:, col, row], measured[:, col, row]))
+            ax.set(ylabel=f"CoP {axis} [m]", title=f"{side} sole: CoP {axis} (sole frame, "
+                                                   f"{'forward' if axis == 'x' else 'left'})")
+    handles = [Line2D([], [], color=WB.color, label="planned (WB-MPC)"),
+               Line2D([], [], color=MEASURED.color, label="measured (MuJoCo)"),
+               Line2D([], [], color="k", ls="--", lw=0.8, label="sole edges")] + [
+        Patch(fc=c, ec="0.6", lw=0.5, label=f"{kind} contact") for kind, c in KIND_COLORS.items()]
+    axes[0, 1].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    return fig
+
+
+def _kind_spans(ax: Axes, t: np.ndarray, kinds: np.ndarray) -> None:
+    """Shade each run of one contact kind over time (KIND_COLORS; free left white), up to the next run's start."""
+    for kind, color in KIND_COLORS.items():
+        if kind == "free":
+            continue
+        for a, b in log_schema.runs(kinds == kind):
+            ax.axvspan(t[a], t[min(b, len(t) - 1)], fc=color, ec="none", zorder=0)
+
+
+def _cop_limits(edges: Sequence[float], *curves: np.ndarray) -> tuple[float, float]:
+    """Axis limits [m] over the sole's edges and the curves' 0.5 to 99.5 percentiles (a spike does not squash
+    the plot), with a margin of 15 % of the span."""
+    values = np.concatenate([np.asarray(c, dtype=float) for c in curves])
+    values = values[np.isfinite(values)]
+    lo, hi = min(edges), max(edges)
+    if len(values):
+        lo, hi = min(lo, float(np.percentile(values, 0.5))), max(hi, float(np.percentile(values, 99.5)))
+    margin = 0.15 * (hi - lo)
+    return lo - margin, hi + margin
 
 
 def _solve_times_figure(log: Mapping[str, np.ndarray], deadline_ms: float) -> Figure:
