@@ -13,7 +13,7 @@ from cli import Result, assert_bad_input, hmpc, hmpc_process, hmpc_signalled
 
 from hmpc.loop import log_schema
 
-FIGURES = ("footsteps.png", "com_zmp.png", "angular_momentum.png", "joint_tracking.png", "solve_times.png")
+FIGURES = ("footsteps.png", "com_zmp.png", "angular_momentum.png", "joint_tracking.png", "cop.png", "solve_times.png")
 
 
 @pytest.fixture(scope="module")
