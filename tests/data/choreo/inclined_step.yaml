@@ -33,7 +33,7 @@ keyframes:
     pos: [0.0, -0.068, 0.85]
     rpy: [0.0, 0.0, 0.0]
   left_foot:
-    pos: [0.06, 0.08, 0.08]
+    pos: [0.0, 0.18, 0.08]
     rpy: [-0.10471975512, 0.0, 0.0]
     contact: free
   right_foot:
@@ -45,11 +45,11 @@ keyframes:
     pos: [0.0, -0.068, 0.85]
     rpy: [0.0, 0.0, 0.0]
   left_foot:
-    pos: [0.12, 0.08, 0.04]
+    pos: [0.0, 0.28, 0.04]
     rpy: [-0.209439510239, 0.0, 0.0]
     contact: flat
     surface:
-      point: [0.12, 0.08, 0.04]
+      point: [0.0, 0.28, 0.04]
       normal: [0.0, 0.207911690818, 0.978147600734]
       friction: 2.0
   right_foot:
@@ -58,15 +58,15 @@ keyframes:
     contact: flat
 - time: 2.6
   base:
-    pos: [0.06, 0.0, 0.85]
+    pos: [0.0, 0.1, 0.85]
     rpy: [0.0, 0.0, 0.0]
   joints: {l_shoulder_roll: 0.6, r_shoulder_roll: -0.6}
   left_foot:
-    pos: [0.12, 0.08, 0.04]
+    pos: [0.0, 0.28, 0.04]
     rpy: [-0.209439510239, 0.0, 0.0]
     contact: flat
     surface:
-      point: [0.12, 0.08, 0.04]
+      point: [0.0, 0.28, 0.04]
       normal: [0.0, 0.207911690818, 0.978147600734]
       friction: 2.0
   right_foot:
@@ -75,15 +75,15 @@ keyframes:
     contact: flat
 - time: 3.4
   base:
-    pos: [0.06, 0.0, 0.85]
+    pos: [0.0, 0.1, 0.85]
     rpy: [0.0, 0.0, 0.0]
   joints: {l_shoulder_roll: 0.15, r_shoulder_roll: -0.15}
   left_foot:
-    pos: [0.12, 0.08, 0.04]
+    pos: [0.0, 0.28, 0.04]
     rpy: [-0.209439510239, 0.0, 0.0]
     contact: flat
     surface:
-      point: [0.12, 0.08, 0.04]
+      point: [0.0, 0.28, 0.04]
       normal: [0.0, 0.207911690818, 0.978147600734]
       friction: 2.0
   right_foot:
@@ -92,14 +92,14 @@ keyframes:
     contact: flat
 - time: 4.2
   base:
-    pos: [0.009, -0.068, 0.85]
+    pos: [0.0, -0.053, 0.85]
     rpy: [0.0, 0.0, 0.0]
   left_foot:
-    pos: [0.12, 0.08, 0.04]
+    pos: [0.0, 0.28, 0.04]
     rpy: [-0.209439510239, 0.0, 0.0]
     contact: flat
     surface:
-      point: [0.12, 0.08, 0.04]
+      point: [0.0, 0.28, 0.04]
       normal: [0.0, 0.207911690818, 0.978147600734]
       friction: 2.0
   right_foot:
@@ -108,10 +108,10 @@ keyframes:
     contact: flat
 - time: 4.7
   base:
-    pos: [0.009, -0.068, 0.85]
+    pos: [0.0, -0.053, 0.85]
     rpy: [0.0, 0.0, 0.0]
   left_foot:
-    pos: [0.06, 0.08, 0.08]
+    pos: [0.0, 0.18, 0.08]
     rpy: [-0.10471975512, 0.0, 0.0]
     contact: free
   right_foot:
@@ -120,7 +120,7 @@ keyframes:
     contact: flat
 - time: 5.2
   base:
-    pos: [0.009, -0.068, 0.85]
+    pos: [0.0, -0.053, 0.85]
     rpy: [0.0, 0.0, 0.0]
   left_foot:
     pos: [0.0, 0.08, 0.0]

@@ -72,9 +72,10 @@ class Sequence:
         foot["rpy"] = [float(v) for v in matrix_to_rpy(new)]
         foot["contact"] = "flat" if pitch == 0.0 else line
 
-    def move(self, side: str, dx: float = 0.0, dz: float = 0.0, contact: str = "free", **extra) -> None:
+    def move(self, side: str, dx: float = 0.0, dz: float = 0.0, contact: str = "free", dy: float = 0.0,
+             **extra) -> None:
         foot = self.feet[side]
-        foot["pos"] = [foot["pos"][0] + dx, foot["pos"][1], foot["pos"][2] + dz]
+        foot["pos"] = [foot["pos"][0] + dx, foot["pos"][1] + dy, foot["pos"][2] + dz]
         foot["contact"] = contact
         foot.pop("surface", None)
         foot.update(extra)
@@ -161,17 +162,18 @@ def moonwalk(robot: Robot) -> Sequence:
 
 
 def inclined_step(robot: Robot) -> Sequence:
-    """The left foot steps onto a foothold 0.04 m high whose surface is inclined 12 degrees (rising
-    towards the body's middle: the sole rolled), stands there with the weight shared, and steps back
-    down."""
+    """The left foot steps 0.2 m out to the side onto a foothold 0.04 m high whose surface is inclined 12
+    degrees (rising towards the body's middle: the sole rolled), stands there with the weight shared, and steps
+    back down. Sideways, so that the foothold (a box a sole and a margin wide, hmpc.loop.terrain) stays clear of
+    where the foot stood."""
     s = Sequence("inclined_step", robot)
     slope = -math.radians(12.0)
     s.over("right")
     s.key(0.8)
-    s.move("left", dx=0.06, dz=0.08)
+    s.move("left", dy=0.1, dz=0.08)
     s.feet["left"]["rpy"] = [slope / 2, 0.0, 0.0]
     s.key(0.5)
-    s.move("left", dx=0.06, dz=-0.04, contact="flat")
+    s.move("left", dy=0.1, dz=-0.04, contact="flat")
     s.feet["left"]["rpy"] = [slope, 0.0, 0.0]
     normal = rpy_to_matrix([slope, 0.0, 0.0])[:, 2]
     s.feet["left"]["surface"] = {"point": [round(v, DIGITS) for v in s.feet["left"]["pos"]],
@@ -182,10 +184,10 @@ def inclined_step(robot: Robot) -> Sequence:
     s.key(0.8, l_shoulder_roll=0.15, r_shoulder_roll=-0.15)
     s.over("right")
     s.key(0.8)
-    s.move("left", dx=-0.06, dz=0.04)
+    s.move("left", dy=-0.1, dz=0.04)
     s.feet["left"]["rpy"] = [slope / 2, 0.0, 0.0]
     s.key(0.5)
-    s.move("left", dx=-0.06, dz=-0.08, contact="flat")
+    s.move("left", dy=-0.1, dz=-0.08, contact="flat")
     s.feet["left"]["rpy"] = [0.0, 0.0, 0.0]
     s.key(0.5)
     s.over(None)
