@@ -33,7 +33,8 @@ DEPARTURES = {
     "wb": {"com_position": (1000.0, 5.0), "com_velocity": (200.0, 5.0), "angular_momentum": (1000.0, 5.0),
            "base_rotation": (100.0, 5.0), "base_angular_velocity": (20.0, 5.0), "foot_position": (300.0, 5.0),
            "foot_velocity": (20.0, 5.0), "foot_rotation": (100.0, 5.0), "joint_acceleration": (1.0, 100.0),
-           "leg_joint_angle": (10.0, 0.0), "joint_limit": (2000.0, 0.0)},
+           "leg_joint_angle": (10.0, 0.0), "joint_limit": (2000.0, 0.0), "foot_force": (60.0, 200.0),
+           "foot_moment": (60.0, 200.0)},
 }
 
 

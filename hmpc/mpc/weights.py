@@ -54,8 +54,8 @@ CD_WEIGHTS: Mapping[str, Weight] = MappingProxyType({
     "foot_moment": Weight(100.0),
 })
 WB_WEIGHTS: Mapping[str, Weight] = MappingProxyType({
-    "com_position": Weight(1000.0, "with the paper's 5 the wrenches (200) dominate the CoM and the robot drifts and "
-                                   "falls within 3 s"),
+    "com_position": Weight(1000.0, "with the paper's 5 the wrenches (the paper's 200) dominate the CoM and the robot "
+                                   "drifts and falls within 3 s"),
     "com_velocity": Weight(200.0, _TUNED + "the CoM weighs more than the wrenches, as its position"),
     "base_rotation": Weight(100.0, _TUNED + "the base weighs more, with the CoM"),
     "base_angular_velocity": Weight(20.0, _TUNED + "the base weighs more, with the CoM"),
@@ -65,8 +65,10 @@ WB_WEIGHTS: Mapping[str, Weight] = MappingProxyType({
     "foot_rotation": Weight(100.0, _TUNED + "the feet weigh more, with the CoM"),
     "foot_velocity": Weight(20.0, "a swing foot that lags its cycloid lands late"),
     "foot_angular_velocity": Weight(5.0),
-    "foot_force": Weight(200.0),
-    "foot_moment": Weight(200.0),
+    "foot_force": Weight(60.0, "constraints keep the wrenches physical, the weight only pulls them to the "
+                               "CD-MPC's: CoM 1.8 cm (200) vs 0.35 cm (60) off its plan in part 2; 20: 0.14 cm "
+                               "but 2x the WB ZMP's 2-5 Hz"),
+    "foot_moment": Weight(60.0, "as foot_force"),
     "leg_joint_angle": Weight(10.0, "the legs keep a pull towards the key poses' IK (the paper's 0 leaves them to "
                                     "the feet)"),
     "leg_joint_velocity": Weight(0.0),
