@@ -22,7 +22,7 @@ from hmpc.mpc.cd import CDMPCOptions
 from hmpc.robot.check import mujoco_composite_inertia
 
 KINDS = ("dynamics", "output", "terminal_output", "linearization", "rollout", "terminal_linearization",
-         "terminal_cost")
+         "terminal_cost", "constraint")
 TOOLS = ("make", "cc", "gcc", "ar", "as", "ld", "rm")  # all that `make test` runs
 
 
@@ -71,7 +71,7 @@ def test_tree_layout(cd_tree):
         api = f"int {f}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);"
         assert api in header
         assert f"const casadi_int* {f}_sparsity_in(casadi_int i);" in header and f"#define {f}_SZ_W" in header
-    assert "/* cd_linearization(x[25], u[25], p[122], ref[50], w[50]) -> (F[25], F_z[25x50 sparse 223], r[50], " \
+    assert "/* cd_linearization(x[25], u[25], p[134], ref[50], w[50]) -> (F[25], F_z[25x50 sparse 223], r[50], " \
         "r_zT[50x50 sparse 50])" in header
     assert "#define HMPC_CD_NX 25" in header and "#define casadi_int long long int" in header
     assert (out / "ddp.c").read_text() == (Path(__file__).parents[1] / "codegen" / "ddp.c").read_text()
@@ -89,7 +89,7 @@ def test_make_test_builds_and_passes_without_python(built_cd_tree):
     for kind in KINDS:
         assert re.search(rf"^ok   cd_{kind} +3 cases, max error", proc.stdout, re.M), proc.stdout
     assert re.search(r"^ok   ddp cd .* max_iter \(expected max_iter\), 3 iterations", proc.stdout, re.M)
-    assert "passed: 8 of 8 checks passed" in proc.stdout
+    assert "passed: 9 of 9 checks passed" in proc.stdout
     assert (out / "libhmpc_models.a").is_file() and (out / "test_main").is_file()
 
 
@@ -119,14 +119,14 @@ def test_a_wrong_reference_value_fails(built_cd_tree, tmp_path, prefix, last, re
     proc = make(copy, no_python_env(tmp_path), "test")
     assert proc.returncode != 0
     assert re.search(failing, proc.stdout, re.M), proc.stdout
-    assert "FAILED: 7 of 8 checks passed" in proc.stdout
+    assert "FAILED: 8 of 9 checks passed" in proc.stdout
     assert "cc " not in proc.stdout  # only the test ran
 
 
 def test_second_write_is_served_from_the_stamp(cd_tree, built_cd_tree, robot):
     out, _ = cd_tree
     checked = write_tree(robot, out, include=("cd",))  # same content, not checked yet: runs `make test` only
-    assert checked.compile_s > 0 and not checked.cached and "passed: 8 of 8" in checked.log
+    assert checked.compile_s > 0 and not checked.cached and "passed: 9 of 9" in checked.log
     again = write_tree(robot, out, include="cd")
     assert again.compile_s == 0.0 and again.cached and again.functions == checked.functions
     assert again.files == checked.files
@@ -148,7 +148,7 @@ def test_full_default_tree_cold_build(robot, tmp_path):
     print(f"cold build of the full tree: {res.compile_s:.1f} s\n{res.log}")
     assert res.functions == [f"{fam}_{k}" for fam in ("cd", "wb") for k in KINDS] + ["wb_stage_targets"]
     assert 0 < res.compile_s <= 180.0
-    assert "passed: 17 of 17 checks passed" in res.log
+    assert "passed: 19 of 19 checks passed" in res.log
     assert write_tree(robot, tmp_path / "tree").compile_s == 0.0
 
 
@@ -262,7 +262,7 @@ def test_codegen_tree_follows_the_robot(sample_robot, sample_cd_tree, cd_tree, r
             ratio[cd.U[f"{cd.FEET[i]}_lambda"]] = np.sqrt(h_d / h_s)
         assert stance and np.allclose(u_s, u_d * ratio, rtol=1e-12, atol=0)
         assert np.array_equal(p_s[cd.PAR_CONTACT], p_d[cd.PAR_CONTACT])
-        blocks_s, blocks_d = p_s[2:].reshape(n_sub, 12), p_d[2:].reshape(n_sub, 12)
+        blocks_s, blocks_d = p_s[2:2 + 12 * n_sub].reshape(n_sub, 12), p_d[2:2 + 12 * n_sub].reshape(n_sub, 12)
         noise_s = (blocks_s[:, :9] - inertia_s.ravel()) / e_s
         noise_d = (blocks_d[:, :9] - inertia_d.ravel()) / e_d
         assert np.allclose(noise_s, noise_d, rtol=0, atol=1e-9) and np.abs(noise_d).max() > 0.01
@@ -273,7 +273,7 @@ def test_another_robots_tree_passes_make_test(sample_cd_tree, tmp_path):
     """The sample robot's CD-MPC tree builds and passes its check without Python (about 15 s)."""
     proc = make(sample_cd_tree, no_python_env(tmp_path), "test")
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "passed: 8 of 8 checks passed" in proc.stdout
+    assert "passed: 9 of 9 checks passed" in proc.stdout
 
 
 def test_the_trees_weights_are_the_controllers(cd_tree, robot):

@@ -42,7 +42,7 @@ import subprocess
 import tempfile
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import casadi as ca
@@ -303,6 +303,8 @@ def entries(family: Family) -> list[Entry]:
         "linearization": stage.linearization, "rollout": stage.rollout,
         "terminal_linearization": term.linearization, "terminal_cost": term.cost,
     }
+    if family.stage.constraint is not None:  # the stage constraint h(x, u, p) (its bounds: the model's)
+        fns["constraint"] = family.stage.constraint.function
     out = []
     for kind, f in (fns | family.extras).items():
         name = f"{family.name}_{kind}"
@@ -527,8 +529,10 @@ def _function_reference(entry: Entry, fam: Family, seed: int) -> list[str]:
 
 
 def _ddp_reference(fam: Family, seed: int) -> list[str]:
-    """A short DDP solve on DDP_N stages by the Python DDP: references from a rollout of the samples' inputs."""
-    st, te = fam.stage, fam.terminal
+    """A short DDP solve on DDP_N stages by the Python DDP: references from a rollout of the samples' inputs (the
+    unconstrained problem: the tree's DDP check is of the inner solver, `hmpc_ddp_solve`; the augmented Lagrangian
+    around it is checked in the trees of `hmpc.deploy.ocp_tree`)."""
+    st, te = replace(fam.stage, constraint=None), fam.terminal
     rng = np.random.default_rng([seed, 99])
     n = DDP_N
     picks = [fam.samples[k % len(fam.samples)] for k in range(n)]
