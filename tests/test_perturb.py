@@ -195,6 +195,7 @@ class _Solution:
     ok: bool = True
     solve_ms: float = 1.0
     iterations: int = 3
+    violation: float = 0.0
 
 
 class _Clock:
@@ -208,7 +209,8 @@ def _run_schedule(faults) -> HybridSchedule:
     """Two seconds of a 5-thread schedule with fake solves that always succeed."""
     s = HybridSchedule(_Clock(), 5, 0.004, 0.02, faults=faults)
     for i in range(2000):
-        s.advance(0.001 * i, lambda k: SimpleNamespace(solve_ms=1.0, iterations=2, converged=True, k=k),
+        s.advance(0.001 * i,
+                  lambda k: SimpleNamespace(solve_ms=1.0, iterations=2, converged=True, violation=0.0, k=k),
                   lambda job: _Solution())
     return s
 

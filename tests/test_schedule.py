@@ -27,6 +27,7 @@ class Plan:
     solve_ms: float = 2.0
     iterations: int = 7
     converged: bool = True
+    violation: float = 0.0
 
 
 class Clock:
@@ -46,6 +47,7 @@ class Solution:
     ok: bool = True
     solve_ms: float = 5.0
     iterations: int = 2
+    violation: float = 0.0
 
 
 @dataclass
