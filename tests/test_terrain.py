@@ -191,14 +191,16 @@ def test_feet_may_stand_on_terrain_and_a_knee_on_it_is_a_fall(robot):
 
 
 def test_a_run_takes_its_terrain_from_the_choreography(robot):
+    from pathlib import Path
+
     from hmpc.choreography import loading
 
-    class WithSurfaces:
-        def surfaces(self):
-            return [FLOOR, Surface(np.array([0.2, 0.08, 0.04]), np.array([0.0, 0.0, 1.0]))]
-
-    assert terrain.choreography_surfaces(WithSurfaces())[1].point[2] == 0.04
-    # the built-in dance: on the floor (or, before contact surfaces, none)
-    choreo = loading.load(None, robot)
-    expected = list(choreo.surfaces()) if hasattr(choreo, "surfaces") else []
-    assert terrain.choreography_surfaces(choreo) == expected and not terrain.terrain_boxes(expected)
+    built_in = terrain.choreography_surfaces(loading.load(None, robot))
+    assert len(built_in) == 1 and terrain.is_floor(built_in[0]) and not terrain.terrain_boxes(built_in)
+    stone = loading.load(Path(__file__).parent / "data" / "choreo" / "inclined_step.yaml", robot)
+    surfaces = terrain.choreography_surfaces(stone)
+    boxes = terrain.terrain_boxes(surfaces)
+    assert len(surfaces) == 2 and len(boxes) == 1
+    np.testing.assert_allclose(boxes[0].normal, surfaces[1].normal, atol=1e-12)
+    sim = Simulation(robot, terrain=surfaces)
+    assert len(sim.terrain_geoms) == 1

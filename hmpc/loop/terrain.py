@@ -121,10 +121,8 @@ def terrain_boxes(surfaces: Iterable[Surface], foot_extent: tuple[float, float] 
 
 
 def choreography_surfaces(choreo) -> list[Surface]:
-    """The contact surfaces of a choreography (`Choreography.surfaces()`, floor first), or none where the
-    choreography has no surfaces (one of before the contact kinds): the terrain of a run."""
-    surfaces = getattr(choreo, "surfaces", None)
-    return list(surfaces()) if callable(surfaces) else []
+    """The contact surfaces of a choreography (`Choreography.surfaces()`, floor first): the terrain of a run."""
+    return list(choreo.surfaces())
 
 
 def add_terrain(spec: mujoco.MjSpec, boxes: Sequence[TerrainBox], solref: Sequence[float]) -> list[str]:
