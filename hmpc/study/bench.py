@@ -57,12 +57,17 @@ from hmpc.robot.model import Robot
 from hmpc.robot.state import RobotState
 from hmpc.rotations import quat_exp, quat_multiply
 from hmpc.solvers import SOLVERS, DDPOptions, make_solver
+from hmpc.solvers.ddp import AugmentedLagrangian
 from hmpc.timing import threads_speedup
 
 GAP_TOL = 1e-4  # accepted relative cost gap between back-ends
 DEFECT_TOL = 1e-6  # accepted max |defect|
 SOLVE_TOL = 1e-8  # every back-end's tolerance
-MAX_ITER = 500
+MAX_ITER = 500  # per inner solve (with constraints: per outer iteration of the DDPs' augmented Lagrangian)
+MAX_OUTER = 50  # the DDPs' outer iterations (a solver comparison: to convergence, not the MPCs' real-time few)
+VIOLATION_TOL = 1e-6  # accepted max constraint violation (normalized rows: 1e-6 of the weight, 0.1 um of CoP)
+ACTIVE_TOL = 1e-6  # an inequality row within this of a bound (normalized units) is active
+VARIANTS = ("constrained", "unconstrained")  # the instance sets of each problem: the MPC's OCP with, without
 SEED = 0
 PERTURBATION = {"pos": 0.005, "rot": 0.01, "theta": 0.01, "vel": 0.02, "omega": 0.05, "dtheta": 0.05}  # SI
 
@@ -137,6 +142,38 @@ def bound_violation(ocp: OCP, xs: np.ndarray, us: np.ndarray) -> float:
     return worst
 
 
+_JACOBIANS: dict[int, tuple[ca.Function, ca.Function]] = {}  # id(constraint Function) -> (it, dh/d(x, u))
+
+
+def _constraint_jacobian(f: ca.Function) -> ca.Function:
+    """dh/dx and (stage) dh/du of a constraint Function h(x, u, p) or h(x, p), built once per Function."""
+    if id(f) not in _JACOBIANS or _JACOBIANS[id(f)][0] is not f:
+        out = f.name_out(0)
+        wrt = [f"jac:{out}:{f.name_in(i)}" for i in range(f.n_in() - 1)]
+        _JACOBIANS[id(f)] = (f, f.factory(f"{f.name()}_jac_xu", f.name_in(), wrt))
+    return _JACOBIANS[id(f)][1]
+
+
+def active_rows(ocp: OCP, xs: np.ndarray, us: np.ndarray, tol: float = ACTIVE_TOL) -> int:
+    """How many inequality rows of the constraints (lower < upper) lie within tol of a finite bound at (xs, us)
+    and depend on (x, u) there (a nonzero row of dh/d(x, u)): the rows of a contact flag 0 (identically 0, and on
+    their bound 0) do not count, nor do the equality rows (lower = upper, active by definition)."""
+    count = 0
+    models = [*ocp.stages, ocp.terminal]
+    for k, (m, h) in enumerate(zip(models, ocp.constraint_values(xs, us))):
+        if h is None:
+            continue
+        c = m.constraint
+        at = (c.lower < c.upper) & ((np.abs(h - c.lower) <= tol) | (np.abs(h - c.upper) <= tol))
+        if not at.any():
+            continue
+        args = (xs[k], us[k], ocp.params[k]) if k < ocp.N else (xs[k], ocp.params[k])
+        jac = _constraint_jacobian(c.function)(*args)  # one block (terminal: dh/dx) or (dh/dx, dh/du)
+        jac = np.hstack([np.asarray(j) for j in (jac if isinstance(jac, tuple) else (jac,))])
+        count += int(np.sum(at & (np.abs(jac).max(axis=1) > 0.0)))
+    return count
+
+
 def _stats(ms: list[float]) -> dict:
     a = np.asarray(ms, dtype=float)
     return {"mean_ms": float(a.mean()), "max_ms": float(a.max()), "median_ms": float(np.median(a))}
@@ -149,7 +186,7 @@ def _stats(ms: list[float]) -> dict:
 class Instance:
     """One OCP of the benchmark with its initial guess; `structure` groups instances one solver can serve."""
 
-    problem: str  # "cd" | "wb"
+    problem: str  # "cd" | "cd-unconstrained" | "wb" | "wb-unconstrained" (`problem_name`)
     index: int
     label: str
     ocp: OCP
@@ -158,22 +195,31 @@ class Instance:
     structure: tuple
 
 
+def problem_name(kind: str, variant: str) -> str:
+    """The name of an instance set: the MPC kind ("cd" | "wb") for its own, constrained OCPs, and
+    "<kind>-unconstrained" for the same instances without constraints (variant, one of VARIANTS)."""
+    return kind if variant == "constrained" else f"{kind}-{variant}"
+
+
 def cd_instances(cd: CentroidalMPC, keys: list[int], chain: dict | None = None) -> list[Instance]:
-    """The CD-MPC windows at key frames `keys` from their reference guess; the initial state from `chain`
-    (`cd_chain`: the CD-MPC's own) or, without one, the reference state x_ref[0]."""
+    """The CD-MPC windows of `cd` (its models: with or without the CMP constraints) at key frames `keys` from
+    their reference guess; the initial state from `chain` (`cd_chain`: the CD-MPC's own) or, without one, the
+    reference state x_ref[0]."""
+    name = problem_name("cd", "constrained" if cd.options.cmp_constraints else "unconstrained")
     out = []
     for i, k in enumerate(keys):
         ref = cd.window_reference(k)
         ocp = cdm.cd_mpc_ocp(cd.models, ref, None if chain is None else chain[k][0])
-        out.append(Instance("cd", i, f"key frame {k} (t = {cd.key_times[k]:.2f} s)", ocp, ref.x_ref.copy(),
+        out.append(Instance(name, i, f"key frame {k} (t = {cd.key_times[k]:.2f} s)", ocp, ref.x_ref.copy(),
                             ref.u_ref.copy(), tuple(id(s) for s in ocp.stages)))
     return out
 
 
 def wb_instances(wb: WholeBodyMPC, table: ReferenceTable, keys: list[int], chain: dict,
                  seed: int = SEED) -> list[Instance]:
-    """WB-MPC problems in the middle of the intervals after key frames `keys`, from the CD-MPC plans of
-    `chain` (see the module docstring)."""
+    """WB-MPC problems of `wb` (with or without its wrench constraints) in the middle of the intervals after key
+    frames `keys`, from the CD-MPC plans of `chain` (see the module docstring)."""
+    name = problem_name("wb", "constrained" if wb.options.wrench_constraints else "unconstrained")
     times = wb.reference.choreo.times
     out = []
     for i, k in enumerate(keys):
@@ -181,9 +227,15 @@ def wb_instances(wb: WholeBodyMPC, table: ReferenceTable, keys: list[int], chain
         state = perturbed_state(table, t, np.random.default_rng([seed, i]))
         problem = wb.problem(t, state, chain[k][1])
         xs, us = wb.initial_guess(problem, t, None)
-        out.append(Instance("wb", i, f"t = {t:.3f} s (key frame {k})", problem.ocp, xs, us,
+        out.append(Instance(name, i, f"t = {t:.3f} s (key frame {k})", problem.ocp, xs, us,
                             tuple(id(s) for s in problem.ocp.stages)))
     return out
+
+
+def bench_options(name: str) -> DDPOptions | None:
+    """The back-end's options in the comparison: the DDPs' augmented Lagrangian with MAX_OUTER outer iterations
+    (solved to convergence); the NLP back-ends' defaults."""
+    return DDPOptions(max_outer=MAX_OUTER) if name in ("ddp", "cddp") else None
 
 
 def solve_instances(instances: list[Instance], solvers: tuple[str, ...], tol: float = SOLVE_TOL,
@@ -197,7 +249,7 @@ def solve_instances(instances: list[Instance], solvers: tuple[str, ...], tol: fl
             key = (name, inst.structure)
             new = key not in built
             if new:
-                built[key] = make_solver(inst.ocp, name)
+                built[key] = make_solver(inst.ocp, name, bench_options(name))
             solver = built[key]
             solver.set_problem(inst.ocp)
             solver.solve(inst.xs, inst.us, max_iter=max_iter, tol=tol)  # untimed: loading, first touch
@@ -205,9 +257,13 @@ def solve_instances(instances: list[Instance], solvers: tuple[str, ...], tol: fl
             sol: Solution = solver.solve(inst.xs, inst.us, max_iter=max_iter, tol=tol)
             records.append({
                 "problem": inst.problem, "instance": inst.index, "label": inst.label, "solver": name,
+                "constrained": inst.ocp.has_constraints,
                 "time_ms": 1e3 * sol.time_s, "iterations": int(sol.iterations),
+                "outer_iterations": int(sol.info.get("outer_iterations", 1)),
                 "cost": inst.ocp.cost(sol.xs, sol.us),
                 "max_defect": float(np.abs(inst.ocp.defects(sol.xs, sol.us)).max()),
+                "constraint_violation": inst.ocp.constraint_violation(sol.xs, sol.us) + 0.0,  # (no -0.0)
+                "active_rows": active_rows(inst.ocp, sol.xs, sol.us),
                 "bound_violation": bound_violation(inst.ocp, sol.xs, sol.us),
                 "active_bounds": active_bounds(inst.ocp, sol.us),
                 "converged": bool(sol.converged),
@@ -216,7 +272,8 @@ def solve_instances(instances: list[Instance], solvers: tuple[str, ...], tol: fl
             })
     for problem, index in {(r["problem"], r["instance"]) for r in records}:
         group = [r for r in records if (r["problem"], r["instance"]) == (problem, index)]
-        feasible = [r["cost"] for r in group if r["max_defect"] <= DEFECT_TOL] or [r["cost"] for r in group]
+        feasible = [r["cost"] for r in group if r["max_defect"] <= DEFECT_TOL
+                    and r["constraint_violation"] <= VIOLATION_TOL] or [r["cost"] for r in group]
         best = min(feasible)
         for r in group:
             r["cost_rel_gap"] = max(0.0, (r["cost"] - best) / max(abs(best), 1e-300))
@@ -224,7 +281,9 @@ def solve_instances(instances: list[Instance], solvers: tuple[str, ...], tol: fl
 
 
 def summarize(records: list[dict]) -> list[dict]:
-    """One row per (problem, solver): the fields of DESIGN §10 (and the setup time, bound violation)."""
+    """One row per (problem, solver): the fields of DESIGN §10 and, beside them, whether the instances carry
+    constraints, their max violation and the median count of active inequality rows at the solutions, the
+    setup time, bound violation and active bounds."""
     rows = []
     for problem in dict.fromkeys(r["problem"] for r in records):
         for solver in dict.fromkeys(r["solver"] for r in records if r["problem"] == problem):
@@ -237,6 +296,10 @@ def summarize(records: list[dict]) -> list[dict]:
                 "cost_rel_gap": max(r["cost_rel_gap"] for r in rs),
                 "max_defect": max(r["max_defect"] for r in rs),
                 "converged": all(r["converged"] for r in rs),
+                "constrained": all(r["constrained"] for r in rs),
+                "constraint_violation": max(r["constraint_violation"] for r in rs),
+                "active_rows_median": float(np.median([r["active_rows"] for r in rs])),
+                "outer_iterations_median": float(np.median([r["outer_iterations"] for r in rs])),
                 "bound_violation": max(r["bound_violation"] for r in rs),
                 "active_bounds": max(r["active_bounds"] for r in rs),
                 "setup_s": sum(r["setup_s"] for r in rs),
@@ -244,15 +307,23 @@ def summarize(records: list[dict]) -> list[dict]:
     return rows
 
 
+def row_passed(row: dict) -> bool:
+    """A row's solutions converged, closed their defects and constraints, and agree with the best cost."""
+    return (row["converged"] and row["cost_rel_gap"] <= GAP_TOL and row["max_defect"] <= DEFECT_TOL
+            and row["constraint_violation"] <= VIOLATION_TOL)
+
+
 def bench_solvers(robot: Robot, choreo: Choreography, problems: tuple[str, ...] = ("cd", "wb"),
                   solvers: tuple[str, ...] = SOLVERS, instances: int = 5, out: Path | None = None,
-                  seed: int = SEED, keys: list[int] | None = None, cd_start: str = "mpc") -> dict:
+                  seed: int = SEED, keys: list[int] | None = None, cd_start: str = "mpc",
+                  variants: tuple[str, ...] = VARIANTS) -> dict:
     """Solve `instances` CD and/or WB problems of the dance (at `key_frames`, or at the key frames `keys`)
-    with each back-end to tolerance; rows per (problem, solver), the per-instance records, the machine;
+    with each back-end to tolerance, each in the `variants` (the MPC's own OCP, with its constraints, and the same
+    instance without: `problem_name`); rows per (problem, solver), the per-instance records, the machine;
     with `out`, write solvers.json, solvers.md and solvers.png there. See the module docstring."""
-    unknown = (set(problems) - {"cd", "wb"}) | (set(solvers) - set(SOLVERS))
-    if unknown:
-        raise ValueError(f"bench_solvers: unknown problem or solver {sorted(unknown)}")
+    unknown = (set(problems) - {"cd", "wb"}) | (set(solvers) - set(SOLVERS)) | (set(variants) - set(VARIANTS))
+    if unknown or not variants:
+        raise ValueError(f"bench_solvers: unknown problem, solver or variant {sorted(unknown)}")
     if cd_start not in ("mpc", "reference"):
         raise ValueError(f"bench_solvers: cd_start must be 'mpc' or 'reference', not {cd_start!r}")
     if keys is None and instances < 1:
@@ -261,23 +332,28 @@ def bench_solvers(robot: Robot, choreo: Choreography, problems: tuple[str, ...] 
     reference = ReferenceMotion(choreo, robot)
     cd = CentroidalMPC(reference, CDMPCOptions())
     keys = key_frames(choreo, instances) if keys is None else sorted(set(int(k) for k in keys))
-    if keys[0] < 0 or keys[-1] > choreo.n_keyframes - 2:
+    if not keys or keys[0] < 0 or keys[-1] > choreo.n_keyframes - 2:
         raise ValueError(f"bench_solvers: key frames must lie in 0 .. {choreo.n_keyframes - 2}")
     chain = cd_chain(cd, keys) if ("wb" in problems or cd_start == "mpc") else None
     todo: list[Instance] = []
-    if "cd" in problems:
-        todo += cd_instances(cd, keys, chain if cd_start == "mpc" else None)
-    if "wb" in problems:
-        todo += wb_instances(WholeBodyMPC(reference, cd, WBMPCOptions()), reference.table(), keys, chain, seed)
+    for variant in variants:
+        on = variant == "constrained"
+        cd_v = cd if on else CentroidalMPC(reference, CDMPCOptions(cmp_constraints=False))
+        if "cd" in problems:
+            todo += cd_instances(cd_v, keys, chain if cd_start == "mpc" else None)
+        if "wb" in problems:
+            todo += wb_instances(WholeBodyMPC(reference, cd, WBMPCOptions(wrench_constraints=on)), reference.table(),
+                                 keys, chain, seed)
+    todo.sort(key=lambda inst: (("cd", "wb").index(inst.problem[:2]), inst.problem))  # cd, cd-..., wb, wb-...
     chain_s = time.perf_counter() - start
     records = solve_instances(todo, tuple(solvers))
     rows = summarize(records)
     result = {
-        "rows": rows, "instances": records, "key_frames": keys, "cd_start": cd_start,
-        "tolerances": {"solver_tol": SOLVE_TOL, "max_iter": MAX_ITER, "cost_rel_gap": GAP_TOL,
-                       "max_defect": DEFECT_TOL},
-        "passed": all(r["converged"] and r["cost_rel_gap"] <= GAP_TOL and r["max_defect"] <= DEFECT_TOL
-                      for r in rows),
+        "rows": rows, "instances": records, "key_frames": keys, "cd_start": cd_start, "choreography": choreo.name,
+        "tolerances": {"solver_tol": SOLVE_TOL, "max_iter": MAX_ITER, "max_outer": MAX_OUTER,
+                       "cost_rel_gap": GAP_TOL, "max_defect": DEFECT_TOL, "constraint_violation": VIOLATION_TOL,
+                       "active": ACTIVE_TOL},
+        "passed": all(row_passed(r) for r in rows),
         "machine": machine_info(), "setup_s": chain_s, "wall_s": time.perf_counter() - start,
     }
     if out is not None:
@@ -293,28 +369,39 @@ def bench_solvers(robot: Robot, choreo: Choreography, problems: tuple[str, ...] 
 def solvers_markdown(result: dict) -> str:
     """The rows and the per-instance records as Markdown tables."""
     m, tol = result["machine"], result["tolerances"]
+    load = m.get("load_average")
     lines = [
         "# Solver benchmark", "",
-        f"{m['cpu']}, {m['cores']} cores; Python {m['python']}, CasADi {m['casadi']}. Every back-end at tol "
-        f"{tol['solver_tol']:g}, max_iter {tol['max_iter']}; accepted: cost gap ≤ {tol['cost_rel_gap']:g}, "
-        f"defects ≤ {tol['max_defect']:g}. {'PASSED' if result['passed'] else 'FAILED'}.", "",
-        "| problem | solver | instances | time median [ms] | time max [ms] | iterations median | cost gap | "
-        "max defect | bound violation | active bounds | converged | setup [s] |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|",
+        f"{m['cpu']}, {m['cores']} cores (load {', '.join(f'{v:.2f}' for v in load) if load else 'unknown'}); "
+        f"Python {m['python']}, CasADi {m['casadi']}. Choreography {result.get('choreography', '?')}, key frames "
+        f"{', '.join(map(str, result['key_frames']))}. Every back-end at tol {tol['solver_tol']:g}, max_iter "
+        f"{tol['max_iter']} (the DDPs: per outer iteration, at most {tol.get('max_outer', 1)}); accepted: cost gap "
+        f"≤ {tol['cost_rel_gap']:g}, defects ≤ {tol['max_defect']:g}, constraint violation ≤ "
+        f"{tol.get('constraint_violation', 0.0):g} (normalized rows). {'PASSED' if result['passed'] else 'FAILED'}.",
+        "", "Problems: `cd`, `wb` the MPCs' own OCPs with their constraints (CMP offsets in their CoP regions; "
+        "contact wrenches: unilateral, friction pyramid, CoP region, zero when free); `-unconstrained` the same "
+        "instances without. Active rows: inequality rows within "
+        f"{tol.get('active', ACTIVE_TOL):g} of a bound at the solution (median over the instances).", "",
+        "| problem | solver | instances | time median [ms] | time max [ms] | iterations median | outer median | "
+        "cost gap | max defect | constraint violation | active rows median | bound violation | active bounds | "
+        "converged | setup [s] |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|",
     ]
     for r in result["rows"]:
         lines.append(f"| {r['problem']} | {r['solver']} | {r['instances']} | {r['time_ms_median']:.2f} | "
-                     f"{r['time_ms_max']:.2f} | {r['iterations_median']:g} | {r['cost_rel_gap']:.1e} | "
-                     f"{r['max_defect']:.1e} | {r['bound_violation']:.1e} | {r['active_bounds']} | "
-                     f"{'yes' if r['converged'] else 'NO'} | "
-                     f"{r['setup_s']:.1f} |")
+                     f"{r['time_ms_max']:.2f} | {r['iterations_median']:g} | {r['outer_iterations_median']:g} | "
+                     f"{r['cost_rel_gap']:.1e} | {r['max_defect']:.1e} | {r['constraint_violation']:.1e} | "
+                     f"{r['active_rows_median']:g} | {r['bound_violation']:.1e} | {r['active_bounds']} | "
+                     f"{'yes' if r['converged'] else 'NO'} | {r['setup_s']:.1f} |")
     lines += ["", f"## Instances (CD-MPC initial state: {result['cd_start']})", "",
-              "| problem | instance | solver | time [ms] | iterations | cost | cost gap | max defect | "
-              "bound violation | status |", "|---|---|---|---:|---:|---:|---:|---:|---:|---|"]
+              "| problem | instance | solver | time [ms] | iterations | outer | cost | cost gap | max defect | "
+              "constraint violation | active rows | bound violation | status |",
+              "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in result["instances"]:
         lines.append(f"| {r['problem']} | {r['label']} | {r['solver']} | {r['time_ms']:.2f} | {r['iterations']} | "
-                     f"{r['cost']:.10g} | {r['cost_rel_gap']:.1e} | {r['max_defect']:.1e} | "
-                     f"{r['bound_violation']:.1e} | {r['status']} |")
+                     f"{r['outer_iterations']} | {r['cost']:.10g} | {r['cost_rel_gap']:.1e} | {r['max_defect']:.1e} | "
+                     f"{r['constraint_violation']:.1e} | {r['active_rows']} | {r['bound_violation']:.1e} | "
+                     f"{r['status']} |")
     return "\n".join(lines) + "\n"
 
 
@@ -342,7 +429,7 @@ def solvers_figure(records: list[dict], path: Path) -> None:
         row[2].axhline(GAP_TOL, color="k", ls="--", lw=0.8, label=f"accepted {GAP_TOL:g}")
         titles = ("solve time [ms]", "cost", "relative cost gap to the best (0 drawn at 1e-17)")
         for ax, title in zip(row, titles):
-            ax.set_title(f"{problem.upper()}-MPC: {title}")
+            ax.set_title(f"{problem}: {title}")
             ax.set_yscale("log")
             ax.set_xticks(np.arange(len(instances)), [str(i) for i in instances])
             ax.set_xlabel("instance")
@@ -376,10 +463,17 @@ def solver_parts_ms(ocp: OCP, xs: np.ndarray, us: np.ndarray, tol: float = 1e-10
     """Where a C DDP iteration goes, per horizon [ms] (best of several runs): the generated model functions
     (one linearization, dynamics and output Jacobians of all N stages, and one rollout of all N stages, with
     the first stage's data) and the dense linear algebra of an iteration (Gauss-Newton products and the
-    Riccati pass: a solve with max_iter 0, one linearization and one backward pass, minus the linearization)."""
-    solver = make_solver(ocp, "cddp")
+    Riccati pass: a solve with max_iter 0, one linearization and one backward pass, minus the linearization).
+    With constraints the generated functions are those of the augmented Lagrangian's inner models, called with the
+    inner data (multipliers 0, the first penalty), and the solve makes one outer iteration."""
+    solver = make_solver(ocp, "cddp", DDPOptions(max_outer=1))
     nx, nu = ocp.nx, ocp.stages[0].nu
-    p, r, w = ocp.params[0], ocp.refs[0], ocp.weights[0]
+    if ocp.has_constraints:
+        al = AugmentedLagrangian(ocp)
+        inner = al.inner_ocp(ocp, [None if n == 0 else np.zeros(n) for n in al.nc], DDPOptions().rho0)
+    else:
+        inner = ocp
+    p, r, w = inner.params[0], inner.refs[0], inner.weights[0]
     lin = _c_call(solver.library, "cddp_lin_0", (xs[0], us[0], p, r, w))
     roll = _c_call(solver.library, "cddp_roll_0", (xs[0], xs[0], us[0], np.zeros(nu), np.zeros(nu * nx),
                                                    np.zeros(nx), p, r, w, np.ones(1)))
@@ -441,10 +535,50 @@ def run_mpcs(wb: WholeBodyMPC, table: ReferenceTable, end: float, wb_period: flo
     return run
 
 
-def _solves(records: list[SolveRecord], kind: str) -> tuple[list[float], list[int], list[bool]]:
-    """Solve times [ms], iterations and successes of the records of `kind` ("cd" | "wb"), in order."""
+def _solves(records: list[SolveRecord], kind: str) -> tuple[list[float], list[int], list[bool], list[float]]:
+    """Solve times [ms], iterations, successes and constraint violations of the records of `kind` ("cd" | "wb"),
+    in order."""
     rs = [r for r in records if r.kind == kind]
-    return [r.solve_ms for r in rs], [r.iterations for r in rs], [r.ok for r in rs]
+    return [r.solve_ms for r in rs], [r.iterations for r in rs], [r.ok for r in rs], [r.violation for r in rs]
+
+
+def mpc_options(constrained: bool = True) -> tuple[CDMPCOptions, WBMPCOptions]:
+    """The MPCs `bench_mpc` times: CD-MPC of 15 intervals and 20 iterations, WB-MPC of 10 steps and 2 iterations,
+    with their constraints (the defaults: CMP offsets, contact wrenches) or without."""
+    return (CDMPCOptions(horizon=15, iterations=20, cmp_constraints=constrained),
+            WBMPCOptions(horizon=10, iterations=2, wrench_constraints=constrained))
+
+
+def run_figures(run: MPCRun, cd_opt: CDMPCOptions, wb_opt: WBMPCOptions, wb_period: float) -> tuple[dict, dict]:
+    """The CD-MPC's and the WB-MPC's figures of `run` (`run_mpcs`): solves, iterations, times [ms] (mean, max,
+    median), the CD-MPC's converged fraction, the WB-MPC's first solve (which builds its solver, apart) and
+    problem building (`build_ms`, mean), and the violation of their constraints at the solutions (normalized rows:
+    median, max; 0 without constraints)."""
+    (cd_ms, cd_its, cd_ok, cd_v), (wb_ms, wb_its, wb_ok, wb_v) = (_solves(run.schedule.records, kind)
+                                                                  for kind in ("cd", "wb"))
+    if len(wb_ms) < 2:
+        raise ValueError("bench_mpc: too short a run for two WB-MPC solves")
+
+    def violation(v: list[float]) -> dict:
+        return {"violation_median": float(np.median(v)), "violation_max": float(np.max(v))}
+
+    cd = {"horizon": cd_opt.horizon, "iterations": cd_opt.iterations, "constrained": cd_opt.cmp_constraints,
+          "outer_iterations": cd_opt.outer_iterations, "solves": len(cd_ms),
+          "iterations_mean": float(np.mean(cd_its)), "converged_fraction": float(np.mean(cd_ok)), **_stats(cd_ms),
+          "tau_min": float(np.min(run.cd_tau_min)), **violation(cd_v)}
+    wb = {"horizon": wb_opt.horizon, "iterations": wb_opt.iterations, "constrained": wb_opt.wrench_constraints,
+          "outer_iterations": wb_opt.outer_iterations, "solves": len(wb_ms) - 1, "period_s": wb_period,
+          "ok_share": float(np.mean(wb_ok[1:])), **_stats(wb_ms[1:]), "first_ms": wb_ms[0],
+          "build_ms": float(np.mean(run.wb_problem_ms[1:])),  # the problem (reference, re-timing, scaling, guess)
+          **violation(wb_v[1:])}
+    return cd, wb
+
+
+def constraint_cost(with_: dict, without: dict, target: float = 1.5) -> dict:
+    """An MPC's solve time with its constraints over its time without (`run_figures` of both): the ratios of the
+    means, medians and maxima, and whether the mean's meets `target` (issue 12: at most 1.5)."""
+    ratio = {f"ratio_{s}": with_[f"{s}_ms"] / without[f"{s}_ms"] for s in ("mean", "median", "max")}
+    return {**ratio, "target": target, "met": bool(ratio["ratio_mean"] <= target)}
 
 
 def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, out: Path | None = None,
@@ -456,7 +590,7 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
     With `out`, write mpc.json there."""
     start_wall = time.perf_counter()
     reference = ReferenceMotion(choreo, robot)
-    cd_opt, wb_opt = CDMPCOptions(horizon=15, iterations=20), WBMPCOptions(horizon=10, iterations=2)
+    cd_opt, wb_opt = mpc_options(constrained=True)
     cd = CentroidalMPC(reference, cd_opt)
     wb = WholeBodyMPC(reference, cd, wb_opt)
     times = choreo.times
@@ -464,11 +598,14 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
     if not end > times[0]:
         raise ValueError("bench_mpc: need a positive number of seconds")
     run = run_mpcs(wb, reference.table(), end, wb_period, seed)
-    (cd_ms, cd_its, cd_ok), (wb_ms, wb_its, wb_ok) = (_solves(run.schedule.records, kind) for kind in ("cd", "wb"))
-    cd_wall, wb_problem_ms, warm = run.cd_wall_ms, run.wb_problem_ms, run.schedule.applied
-    if len(wb_ms) < 2:
-        raise ValueError("bench_mpc: too short a run for two WB-MPC solves")
-    wb_first_ms, wb_ms, wb_problem_ms = wb_ms[0], wb_ms[1:], wb_problem_ms[1:]
+    cd_fig, wb_fig = run_figures(run, cd_opt, wb_opt, wb_period)
+    free_cd_opt, free_wb_opt = mpc_options(constrained=False)
+    free_cd = CentroidalMPC(reference, free_cd_opt)
+    free_run = run_mpcs(WholeBodyMPC(reference, free_cd, free_wb_opt), reference.table(), end, wb_period, seed)
+    free_cd_fig, free_wb_fig = run_figures(free_run, free_cd_opt, free_wb_opt, wb_period)
+    cd_ms = _solves(run.schedule.records, "cd")[0]
+    wb_its = _solves(run.schedule.records, "wb")[1][1:]
+    cd_wall, warm = run.cd_wall_ms, run.schedule.applied
 
     # where the time goes
     t, state, plan, problem, xs, us = run.last
@@ -479,7 +616,8 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
     window_ms = _best_ms(lambda: cdm.cd_mpc_ocp(cd.models, cd.window_reference(plan.k0)), repeat=5)
 
     def make_wb_solve():
-        s = make_solver(problem.ocp, "cddp", DDPOptions(final_expansion=wb_opt.final_expansion))
+        s = make_solver(problem.ocp, "cddp", DDPOptions(final_expansion=wb_opt.final_expansion,
+                                                        max_outer=wb_opt.outer_iterations))
         return lambda: s.solve(xs, us, max_iter=wb_opt.iterations, tol=wb_opt.tol)
 
     def make_wb_mpc_solve():
@@ -497,8 +635,8 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
                 "rollout_ms": p["rollout_ms"], "linearizations_ms_est": lin, "algebra_ms_est": algebra,
                 "line_search_and_rest_ms_est": solver_ms - lin - algebra}
 
-    cd_solver_ms, cd_its_mean = float(np.mean(cd_ms)), float(np.mean(cd_its))
-    wb_total, wb_prob = float(np.mean(wb_ms)), float(np.mean(wb_problem_ms))
+    cd_solver_ms, cd_its_mean = cd_fig["mean_ms"], cd_fig["iterations_mean"]
+    wb_total, wb_prob = wb_fig["mean_ms"], wb_fig["build_ms"]
     breakdown = {
         "cd": {
             "solver_ms_mean": cd_solver_ms, "iterations_mean": cd_its_mean,
@@ -518,12 +656,10 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
     }
     breakdown["summary"] = _dominant(breakdown)
     result = {
-        "cd": {"horizon": cd_opt.horizon, "iterations": cd_opt.iterations, "solves": len(cd_ms),
-               "iterations_mean": cd_its_mean, "converged_fraction": float(np.mean(cd_ok)), **_stats(cd_ms),
-               "tau_min": float(np.min(run.cd_tau_min))},
-        "wb": {"horizon": wb_opt.horizon, "iterations": wb_opt.iterations, "solves": len(wb_ms),
-               "period_s": wb_period, "ok_share": float(np.mean(wb_ok)), **_stats(wb_ms), "first_ms": wb_first_ms,
-               "build_ms": wb_prob},  # building the problem (reference lookup, re-timing, scaling, guess), mean
+        "cd": cd_fig,
+        "wb": wb_fig,
+        "unconstrained": {"cd": free_cd_fig, "wb": free_wb_fig},
+        "constraints": {"cd": constraint_cost(cd_fig, free_cd_fig), "wb": constraint_cost(wb_fig, free_wb_fig)},
         "threads_speedup": speed["speedup"],
         "threads": {"wb_cddp": speed, "wb_mpc_solve": speed_mpc},
         "targets": {"cd_mean_ms": 12.0, "wb_mean_ms": 7.0, "threads_speedup": 1.6},
@@ -561,14 +697,16 @@ def _dominant(b: dict) -> str:
 
 def solvers_text(result: dict) -> str:
     """Readable summary of `bench_solvers`."""
-    lines = [f"{'problem':<8}{'solver':<8}{'n':>3}{'median ms':>11}{'max ms':>10}{'iter':>6}{'cost gap':>10}"
-             f"{'defect':>10}  converged"]
+    lines = [f"{'problem':<18}{'solver':<8}{'n':>3}{'median ms':>11}{'max ms':>10}{'iter':>6}{'cost gap':>10}"
+             f"{'defect':>10}{'violation':>11}{'active':>8}  converged"]
     for r in result["rows"]:
-        lines.append(f"{r['problem']:<8}{r['solver']:<8}{r['instances']:>3}{r['time_ms_median']:>11.2f}"
+        lines.append(f"{r['problem']:<18}{r['solver']:<8}{r['instances']:>3}{r['time_ms_median']:>11.2f}"
                      f"{r['time_ms_max']:>10.2f}{r['iterations_median']:>6g}{r['cost_rel_gap']:>10.1e}"
-                     f"{r['max_defect']:>10.1e}  {'yes' if r['converged'] else 'NO'}")
+                     f"{r['max_defect']:>10.1e}{r['constraint_violation']:>11.1e}{r['active_rows_median']:>8g}  "
+                     f"{'yes' if r['converged'] else 'NO'}")
     lines.append("passed: same optimum" if result["passed"] else
-                 f"FAILED: a gap above {GAP_TOL:g}, a defect above {DEFECT_TOL:g} or no convergence")
+                 f"FAILED: a gap above {GAP_TOL:g}, a defect above {DEFECT_TOL:g}, a violation above "
+                 f"{VIOLATION_TOL:g} or no convergence")
     lines += [f"wrote {f}" for f in result.get("files", [])]
     return "\n".join(lines)
 
