@@ -404,8 +404,16 @@ def _bench_solvers(args: argparse.Namespace) -> tuple[dict, str]:
     choreo = choreography.load(args.choreo, robot)
     problems = ("cd", "wb") if args.problem is None else (args.problem,)
     out = output_folder(args.out)
+    keys = None
+    if args.keys is not None:
+        try:
+            keys = [int(k) for k in args.keys.split(",")]
+        except ValueError:
+            raise InputError(None, f"--keys must be key frame numbers separated by commas, not {args.keys!r}") from None
+        if min(keys) < 0 or max(keys) > choreo.n_keyframes - 2:
+            raise InputError(None, f"--keys: key frames must lie in 0 .. {choreo.n_keyframes - 2}")
     result = bench.bench_solvers(robot, choreo, problems=problems, instances=args.instances, out=out,
-                                 cd_start=args.cd_start)
+                                 cd_start=args.cd_start, keys=keys)
     return result, bench.solvers_text(result)
 
 
@@ -601,13 +609,17 @@ def build_parser() -> argparse.ArgumentParser:
                              description="Benchmark the solvers and the MPCs on the dance.")
     bsub = bench_p.add_subparsers(dest="bench_command", required=True, metavar="SUBCOMMAND")
     p = command(bsub, "solvers", "bench solvers", _bench_solvers,
-                "Solve CD-MPC and WB-MPC instances of the dance with ddp, cddp, ipopt and fatrop to tolerance; "
-                "per problem and solver: time, iterations, cost gap to the best, defects. Writes DIR/solvers.json, "
-                "solvers.md and solvers.png. Exit 1 if the solvers disagree (gap > 1e-4, defect > 1e-6).")
+                "Solve CD-MPC and WB-MPC instances of the dance with ddp, cddp, ipopt and fatrop to tolerance, with "
+                "the MPCs' constraints (problems cd, wb) and without (cd-unconstrained, wb-unconstrained); per "
+                "problem and solver: time, iterations, cost gap to the best, defects, constraint violation, active "
+                "rows. Writes DIR/solvers.json, solvers.md and solvers.png. Exit 1 if the solvers disagree (gap > "
+                "1e-4, defect > 1e-6, violation > 1e-6).")
     _add_choreo_args(p)
     p.add_argument("--problem", choices=("cd", "wb"), default=None,
                    help="only CD-MPC or WB-MPC instances (default both)")
     p.add_argument("--instances", type=int, default=5, metavar="N", help="instances per problem (default 5)")
+    p.add_argument("--keys", default=None, metavar="K,K",
+                   help="the instances' key frames (comma-separated) instead of --instances spread over the dance")
     p.add_argument("--out", default="runs/bench", metavar="DIR", help="output folder (default runs/bench)")
     p.add_argument("--cd-start", choices=("mpc", "reference"), default="mpc",
                    help="initial state of the CD windows: the CD-MPC's own along the dance (default) or the "

@@ -56,7 +56,7 @@ from hmpc.ocp import OCP, Solution
 from hmpc.robot.model import Robot
 from hmpc.robot.state import RobotState
 from hmpc.rotations import quat_exp, quat_multiply
-from hmpc.solvers import SOLVERS, DDPOptions, make_solver
+from hmpc.solvers import SOLVERS, DDPOptions, NLPOptions, make_solver
 from hmpc.solvers.ddp import AugmentedLagrangian
 from hmpc.timing import threads_speedup
 
@@ -67,6 +67,12 @@ MAX_ITER = 500  # per inner solve (with constraints: per outer iteration of the 
 MAX_OUTER = 50  # the DDPs' outer iterations (a solver comparison: to convergence, not the MPCs' real-time few)
 VIOLATION_TOL = 1e-6  # accepted max constraint violation (normalized rows: 1e-6 of the weight, 0.1 um of CoP)
 ACTIVE_TOL = 1e-6  # an inequality row within this of a bound (normalized units) is active
+# FATROP on the constrained instances: from its default barrier start it takes hundreds of iterations or fails (on a
+# CD-MPC window with a toe contact, 500 iterations and a cost 14 % above Ipopt's), and near the optimum it stalls at
+# a dual infeasibility of ~1e-7 (its bounds are relaxed by ~1e-8, tests/test_constraints.py), so tol 1e-8 is out of
+# its reach: it starts at mu 1e-3 and stops at 1e-6, where its cost agrees with Ipopt's to ~1e-10 (measured)
+FATROP_MU_INIT = 1e-3
+BACKEND_TOL = {"fatrop": 1e-6}  # the back-ends' tolerances where not SOLVE_TOL
 VARIANTS = ("constrained", "unconstrained")  # the instance sets of each problem: the MPC's OCP with, without
 SEED = 0
 PERTURBATION = {"pos": 0.005, "rot": 0.01, "theta": 0.01, "vel": 0.02, "omega": 0.05, "dtheta": 0.05}  # SI
@@ -232,10 +238,15 @@ def wb_instances(wb: WholeBodyMPC, table: ReferenceTable, keys: list[int], chain
     return out
 
 
-def bench_options(name: str) -> DDPOptions | None:
+def bench_options(name: str) -> DDPOptions | NLPOptions | None:
     """The back-end's options in the comparison: the DDPs' augmented Lagrangian with MAX_OUTER outer iterations
-    (solved to convergence); the NLP back-ends' defaults."""
-    return DDPOptions(max_outer=MAX_OUTER) if name in ("ddp", "cddp") else None
+    (solved to convergence); Ipopt's defaults; FATROP from the barrier parameter FATROP_MU_INIT, at its tolerance
+    `BACKEND_TOL` (see there)."""
+    if name in ("ddp", "cddp"):
+        return DDPOptions(max_outer=MAX_OUTER)
+    if name == "fatrop":
+        return NLPOptions(tol=BACKEND_TOL["fatrop"], plugin_options={"mu_init": FATROP_MU_INIT})
+    return None
 
 
 def solve_instances(instances: list[Instance], solvers: tuple[str, ...], tol: float = SOLVE_TOL,
@@ -252,11 +263,12 @@ def solve_instances(instances: list[Instance], solvers: tuple[str, ...], tol: fl
                 built[key] = make_solver(inst.ocp, name, bench_options(name))
             solver = built[key]
             solver.set_problem(inst.ocp)
-            solver.solve(inst.xs, inst.us, max_iter=max_iter, tol=tol)  # untimed: loading, first touch
+            own_tol = BACKEND_TOL.get(name, tol)
+            solver.solve(inst.xs, inst.us, max_iter=max_iter, tol=own_tol)  # untimed: loading, first touch
             setup_s = time.perf_counter() - start
-            sol: Solution = solver.solve(inst.xs, inst.us, max_iter=max_iter, tol=tol)
+            sol: Solution = solver.solve(inst.xs, inst.us, max_iter=max_iter, tol=own_tol)
             records.append({
-                "problem": inst.problem, "instance": inst.index, "label": inst.label, "solver": name,
+                "problem": inst.problem, "instance": inst.index, "label": inst.label, "solver": name, "tol": own_tol,
                 "constrained": inst.ocp.has_constraints,
                 "time_ms": 1e3 * sol.time_s, "iterations": int(sol.iterations),
                 "outer_iterations": int(sol.info.get("outer_iterations", 1)),
@@ -350,9 +362,9 @@ def bench_solvers(robot: Robot, choreo: Choreography, problems: tuple[str, ...] 
     rows = summarize(records)
     result = {
         "rows": rows, "instances": records, "key_frames": keys, "cd_start": cd_start, "choreography": choreo.name,
-        "tolerances": {"solver_tol": SOLVE_TOL, "max_iter": MAX_ITER, "max_outer": MAX_OUTER,
-                       "cost_rel_gap": GAP_TOL, "max_defect": DEFECT_TOL, "constraint_violation": VIOLATION_TOL,
-                       "active": ACTIVE_TOL},
+        "tolerances": {"solver_tol": SOLVE_TOL, "backend_tol": BACKEND_TOL, "max_iter": MAX_ITER,
+                       "max_outer": MAX_OUTER, "cost_rel_gap": GAP_TOL, "max_defect": DEFECT_TOL,
+                       "constraint_violation": VIOLATION_TOL, "active": ACTIVE_TOL},
         "passed": all(row_passed(r) for r in rows),
         "machine": machine_info(), "setup_s": chain_s, "wall_s": time.perf_counter() - start,
     }
@@ -374,7 +386,8 @@ def solvers_markdown(result: dict) -> str:
         "# Solver benchmark", "",
         f"{m['cpu']}, {m['cores']} cores (load {', '.join(f'{v:.2f}' for v in load) if load else 'unknown'}); "
         f"Python {m['python']}, CasADi {m['casadi']}. Choreography {result.get('choreography', '?')}, key frames "
-        f"{', '.join(map(str, result['key_frames']))}. Every back-end at tol {tol['solver_tol']:g}, max_iter "
+        f"{', '.join(map(str, result['key_frames']))}. Every back-end at tol {tol['solver_tol']:g}"
+        f"{''.join(f' ({k}: {v:g})' for k, v in tol.get('backend_tol', {}).items())}, max_iter "
         f"{tol['max_iter']} (the DDPs: per outer iteration, at most {tol.get('max_outer', 1)}); accepted: cost gap "
         f"≤ {tol['cost_rel_gap']:g}, defects ≤ {tol['max_defect']:g}, constraint violation ≤ "
         f"{tol.get('constraint_violation', 0.0):g} (normalized rows). {'PASSED' if result['passed'] else 'FAILED'}.",
