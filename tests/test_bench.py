@@ -21,16 +21,30 @@ MPC_CD_SOLVES = 2  # the next at 2.08 s: outside, with 0.2 s of margin on either
 MPC_THREAD_SOLVES = 2
 
 
+TOE_STEP = "tests/data/choreo/toe_step.yaml"
+# key frame 8 of toe_step: the window opens with the left foot on its toe (then flat, both feet), so the CMP rows of the
+# toe line bind at the optimum; the DDP's augmented Lagrangian converges there (12 outer iterations)
+TOE_KEY = 8
+SAME = 1e-6  # relative cost gap of back-ends that all converged on one instance (see the test)
+CD_PROBLEMS = {"cd", "cd-unconstrained"}
+
+
 @pytest.fixture(scope="module")
 def choreo(robot):
     return choreography.load(None, robot)
 
 
 @pytest.fixture(scope="module")
-def cd_result(robot, choreo, tmp_path_factory):
-    """Every back-end on the CD-MPC window at key frame 0 (the CD-MPC's first window), files written."""
+def toe_step(robot):
+    return choreography.load(TOE_STEP, robot)
+
+
+@pytest.fixture(scope="module")
+def cd_result(robot, toe_step, tmp_path_factory):
+    """Every back-end on the CD-MPC window of toe_step at TOE_KEY, with the CMP constraints and without, files
+    written."""
     out = tmp_path_factory.mktemp("bench")
-    return bench.bench_solvers(robot, choreo, problems=("cd",), keys=[0], out=out), out
+    return bench.bench_solvers(robot, toe_step, problems=("cd",), keys=[TOE_KEY], out=out), out
 
 
 @pytest.fixture(scope="module")
@@ -48,6 +62,9 @@ def _check_rows(result: dict, problems: set[str], solvers: set[str]) -> None:
             assert isinstance(row[name], kind), (name, row[name])
         assert row["instances"] >= 1
         assert 0.0 < row["time_ms_median"] <= row["time_ms_max"]
+        assert row["constrained"] == (not row["problem"].endswith("-unconstrained"))
+        assert isinstance(row["constraint_violation"], float) and row["constraint_violation"] >= 0.0
+        assert row["active_rows_median"] >= 0.0
     assert {"cpu", "cores", "python", "casadi"} <= set(result["machine"])
 
 
@@ -55,29 +72,60 @@ def _check_rows(result: dict, problems: set[str], solvers: set[str]) -> None:
 
 
 def test_solver_rows_fields_and_same_optimum(cd_result):
+    """Both instance sets, every back-end: converged, the same optimum, defects and constraints closed; the
+    constrained instance has active rows (the toe line), the unconstrained none (it has no constraints)."""
     result, _ = cd_result
-    _check_rows(result, {"cd"}, set(bench.SOLVERS))
+    _check_rows(result, CD_PROBLEMS, set(bench.SOLVERS))
     for row in result["rows"]:
         assert row["converged"], row
-        assert row["cost_rel_gap"] <= bench.GAP_TOL, row
+        assert row["cost_rel_gap"] <= SAME, row
         assert row["max_defect"] <= bench.DEFECT_TOL, row
         assert row["bound_violation"] <= bench.DEFECT_TOL, row
+        assert row["constraint_violation"] <= bench.VIOLATION_TOL, row
+        if row["constrained"]:
+            assert row["active_rows_median"] >= 2, row  # each toe interval: x_lo = x_hi, both rows bind
+        else:
+            assert row["constraint_violation"] == 0.0 and row["active_rows_median"] == 0.0, row
     assert result["passed"]
-    costs = [r["cost"] for r in result["instances"]]
-    assert max(costs) - min(costs) <= bench.GAP_TOL * min(costs)
+    for problem in CD_PROBLEMS:
+        costs = [r["cost"] for r in result["instances"] if r["problem"] == problem]
+        assert max(costs) - min(costs) <= SAME * min(costs)
+
+
+def test_the_constraints_change_the_optimum(robot, toe_step, cd_result):
+    """The same window without its constraints: a lower cost, and its optimum violates the constrained rows by far
+    (evaluated here by the constrained OCP): they bind, the two sets are not the same problem."""
+    from hmpc.choreography.reference import ReferenceMotion
+    from hmpc.mpc.cd import CDMPCOptions, CentroidalMPC
+    from hmpc.solvers import make_solver
+
+    result, _ = cd_result
+    by = {(r["problem"], r["solver"]): r for r in result["instances"]}
+    for solver in bench.SOLVERS:
+        assert by[("cd-unconstrained", solver)]["cost"] < 0.5 * by[("cd", solver)]["cost"]
+    reference = ReferenceMotion(toe_step, robot)
+    cd = CentroidalMPC(reference, CDMPCOptions())
+    chain = bench.cd_chain(cd, [TOE_KEY])
+    (on,) = bench.cd_instances(cd, [TOE_KEY], chain)
+    (off,) = bench.cd_instances(CentroidalMPC(reference, CDMPCOptions(cmp_constraints=False)), [TOE_KEY], chain)
+    assert off.problem == "cd-unconstrained" and not off.ocp.has_constraints and np.array_equal(on.ocp.x0, off.ocp.x0)
+    free = make_solver(off.ocp, "cddp").solve(off.xs, off.us, max_iter=bench.MAX_ITER, tol=bench.SOLVE_TOL)
+    assert free.converged and on.ocp.constraint_violation(free.xs, free.us) > 0.1  # 1 cm off the toe line
+    assert on.ocp.cost(free.xs, free.us) == pytest.approx(by[("cd-unconstrained", "cddp")]["cost"], rel=1e-12)
 
 
 def test_cost_gaps_are_relative_to_the_best_feasible_cost(cd_result):
-    """Every record's gap is (cost - best) / |best|, best the lowest cost of its instance among the solutions
-    whose defects are closed, recomputed here from the per-solver costs."""
+    """Every record's gap is (cost - best) / |best|, best the lowest cost of its instance (same problem) among the
+    solutions whose defects and constraints are closed, recomputed here from the per-solver costs."""
     result, _ = cd_result
     records = result["instances"]
-    for instance in {r["instance"] for r in records}:
-        group = [r for r in records if r["instance"] == instance]
-        best = min(r["cost"] for r in group if r["max_defect"] <= bench.DEFECT_TOL)
+    for key in {(r["problem"], r["instance"]) for r in records}:
+        group = [r for r in records if (r["problem"], r["instance"]) == key]
+        best = min(r["cost"] for r in group if r["max_defect"] <= bench.DEFECT_TOL
+                   and r["constraint_violation"] <= bench.VIOLATION_TOL)
         for r in group:
             assert r["cost_rel_gap"] == pytest.approx(max(0.0, (r["cost"] - best) / abs(best)), rel=1e-12, abs=1e-300)
-    assert min(r["cost_rel_gap"] for r in records) == 0.0  # the best has no gap
+        assert min(r["cost_rel_gap"] for r in group) == 0.0  # the best has no gap
 
 
 def test_rows_summarize_their_records(cd_result):
@@ -92,27 +140,33 @@ def test_rows_summarize_their_records(cd_result):
         assert row["cost_rel_gap"] == max(r["cost_rel_gap"] for r in rs)
         assert row["max_defect"] == max(r["max_defect"] for r in rs)
         assert row["converged"] == all(r["converged"] for r in rs)
+        assert row["constraint_violation"] == max(r["constraint_violation"] for r in rs)
+        assert row["active_rows_median"] == float(np.median([r["active_rows"] for r in rs]))
 
 
-def test_ddp_and_ipopt_reach_the_same_optimum_as_the_bench_reports(robot, choreo, cd_result):
-    """The bench's instance solved here directly by the Python DDP and by Ipopt (same guess, tolerance and
-    iteration limit): the costs and defects the bench reports are those of these solutions, and the two optima
-    agree. Both stop at max |defect| and stationarity below SOLVE_TOL = 1e-8; the solutions of this instance (states
-    up to 6.5, inputs up to 3.2) then differ by ~3e-9, so 1e-6 (100 x the tolerance) bounds them with a condition
-    number of 100 to spare; the cost, stationary at both, differs to second order: 1e-9 relative is 1e5 x tighter
-    than the bench's GAP_TOL and still 1e4 x what is seen (1.4e-13)."""
+def test_ddp_and_ipopt_reach_the_same_optimum_as_the_bench_reports(robot, toe_step, cd_result):
+    """The bench's constrained instance solved here directly by the Python DDP (its options in the bench) and by
+    Ipopt (same guess, tolerance and iteration limit): the costs, defects and violations the bench reports are those
+    of these solutions, and the two optima agree. The DDP's augmented Lagrangian stops at a violation below
+    constraint_tol = 1e-8 and stationarity below 1e-8, Ipopt at its tol 1e-8 with its bounds relaxed by 1e-8: each
+    is off the exact optimum by ~1e-8 in the constraint rows (normalized by 0.1 m: ~1 nm of CMP), so 1e-5 in the
+    trajectories (states up to ~6, a factor 1e3 of conditioning to spare) and 1e-6 relative in the cost, whose
+    first-order change is that of the multipliers (~1e2) times the rows' offset (1e-8) over the cost (~1e2),
+    measured ~1e-8."""
     from hmpc.choreography.reference import ReferenceMotion
     from hmpc.mpc.cd import CDMPCOptions, CentroidalMPC
     from hmpc.solvers import make_solver
 
     result, _ = cd_result
-    cd = CentroidalMPC(ReferenceMotion(choreo, robot), CDMPCOptions())
-    assert result["key_frames"] == [0] and result["cd_start"] == "mpc"
-    (inst,) = bench.cd_instances(cd, [0])  # at key frame 0 the CD-MPC starts from the reference state x_ref[0]
-    reported = {r["solver"]: r for r in result["instances"]}
+    cd = CentroidalMPC(ReferenceMotion(toe_step, robot), CDMPCOptions())
+    assert result["key_frames"] == [TOE_KEY] and result["cd_start"] == "mpc"
+    (inst,) = bench.cd_instances(cd, [TOE_KEY], bench.cd_chain(cd, [TOE_KEY]))
+    assert inst.problem == "cd" and inst.ocp.has_constraints
+    reported = {r["solver"]: r for r in result["instances"] if r["problem"] == "cd"}
     sols = {}
     for name in ("ddp", "ipopt"):
-        sol = make_solver(inst.ocp, name).solve(inst.xs, inst.us, max_iter=bench.MAX_ITER, tol=bench.SOLVE_TOL)
+        sol = make_solver(inst.ocp, name, bench.bench_options(name)).solve(inst.xs, inst.us, max_iter=bench.MAX_ITER,
+                                                                            tol=bench.SOLVE_TOL)
         sols[name] = sol
         cost = inst.ocp.cost(sol.xs, sol.us)
         assert cost == pytest.approx(sol.cost, rel=1e-12)  # the solver's own cost: the OCP's
@@ -120,10 +174,30 @@ def test_ddp_and_ipopt_reach_the_same_optimum_as_the_bench_reports(robot, choreo
         assert reported[name]["iterations"] == sol.iterations, name
         assert reported[name]["max_defect"] == pytest.approx(np.abs(inst.ocp.defects(sol.xs, sol.us)).max(),
                                                              rel=1e-6, abs=1e-15)
+        assert reported[name]["constraint_violation"] == pytest.approx(sol.info["constraint_violation"], abs=1e-15)
     ddp, ipopt = sols["ddp"], sols["ipopt"]
     assert ddp.converged and ipopt.converged
-    assert np.abs(ddp.xs - ipopt.xs).max() <= 1e-6 and np.abs(ddp.us - ipopt.us).max() <= 1e-6
-    assert inst.ocp.cost(ddp.xs, ddp.us) == pytest.approx(inst.ocp.cost(ipopt.xs, ipopt.us), rel=1e-9)
+    assert np.abs(ddp.xs - ipopt.xs).max() <= 1e-5 and np.abs(ddp.us - ipopt.us).max() <= 1e-5
+    assert inst.ocp.cost(ddp.xs, ddp.us) == pytest.approx(inst.ocp.cost(ipopt.xs, ipopt.us), rel=SAME)
+
+
+def test_active_rows_counts_the_binding_inequalities():
+    """`active_rows` on a hand-made OCP whose rows at the given point are known: u <= 1 at u = 1 (active), u >= -5
+    (inactive), a row 0 * u >= 0 (on its bound but independent of x and u: a free foot's), an equality x - u = 0 at
+    x = u (not an inequality); N = 2 stages: 2 active rows. Moved off the bound by 2e-6, none."""
+    import casadi as ca
+
+    from hmpc.ocp import OCP, Constraint, StageModel, TerminalModel
+
+    x, u, p = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("p", 0)
+    h = ca.Function("h", [x, u, p], [ca.vertcat(u, u, 0 * u, x - u)])
+    c = Constraint(h, np.array([-np.inf, -5.0, 0.0, 0.0]), np.array([1.0, np.inf, np.inf, 0.0]))
+    stage = StageModel(ca.Function("f", [x, u, p], [x + u]), ca.Function("y", [x, u, p], [u]), np.ones(1),
+                       constraint=c)
+    ocp = OCP([stage, stage], TerminalModel(ca.Function("yN", [x, p], [x]), np.ones(1)), np.zeros(1))
+    xs, us = np.ones((3, 1)), np.ones((2, 1))
+    assert bench.active_rows(ocp, xs, us) == 2
+    assert bench.active_rows(ocp, xs, us - 2e-6) == 0  # the equality rows then violated: not counted either way
 
 
 def test_cddp_takes_the_iterations_of_ddp(cd_result):
@@ -135,9 +209,9 @@ def test_cddp_takes_the_iterations_of_ddp(cd_result):
 def test_markdown_table_json_and_figure_are_written(cd_result):
     result, out = cd_result
     md = (out / "solvers.md").read_text()
-    assert "| problem | solver | instances | time median [ms]" in md
+    assert "| problem | solver | instances | time median [ms]" in md and "| constraint violation |" in md
     for solver in bench.SOLVERS:
-        assert f"| cd | {solver} | 1 |" in md
+        assert f"| cd | {solver} | 1 |" in md and f"| cd-unconstrained | {solver} | 1 |" in md
     png = (out / "solvers.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     assert json.loads((out / "solvers.json").read_text()) == {k: v for k, v in result.items() if k != "files"}
@@ -145,14 +219,46 @@ def test_markdown_table_json_and_figure_are_written(cd_result):
 
 
 def test_wb_instance(robot, choreo):
-    """A WB-MPC problem of the dance by the C DDP: solved, defects closed."""
+    """A WB-MPC problem of the dance by the C DDP, with its wrench constraints and without: solved, defects
+    closed, the constrained one's constraints too."""
     result = bench.bench_solvers(robot, choreo, problems=("wb",), solvers=("cddp",), keys=[1])
-    _check_rows(result, {"wb"}, {"cddp"})
-    (row,) = result["rows"]
-    assert row["converged"] and row["max_defect"] <= bench.DEFECT_TOL, row
-    assert row["iterations_median"] >= 2  # the perturbed state is not solved by the guess
-    (record,) = result["instances"]
-    assert "key frame 1" in record["label"] and record["cost"] > 0.0
+    _check_rows(result, {"wb", "wb-unconstrained"}, {"cddp"})
+    for row in result["rows"]:
+        assert row["converged"] and row["max_defect"] <= bench.DEFECT_TOL, row
+        assert row["constraint_violation"] <= bench.VIOLATION_TOL, row
+        assert row["iterations_median"] >= 2  # the perturbed state is not solved by the guess
+    for record in result["instances"]:
+        assert "key frame 1" in record["label"] and record["cost"] > 0.0
+
+
+@pytest.mark.slow
+def test_constrained_wb_instance_agrees_with_ipopt(robot, toe_step):
+    """The WB-MPC problem of toe_step at TOE_KEY (left foot on its toe): the C DDP and Ipopt reach the same optimum
+    (1e-6 relative, as the CD window above) with the contact wrench rows closed to VIOLATION_TOL and the same rows
+    active (friction, CoP line); without its constraints the C DDP's optimum violates them by far, evaluated by
+    the constrained OCP (they bind)."""
+    result = bench.bench_solvers(robot, toe_step, problems=("wb",), solvers=("cddp", "ipopt"), keys=[TOE_KEY],
+                                 variants=("constrained",))
+    _check_rows(result, {"wb"}, {"cddp", "ipopt"})
+    by = {r["solver"]: r for r in result["instances"]}
+    for r in by.values():
+        assert r["converged"] and r["constraint_violation"] <= bench.VIOLATION_TOL, r
+    assert abs(by["cddp"]["cost"] - by["ipopt"]["cost"]) <= SAME * by["ipopt"]["cost"]
+    assert by["cddp"]["active_rows"] == by["ipopt"]["active_rows"] > 0
+    from hmpc.choreography.reference import ReferenceMotion
+    from hmpc.mpc.cd import CDMPCOptions, CentroidalMPC
+    from hmpc.mpc.wb import WBMPCOptions, WholeBodyMPC
+    from hmpc.solvers import make_solver
+
+    reference = ReferenceMotion(toe_step, robot)
+    cd = CentroidalMPC(reference, CDMPCOptions())
+    chain = bench.cd_chain(cd, [TOE_KEY])
+    (on,) = bench.wb_instances(WholeBodyMPC(reference, cd, WBMPCOptions()), reference.table(), [TOE_KEY], chain)
+    (off,) = bench.wb_instances(WholeBodyMPC(reference, cd, WBMPCOptions(wrench_constraints=False)),
+                                reference.table(), [TOE_KEY], chain)
+    assert off.problem == "wb-unconstrained" and not off.ocp.has_constraints
+    free = make_solver(off.ocp, "cddp").solve(off.xs, off.us, max_iter=bench.MAX_ITER, tol=bench.SOLVE_TOL)
+    assert free.converged and on.ocp.constraint_violation(free.xs, free.us) > 1e3 * bench.VIOLATION_TOL
 
 
 def test_key_frames_and_perturbation_are_deterministic(robot, choreo):
@@ -175,6 +281,8 @@ def test_bad_arguments(robot, choreo):
         bench.bench_solvers(robot, choreo, cd_start="nowhere")
     with pytest.raises(ValueError, match="key frames"):
         bench.bench_solvers(robot, choreo, keys=[choreo.n_keyframes])
+    with pytest.raises(ValueError, match="variant"):
+        bench.bench_solvers(robot, choreo, variants=("loose",))
 
 
 @pytest.mark.slow
@@ -213,6 +321,46 @@ def test_mpc_fields_of_the_design(mpc_result):
     assert 0.0 <= result["cd"]["converged_fraction"] <= 1.0 and result["wb"]["build_ms"] > 0.0
     assert isinstance(result["threads_speedup"], float)
     assert result["seconds"] == MPC_SECONDS
+    for kind in ("cd", "wb"):
+        assert result[kind]["constrained"] and not result["unconstrained"][kind]["constrained"]
+        for name, kind_type in MPC_FIELDS.items():
+            assert isinstance(result["unconstrained"][kind][name], kind_type), (kind, name)
+
+
+def test_mpc_with_and_without_constraints(mpc_result):
+    """The same schedule with and without the constraints (the same solves), the ratios those of the reported
+    times, the violations of the constrained solves ordered and non-negative, the unconstrained ones' 0."""
+    result, _ = mpc_result
+    for kind in ("cd", "wb"):
+        on, off, ratio = result[kind], result["unconstrained"][kind], result["constraints"][kind]
+        assert on["solves"] == off["solves"] and on["horizon"] == off["horizon"]
+        for stat in ("mean", "median", "max"):
+            assert ratio[f"ratio_{stat}"] == on[f"{stat}_ms"] / off[f"{stat}_ms"]
+        assert ratio["target"] == 1.5 and ratio["met"] == (ratio["ratio_mean"] <= 1.5)
+        assert 0.0 <= on["violation_median"] <= on["violation_max"]
+        assert off["violation_median"] == off["violation_max"] == 0.0
+    assert "constrained / unconstrained" in bench.mpc_text(result)
+
+
+def test_run_figures_of_given_records():
+    """`run_figures` on a hand-made run: the WB-MPC's first solve apart, the statistics of the rest, the CD-MPC's
+    converged fraction and the violations' median and max, computed here by hand."""
+    from types import SimpleNamespace
+
+    from hmpc.mpc.schedule import SolveRecord
+
+    records = [SolveRecord("cd", 0.0, 4.0, 20, True, violation=0.5), SolveRecord("cd", 1.5, 2.0, 10, False),
+               *(SolveRecord("wb", 0.02 * i, ms, 2, True, violation=v)
+                 for i, (ms, v) in enumerate([(9.0, 7.0), (1.0, 0.0), (3.0, 0.2), (2.0, 0.1)]))]
+    run = SimpleNamespace(schedule=SimpleNamespace(records=records), cd_tau_min=[0.2, 0.1],
+                          wb_problem_ms=[5.0, 0.5, 0.7, 0.6])
+    cd_opt, wb_opt = bench.mpc_options(constrained=True)
+    cd, wb = bench.run_figures(run, cd_opt, wb_opt, 0.02)
+    assert (cd["solves"], cd["mean_ms"], cd["max_ms"], cd["converged_fraction"]) == (2, 3.0, 4.0, 0.5)
+    assert (cd["iterations_mean"], cd["tau_min"], cd["violation_median"], cd["violation_max"]) == (15.0, 0.1, 0.25, 0.5)
+    assert (wb["solves"], wb["first_ms"], wb["mean_ms"], wb["median_ms"], wb["max_ms"]) == (3, 9.0, 2.0, 2.0, 3.0)
+    assert wb["build_ms"] == pytest.approx(0.6, rel=1e-12)
+    assert (wb["violation_median"], wb["violation_max"]) == (0.1, 0.2)
 
 
 def test_mpc_solve_counts_follow_the_schedule(mpc_result):

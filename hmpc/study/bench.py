@@ -16,10 +16,22 @@
   offset so that the problems are not solved by the guess; the guess is the state held with the
   reference wrenches (`WholeBodyMPC.initial_guess` without a warm start). The WB models have no bounds.
 
+Each instance comes in two variants (`VARIANTS`, `problem_name`): the MPC's own OCP with its constraints (problems
+`cd`: each stance foot's CMP offset in the CoP region of its contact kind; `wb`: the contact wrenches unilateral, in
+the friction pyramid, with their CoP in the sole or on the toe / heel line, zero when free), and the same instance
+(initial state, references, guess) with the models built without them (`cd-unconstrained`, `wb-unconstrained`).
+Active constraints need the right instances: along the built-in dance (flat feet) the CMP rows never bind at the
+CD-MPC's optimum, the wrench rows do in some WB-MPC problems; a choreography with toe or heel contacts
+(tests/data/choreo/toe_step.yaml, `keys`) makes the CMP rows of the toe line bind (`active_rows`).
+
 Every (instance, back-end) pair is solved twice from the same guess (the first run pays for loading
-and first-touch work), the second is timed. Cost and defects are evaluated by the OCP itself
-(`OCP.cost`, `OCP.defects`), so every back-end is judged the same way; the cost gap is relative to
-the lowest cost of the instance among the feasible solutions. Ipopt and FATROP enforce the models'
+and first-touch work), the second is timed, to convergence: the DDPs' augmented Lagrangian with up to `MAX_OUTER`
+outer iterations of `MAX_ITER` inner ones each, constraint_tol 1e-8 (not the MPCs' real-time few); FATROP from
+mu 1e-3 to tol 1e-6 (`FATROP_MU_INIT`, `BACKEND_TOL`: why). Cost, defects and constraint violation are evaluated
+by the OCP itself (`OCP.cost`, `OCP.defects`, `OCP.constraint_violation`: the max over the rows of their distance
+outside the bounds, in the rows' normalized units), so every back-end is judged the same way; the cost gap is
+relative to the lowest cost of the instance (same problem) among the feasible solutions (defects and violation
+within tolerance). Ipopt and FATROP enforce the models'
 input bounds; the DDP does not, but the CD dynamics mask the pinned inputs (their optimum is the
 reference, 0), so where no other bound is active the optima agree; every record carries its bound
 violation and the number of active (not pinned) bounds.
@@ -28,7 +40,10 @@ violation and the number of active (not pinned) bounds.
 the simulator: the CD-MPC at every key frame switch (warm-started from its previous plan) and the WB-MPC
 every 20 ms (its step, the delay of the staggered threads) from the perturbed reference state,
 warm-started from the previous solution. It reports the solve times, where the time goes, and the two-thread speed-up of
-the C DDP.
+the C DDP; all of it for the MPCs with their constraints (the defaults, their real-time augmented Lagrangian:
+`CDMPCOptions.outer_iterations`, `WBMPCOptions.outer_iterations`) and, along the same schedule and states, the solve
+times without them (`cmp_constraints=False`, `wrench_constraints=False`), the ratio constrained / unconstrained
+(issue 12's target: at most 1.5) and the violations of the constrained solves.
 """
 
 from __future__ import annotations
@@ -724,6 +739,14 @@ def solvers_text(result: dict) -> str:
     return "\n".join(lines)
 
 
+def constraint_line(name: str, on: dict, off: dict, ratio: dict) -> str:
+    """One line of `mpc_text`: an MPC's times with and without its constraints, their ratio, the violations."""
+    return (f"{name} constrained / unconstrained: mean {on['mean_ms']:.2f} / {off['mean_ms']:.2f} ms = "
+            f"{ratio['ratio_mean']:.2f}x, median {ratio['ratio_median']:.2f}x, max {ratio['ratio_max']:.2f}x "
+            f"(target <= {ratio['target']:g}: {'met' if ratio['met'] else 'NOT met'}); violation median "
+            f"{on['violation_median']:.1e}, max {on['violation_max']:.1e} (normalized rows)")
+
+
 def mpc_text(result: dict) -> str:
     """Readable summary of `bench_mpc`."""
     cd, wb, tg = result["cd"], result["wb"], result["targets"]
@@ -734,6 +757,8 @@ def mpc_text(result: dict) -> str:
         f"{wb['max_ms']:.1f} ms over {wb['solves']} solves (target mean <= {tg['wb_mean_ms']:g} ms)",
         f"two threads: {result['threads_speedup']:.2f}x (C DDP), {result['threads']['wb_mpc_solve']['speedup']:.2f}x "
         f"(whole WB-MPC solve) (target >= {tg['threads_speedup']:g})",
+        *(constraint_line(name, result[kind], result["unconstrained"][kind], result["constraints"][kind])
+          for kind, name in (("cd", "CD-MPC"), ("wb", "WB-MPC"))),
         result["breakdown"]["summary"],
     ]
     lines += [f"wrote {f}" for f in result.get("files", [])]
