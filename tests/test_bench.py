@@ -26,7 +26,6 @@ TOE_STEP = "tests/data/choreo/toe_step.yaml"
 # toe line bind at the optimum; the DDP's augmented Lagrangian converges there (12 outer iterations)
 TOE_KEY = 8
 SAME = 1e-6  # relative cost gap of back-ends that all converged on one instance (see the test)
-CD_PROBLEMS = {"cd", "cd-unconstrained"}
 
 
 @pytest.fixture(scope="module")
@@ -41,10 +40,11 @@ def toe_step(robot):
 
 @pytest.fixture(scope="module")
 def cd_result(robot, toe_step, tmp_path_factory):
-    """Every back-end on the CD-MPC window of toe_step at TOE_KEY, with the CMP constraints and without, files
-    written."""
+    """Every back-end on the CD-MPC window of toe_step at TOE_KEY with its CMP constraints, files written (the
+    unconstrained variant: `test_instance_sets_with_and_without_constraints`)."""
     out = tmp_path_factory.mktemp("bench")
-    return bench.bench_solvers(robot, toe_step, problems=("cd",), keys=[TOE_KEY], out=out), out
+    return bench.bench_solvers(robot, toe_step, problems=("cd",), keys=[TOE_KEY], out=out,
+                               variants=("constrained",)), out
 
 
 @pytest.fixture(scope="module")
@@ -72,24 +72,20 @@ def _check_rows(result: dict, problems: set[str], solvers: set[str]) -> None:
 
 
 def test_solver_rows_fields_and_same_optimum(cd_result):
-    """Both instance sets, every back-end: converged, the same optimum, defects and constraints closed; the
-    constrained instance has active rows (the toe line), the unconstrained none (it has no constraints)."""
+    """Every back-end on the constrained window: converged, the same optimum, defects and constraints closed, and
+    active rows (the toe line)."""
     result, _ = cd_result
-    _check_rows(result, CD_PROBLEMS, set(bench.SOLVERS))
+    _check_rows(result, {"cd"}, set(bench.SOLVERS))
     for row in result["rows"]:
         assert row["converged"], row
         assert row["cost_rel_gap"] <= SAME, row
         assert row["max_defect"] <= bench.DEFECT_TOL, row
         assert row["bound_violation"] <= bench.DEFECT_TOL, row
         assert row["constraint_violation"] <= bench.VIOLATION_TOL, row
-        if row["constrained"]:
-            assert row["active_rows_median"] >= 2, row  # each toe interval: x_lo = x_hi, both rows bind
-        else:
-            assert row["constraint_violation"] == 0.0 and row["active_rows_median"] == 0.0, row
+        assert row["constrained"] and row["active_rows_median"] >= 2, row  # the toe line: x_lo = x_hi, both bind
     assert result["passed"]
-    for problem in CD_PROBLEMS:
-        costs = [r["cost"] for r in result["instances"] if r["problem"] == problem]
-        assert max(costs) - min(costs) <= SAME * min(costs)
+    costs = [r["cost"] for r in result["instances"]]
+    assert max(costs) - min(costs) <= SAME * min(costs)
 
 
 def test_the_constraints_change_the_optimum(robot, toe_step, cd_result):
@@ -100,9 +96,6 @@ def test_the_constraints_change_the_optimum(robot, toe_step, cd_result):
     from hmpc.solvers import make_solver
 
     result, _ = cd_result
-    by = {(r["problem"], r["solver"]): r for r in result["instances"]}
-    for solver in bench.SOLVERS:
-        assert by[("cd-unconstrained", solver)]["cost"] < 0.5 * by[("cd", solver)]["cost"]
     reference = ReferenceMotion(toe_step, robot)
     cd = CentroidalMPC(reference, CDMPCOptions())
     chain = bench.cd_chain(cd, [TOE_KEY])
@@ -111,7 +104,7 @@ def test_the_constraints_change_the_optimum(robot, toe_step, cd_result):
     assert off.problem == "cd-unconstrained" and not off.ocp.has_constraints and np.array_equal(on.ocp.x0, off.ocp.x0)
     free = make_solver(off.ocp, "cddp").solve(off.xs, off.us, max_iter=bench.MAX_ITER, tol=bench.SOLVE_TOL)
     assert free.converged and on.ocp.constraint_violation(free.xs, free.us) > 0.1  # 1 cm off the toe line
-    assert on.ocp.cost(free.xs, free.us) == pytest.approx(by[("cd-unconstrained", "cddp")]["cost"], rel=1e-12)
+    assert all(off.ocp.cost(free.xs, free.us) < 0.5 * r["cost"] for r in result["instances"])
 
 
 def test_cost_gaps_are_relative_to_the_best_feasible_cost(cd_result):
@@ -211,24 +204,27 @@ def test_markdown_table_json_and_figure_are_written(cd_result):
     md = (out / "solvers.md").read_text()
     assert "| problem | solver | instances | time median [ms]" in md and "| constraint violation |" in md
     for solver in bench.SOLVERS:
-        assert f"| cd | {solver} | 1 |" in md and f"| cd-unconstrained | {solver} | 1 |" in md
+        assert f"| cd | {solver} | 1 |" in md
     png = (out / "solvers.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     assert json.loads((out / "solvers.json").read_text()) == {k: v for k, v in result.items() if k != "files"}
     assert "passed" in bench.solvers_text(result)
 
 
-def test_wb_instance(robot, choreo):
-    """A WB-MPC problem of the dance by the C DDP, with its wrench constraints and without: solved, defects
-    closed, the constrained one's constraints too."""
-    result = bench.bench_solvers(robot, choreo, problems=("wb",), solvers=("cddp",), keys=[1])
-    _check_rows(result, {"wb", "wb-unconstrained"}, {"cddp"})
+def test_instance_sets_with_and_without_constraints(robot, choreo):
+    """A CD-MPC window and a WB-MPC problem of the dance by the C DDP, each with the MPC's constraints and without:
+    the four problems in order, solved, defects closed, the constrained ones' constraints too."""
+    result = bench.bench_solvers(robot, choreo, solvers=("cddp",), keys=[1])
+    _check_rows(result, {"cd", "cd-unconstrained", "wb", "wb-unconstrained"}, {"cddp"})
+    assert [r["problem"] for r in result["rows"]] == ["cd", "cd-unconstrained", "wb", "wb-unconstrained"]
     for row in result["rows"]:
         assert row["converged"] and row["max_defect"] <= bench.DEFECT_TOL, row
         assert row["constraint_violation"] <= bench.VIOLATION_TOL, row
-        assert row["iterations_median"] >= 2  # the perturbed state is not solved by the guess
     for record in result["instances"]:
         assert "key frame 1" in record["label"] and record["cost"] > 0.0
+        assert record["constrained"] == (record["problem"] in ("cd", "wb"))
+        if record["problem"].startswith("wb"):
+            assert record["iterations"] >= 2  # the perturbed state is not solved by the guess
 
 
 @pytest.mark.slow
@@ -296,11 +292,12 @@ def test_full_solver_benchmark(robot, choreo, tmp_path):
     assert result["passed"]
 
 
+@pytest.mark.slow
 def test_reference_start_squeezes_intervals_to_the_duration_bound(robot, choreo):
     """From the reference state x_ref[0] (key frame 53) the bounded optimum has intervals at tau = 0.02 s;
     the DDP, without bounds, goes below: the documented gap of cd_start="reference"."""
     result = bench.bench_solvers(robot, choreo, problems=("cd",), solvers=("cddp", "ipopt"), keys=[53],
-                                 cd_start="reference")
+                                 cd_start="reference", variants=("constrained",))
     by = {r["solver"]: r for r in result["instances"]}
     assert by["ipopt"]["converged"] and by["ipopt"]["active_bounds"] > 0
     assert by["cddp"]["bound_violation"] > 1e-3 and by["cddp"]["cost"] < by["ipopt"]["cost"]
@@ -394,14 +391,17 @@ def test_mpc_times_are_consistent(mpc_result):
 
 
 def test_mpc_iterations_stop_on_the_limits(mpc_result):
-    """A solve that does not converge runs to the iteration limit: the CD-MPC's mean lies between
-    (1 - converged fraction) x 20 and 20; the WB-MPC (2 iterations, tolerance 1e-10) always runs both, so its
-    breakdown counts 2 linearizations a solve (final_expansion is off)."""
+    """A solve of the plain DDP that does not converge runs to the iteration limit: the unconstrained CD-MPC's mean
+    lies between (1 - converged fraction) x 20 and 20; with its constraints at most 20 an outer iteration; the
+    WB-MPC (2 iterations, tolerance 1e-10, one outer iteration) always runs both, so its breakdown counts 2
+    linearizations a solve (final_expansion is off)."""
     from hmpc.mpc.wb import WBMPCOptions
 
     result, _ = mpc_result
     cd, wb, b = result["cd"], result["wb"], result["breakdown"]
-    assert (1.0 - cd["converged_fraction"]) * cd["iterations"] <= cd["iterations_mean"] <= cd["iterations"]
+    free = result["unconstrained"]["cd"]
+    assert (1.0 - free["converged_fraction"]) * free["iterations"] <= free["iterations_mean"] <= free["iterations"]
+    assert cd["iterations_mean"] <= cd["iterations"] * cd["outer_iterations"]
     assert b["cd"]["iterations_mean"] == cd["iterations_mean"]
     assert b["cd"]["ms_per_iteration"] == pytest.approx(cd["mean_ms"] / cd["iterations_mean"], rel=1e-12)
     assert wb["ok_share"] == 1.0
