@@ -283,13 +283,15 @@ def test_bad_arguments(robot, choreo):
 
 @pytest.mark.slow
 def test_full_solver_benchmark(robot, choreo, tmp_path):
-    """5 CD-MPC and 5 WB-MPC instances of the dance, every back-end: the same optimum."""
-    result = bench.bench_solvers(robot, choreo, instances=5, out=tmp_path)
-    _check_rows(result, {"cd", "wb"}, set(bench.SOLVERS))
+    """The four instance sets of the dance at key frame 74 (a WB-MPC problem whose wrench rows bind), every
+    back-end with the bench's settings: converged, the same optimum, constraints closed (`hmpc bench solvers` runs 5
+    such key frames)."""
+    result = bench.bench_solvers(robot, choreo, keys=[74], out=tmp_path)
+    _check_rows(result, {"cd", "cd-unconstrained", "wb", "wb-unconstrained"}, set(bench.SOLVERS))
     for row in result["rows"]:
-        assert row["instances"] == 5
-        assert row["converged"] and row["cost_rel_gap"] <= bench.GAP_TOL and row["max_defect"] <= bench.DEFECT_TOL
+        assert bench.row_passed(row) and row["cost_rel_gap"] <= SAME, row
     assert result["passed"]
+    assert all(r["active_rows_median"] > 0 for r in result["rows"] if r["problem"] == "wb")
 
 
 @pytest.mark.slow
