@@ -336,8 +336,8 @@ def test_mpc_with_and_without_constraints(mpc_result):
         for stat in ("mean", "median", "max"):
             assert ratio[f"ratio_{stat}"] == on[f"{stat}_ms"] / off[f"{stat}_ms"]
         assert ratio["target"] == 1.5 and ratio["met"] == (ratio["ratio_mean"] <= 1.5)
-        assert 0.0 <= on["violation_median"] <= on["violation_max"]
-        assert off["violation_median"] == off["violation_max"] == 0.0
+        assert 0.0 <= on["violation_median"] <= on["violation_p95"] <= on["violation_max"]
+        assert off["violation_median"] == off["violation_p95"] == off["violation_max"] == 0.0
     assert "constrained / unconstrained" in bench.mpc_text(result)
 
 
@@ -357,6 +357,7 @@ def test_run_figures_of_given_records():
     cd, wb = bench.run_figures(run, cd_opt, wb_opt, 0.02)
     assert (cd["solves"], cd["mean_ms"], cd["max_ms"], cd["converged_fraction"]) == (2, 3.0, 4.0, 0.5)
     assert (cd["iterations_mean"], cd["tau_min"], cd["violation_median"], cd["violation_max"]) == (15.0, 0.1, 0.25, 0.5)
+    assert cd["violation_p95"] == pytest.approx(0.475, rel=1e-12)  # 0 + 0.95 (0.5 - 0), linear interpolation
     assert (wb["solves"], wb["first_ms"], wb["mean_ms"], wb["median_ms"], wb["max_ms"]) == (3, 9.0, 2.0, 2.0, 3.0)
     assert wb["build_ms"] == pytest.approx(0.6, rel=1e-12)
     assert (wb["violation_median"], wb["violation_max"]) == (0.1, 0.2)

@@ -581,14 +581,15 @@ def run_figures(run: MPCRun, cd_opt: CDMPCOptions, wb_opt: WBMPCOptions, wb_peri
     """The CD-MPC's and the WB-MPC's figures of `run` (`run_mpcs`): solves, iterations, times [ms] (mean, max,
     median), the CD-MPC's converged fraction, the WB-MPC's first solve (which builds its solver, apart) and
     problem building (`build_ms`, mean), and the violation of their constraints at the solutions (normalized rows:
-    median, max; 0 without constraints)."""
+    median, 95th percentile, max; 0 without constraints)."""
     (cd_ms, cd_its, cd_ok, cd_v), (wb_ms, wb_its, wb_ok, wb_v) = (_solves(run.schedule.records, kind)
                                                                   for kind in ("cd", "wb"))
     if len(wb_ms) < 2:
         raise ValueError("bench_mpc: too short a run for two WB-MPC solves")
 
     def violation(v: list[float]) -> dict:
-        return {"violation_median": float(np.median(v)), "violation_max": float(np.max(v))}
+        return {"violation_median": float(np.median(v)), "violation_p95": float(np.percentile(v, 95)),
+                "violation_max": float(np.max(v))}
 
     cd = {"horizon": cd_opt.horizon, "iterations": cd_opt.iterations, "constrained": cd_opt.cmp_constraints,
           "outer_iterations": cd_opt.outer_iterations, "solves": len(cd_ms),
@@ -744,7 +745,8 @@ def constraint_line(name: str, on: dict, off: dict, ratio: dict) -> str:
     return (f"{name} constrained / unconstrained: mean {on['mean_ms']:.2f} / {off['mean_ms']:.2f} ms = "
             f"{ratio['ratio_mean']:.2f}x, median {ratio['ratio_median']:.2f}x, max {ratio['ratio_max']:.2f}x "
             f"(target <= {ratio['target']:g}: {'met' if ratio['met'] else 'NOT met'}); violation median "
-            f"{on['violation_median']:.1e}, max {on['violation_max']:.1e} (normalized rows)")
+            f"{on['violation_median']:.1e}, p95 {on['violation_p95']:.1e}, max {on['violation_max']:.1e} (normalized "
+            f"rows)")
 
 
 def mpc_text(result: dict) -> str:
