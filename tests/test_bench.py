@@ -430,3 +430,13 @@ def test_mpc_json_and_text(mpc_result):
     assert json.loads((out / "mpc.json").read_text()) == {k: v for k, v in result.items() if k != "files"}
     text = bench.mpc_text(result)
     assert f"over {result['wb']['solves']} solves" in text and f"{result['threads_speedup']:.2f}x (C DDP)" in text
+
+
+@pytest.mark.parametrize("keys, fragment", [("8,x", "key frame numbers separated by commas"),
+                                            ("0,10", "key frames must lie in 0 .. 9")])
+def test_bad_keys_are_bad_input(tmp_path, keys, fragment):
+    """`hmpc bench solvers --keys`: not numbers, or outside the choreography's key frames (toe_step: 11, the last
+    window starts at 9): exit 2, one line, before any solve."""
+    from cli import assert_bad_input, hmpc
+
+    assert_bad_input(hmpc("bench", "solvers", TOE_STEP, "--keys", keys, "--out", tmp_path / "out"), "--keys", fragment)
