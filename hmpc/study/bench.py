@@ -274,7 +274,9 @@ def solve_instances(instances: list[Instance], solvers: tuple[str, ...], tol: fl
             start = time.perf_counter()
             key = (name, inst.structure)
             new = key not in built
-            if new:
+            if new:  # one built solver per back-end at a time: an NLP of the WB-MPC holds about 1.5 GB
+                for old in [k for k in built if k[0] == name]:
+                    del built[old]
                 built[key] = make_solver(inst.ocp, name, bench_options(name))
             solver = built[key]
             solver.set_problem(inst.ocp)
