@@ -59,15 +59,33 @@ class WrenchRows(NamedTuple):
     upper: np.ndarray
 
 
+class _ContactWrench(NamedTuple):
+    """A wrench in a contact's frame C, with the contact's parameters (`PARAM`)."""
+
+    frame: Expr  # C (3, 3), columns t_x, t_y, n (world)
+    arm: Expr  # d = a − o [m], world
+    force: Expr  # Cᵀ f [N]
+    moment: Expr  # Cᵀ (η − d × f) [N m]: about the region's point a
+    region: tuple  # (x_lo, x_hi, y_lo, y_hi) [m]
+    friction: Expr
+    min_force: Expr
+
+
+def _in_contact_frame(force: Expr, moment: Expr, par: Expr) -> _ContactWrench:
+    """The wrench (force [N], moment [N m] about the sole origin, world axes) in the frame of the contact `par`."""
+    frame = row_major_matrix(par[PARAM["frame"]])
+    arm = par[PARAM["offset"]]
+    return _ContactWrench(frame, arm, ca.mtimes(frame.T, force), ca.mtimes(frame.T, moment - ca.cross(arm, force)),
+                          tuple(par[PARAM["cop"]][i] for i in range(4)), par[PARAM["friction"]],
+                          par[PARAM["min_force"]])
+
+
 def wrench_rows(force: Expr, moment: Expr, flag: Expr, par: Expr, weight: float) -> WrenchRows:
     """The rows of the module docstring for the wrench (force [N], moment [N m] about the sole origin, world axes)
     of a foot with contact flag `flag` and contact parameters `par` (`PARAM`); `weight` = m g [N]."""
-    frame = row_major_matrix(par[PARAM["frame"]])
-    arm = par[PARAM["offset"]]
-    x_lo, x_hi, y_lo, y_hi = (par[PARAM["cop"]][i] for i in range(4))
-    mu, f_min = par[PARAM["friction"]], par[PARAM["min_force"]]
-    f = ca.mtimes(frame.T, force)
-    eta = ca.mtimes(frame.T, moment - ca.cross(arm, force))
+    c = _in_contact_frame(force, moment, par)
+    f, eta, mu, f_min = c.force, c.moment, c.friction, c.min_force
+    x_lo, x_hi, y_lo, y_hi = c.region
     fz = f[2]
     moment_scale = weight * MOMENT_LENGTH
     contact = ca.vertcat((fz - f_min) / weight,
@@ -155,12 +173,9 @@ def saturate_wrench(force: Expr, moment: Expr, flag: Expr, par: Expr) -> tuple[E
     foot's wrench becomes zero. The result satisfies every row of `wrench_rows`; a wrench that does already is
     returned unchanged. The torque law applies it to the WB-MPC's feedback wrenches, which the constraints bound at
     the planned state only. CasADi expressions (SX, or DM for numbers)."""
-    frame = row_major_matrix(par[PARAM["frame"]])
-    arm = par[PARAM["offset"]]
-    x_lo, x_hi, y_lo, y_hi = (par[PARAM["cop"]][i] for i in range(4))
-    mu, f_min = par[PARAM["friction"]], par[PARAM["min_force"]]
-    f = ca.mtimes(frame.T, force)
-    eta = ca.mtimes(frame.T, moment - ca.cross(arm, force))
+    c = _in_contact_frame(force, moment, par)
+    frame, arm, f, eta, mu, f_min = c.frame, c.arm, c.force, c.moment, c.friction, c.min_force
+    x_lo, x_hi, y_lo, y_hi = c.region
     fz = ca.fmax(f[2], f_min)
     fx, fy = ca.fmin(ca.fmax(f[0], -mu * fz), mu * fz), ca.fmin(ca.fmax(f[1], -mu * fz), mu * fz)
     ex = ca.fmin(ca.fmax(eta[0], y_lo * fz), y_hi * fz)
