@@ -140,7 +140,9 @@ def test_the_written_log_holds_the_signals_within_float32_rounding(run, tmp_path
         elif spec.dtype == "f8":
             assert np.array_equal(stored, memory, equal_nan=True), name  # times and the measured state: exact
     com_rms = np.sqrt(np.mean(np.sum((back["com"].astype(float) - back["ref_com"]) ** 2, axis=1)))
-    assert com_rms == pytest.approx(result.summary["com_rms_err"], rel=1e-5)  # the figures' precision
+    # the figures' precision, or the float32 rounding of the CoMs (each error is off by at most that much)
+    rounding = 2 * log_schema.F32_RTOL * float(np.abs(back["com"]).max() + np.abs(back["ref_com"]).max())
+    assert com_rms == pytest.approx(result.summary["com_rms_err"], rel=1e-5, abs=rounding)
     run_info = log_schema.read_json(back, "run_info")
     assert run_info["choreography"] == "part1" and run_info["robot"] == "humanoid32" and run_info["mode"] == "sim"
     assert log_schema.read_json(back, "options")["wb"]["horizon"] == 10
