@@ -35,6 +35,7 @@ import casadi as ca
 import numpy as np
 
 from formulations.common import Expr, Field, layout_slices, row_major_matrix
+from hmpc.rotations import cross
 
 KINDS = ("free", "flat", "toe", "heel")
 FRICTION = 2.0  # μ of the reference controller, every kind
@@ -107,28 +108,29 @@ def contact_frame(normal: np.ndarray, foot_rotation: np.ndarray) -> np.ndarray:
     n = n / np.linalg.norm(n, axis=-1, keepdims=True)
     x = np.asarray(foot_rotation, dtype=float)[..., :, 0]
     fallback = np.where(np.abs(n[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-    x = np.where(np.linalg.norm(np.cross(x, n), axis=-1, keepdims=True) < 1e-9, fallback, x)
+    x = np.where(np.linalg.norm(cross(x, n), axis=-1, keepdims=True) < 1e-9, fallback, x)
     tx = x - np.sum(x * n, -1, keepdims=True) * n
     tx = tx / np.linalg.norm(tx, axis=-1, keepdims=True)
-    return np.stack([tx, np.cross(n, tx), n], -1)
+    return np.stack([tx, cross(n, tx), n], -1)
 
 
-def contact_parameters(kind, normal: np.ndarray, foot_rotation: np.ndarray,
-                       sole: tuple[float, float, float, float], min_force: float,
+def contact_parameters(kind, normal: np.ndarray, foot_rotation: np.ndarray, sole, min_force: float,
                        friction: float = FRICTION) -> np.ndarray:
     """The `PARAM` vectors (..., N_PARAM) of feet's contacts: `kind` (...) of KINDS, the surface normals (..., 3,
-    world), the feet's (sole frames') rotations (..., 3, 3), the sole rectangle (x_min, x_max, y_min, y_max) [m] in
-    the sole frame, the least normal force [N] and μ. A free foot gets a valid frame and a zero region (its rows
-    are masked)."""
+    world), the feet's (sole frames') rotations (..., 3, 3), the sole rectangles (x_min, x_max, y_min, y_max) [m]
+    in the sole frame ((4,), or (..., 4) per foot), the least normal force [N] and μ. A free foot gets a valid frame
+    and a zero region (its rows are masked)."""
     kind = np.asarray(kind)
     if unknown := set(np.unique(kind).tolist()) - set(KINDS):
         raise ValueError(f"unknown contact kind {sorted(unknown)[0]!r} (one of {', '.join(KINDS)})")
     rot = np.asarray(foot_rotation, dtype=float)
-    x_min, x_max, y_min, y_max = (float(v) for v in sole)
+    sole = np.broadcast_to(np.asarray(sole, dtype=float), kind.shape + (4,))
+    x_min, x_max, y_min, y_max = (sole[..., j] for j in range(4))
     edge = np.where(kind == "toe", x_max, np.where(kind == "heel", x_min, 0.0))
     offset = rot[..., :, 0] * edge[..., None]
     line = np.isin(kind, ("toe", "heel"))[..., None]
-    cop = np.where(line, [-LINE_HALF_WIDTH, LINE_HALF_WIDTH, y_min, y_max], [x_min, x_max, y_min, y_max])
+    strip = np.stack([np.full_like(y_min, -LINE_HALF_WIDTH), np.full_like(y_min, LINE_HALF_WIDTH), y_min, y_max], -1)
+    cop = np.where(line, strip, sole)
     cop = np.where((kind == "free")[..., None], 0.0, cop)
     frame = contact_frame(normal, rot)
     lead = kind.shape

@@ -387,14 +387,8 @@ class Layout:
         """(..., 2, N_PARAM): the contact parameters of each foot (`formulations.contact.contact_parameters`) from
         its kind (..., 2) (contact.KINDS), its surface's unit normal (..., 2, 3) and its sole rotation (..., 2, 3, 3),
         with this robot's soles, μ = contact.FRICTION and the least normal force MIN_FORCE_FRACTION of the weight."""
-        kinds = np.asarray(kinds)
-        out = np.empty(kinds.shape + (wrench_cone.N_PARAM,))
-        for i, side in enumerate(FEET):
-            out[..., i, :] = wrench_cone.contact_parameters(
-                kinds[..., i], np.asarray(normals, dtype=float)[..., i, :],
-                np.asarray(foot_rotations, dtype=float)[..., i, :, :], self.soles[side],
-                wrench_cone.MIN_FORCE_FRACTION * self.weight)
-        return out
+        return wrench_cone.contact_parameters(kinds, normals, foot_rotations, [self.soles[side] for side in FEET],
+                                              wrench_cone.MIN_FORCE_FRACTION * self.weight)
 
     def reference(self, values: Mapping[str, np.ndarray], terminal: bool = False) -> np.ndarray:
         """Normalized y_ref from physical values by y name (SI; base_rotation as q = `tangent`(R_ref, R̄)); others 0.

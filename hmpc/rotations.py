@@ -101,6 +101,14 @@ def cross3(a, b) -> np.ndarray:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
+def cross(a, b) -> np.ndarray:
+    """a x b over the last axis of stacks of 3-vectors (..., 3): np.cross's values bit for bit, without its axis
+    handling (half its time on the few rows of a WB-MPC problem)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    a0, a1, a2, b0, b1, b2 = a[..., 0], a[..., 1], a[..., 2], b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], -1)
+
+
 def quat_multiply(a, b) -> np.ndarray:
     """Hamilton product a * b of quaternions (..., 4)."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)

@@ -66,8 +66,8 @@ class CDPlan:
     converged: bool
     cost: float
     evaluate: ca.Function = field(repr=False)  # (x, u, contact flags, t) -> p, v, L
-    kinds: np.ndarray | None = None  # (N, 2) str: each foot's contact kind over each interval (contact.KINDS)
-    normals: np.ndarray | None = None  # (N, 2, 3): the unit normal of each foot's contact surface there (world)
+    kinds: np.ndarray  # (N, 2) str: each foot's contact kind over each interval (contact.KINDS)
+    normals: np.ndarray  # (N, 2, 3): the unit normal of each foot's contact surface there (world)
     multipliers: list | None = None  # of the CMP constraints, N+1 entries (Solution.info["multipliers"])
     rho: float | None = None
     violation: float = 0.0  # max violation of the CMP constraints (normalized rows)
@@ -137,12 +137,13 @@ class CentroidalMPC:
         self.key_times = np.concatenate([c.times, pad])
         # each foot's contact over each interval (free, flat, toe, heel) and its surface's normal; the hold after
         # the last key frame: feet in contact there stay so
-        self.kinds = np.concatenate([c.interval_kinds(), np.repeat(c.kind[-1:], opt.horizon, 0)])
+        kinds = c.interval_kinds()
+        self.kinds = np.concatenate([kinds, np.repeat(c.kind[-1:], opt.horizon, 0)])
         self.normals = np.concatenate([c.surface_normal[:-1], np.repeat(c.surface_normal[-1:], opt.horizon, 0)])
         self.stance = self.kinds != "free"
-        # a foot in toe or heel contact whose pose changes over the interval rolls about that line
-        self.rolling = np.concatenate([c.stance() < (c.interval_kinds() != "free"),
-                                       np.zeros((opt.horizon, 2), dtype=bool)])
+        # a foot in contact whose pose changes over the interval (`Choreography.stance` is false) rolls about its
+        # toe or heel line (`interval_kinds` admits no other moving contact)
+        self.rolling = np.concatenate([(kinds != "free") & ~c.stance(), np.zeros((opt.horizon, 2), dtype=bool)])
         self._plan: CDPlan | None = None
         self._solver: Solver | None = None
 

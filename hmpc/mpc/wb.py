@@ -218,9 +218,7 @@ class WholeBodyMPC:
         values = {name: out[:, TARGET_OUT[name]] for name in TARGET_OUT if not name.startswith("foot_rotation")}
         values |= {"joint_angle": wb.theta, "joint_velocity": rate[:, None] * wb.dtheta}
         feet = {side: out[:, TARGET_OUT[f"foot_rotation_{side}"]].reshape(-1, 3, 3) for side in SIDES}
-        n_stage = len(t)
-        kinds = plan.kinds[k] if plan.kinds is not None else np.where(contact, "flat", "free")
-        normals = plan.normals[k] if plan.normals is not None else np.tile([0.0, 0.0, 1.0], (n_stage, 2, 1))
+        kinds, normals = plan.kinds[k], plan.normals[k]
         self._roll_feet(plan, k, kinds, wb, rate, values, feet)
         surfaces = lay.surface_parameters(kinds, normals, np.stack([feet[side] for side in SIDES], 1))
         params = list(lay.parameters(r_bar, feet, contact, surfaces))
