@@ -192,14 +192,13 @@ def _summary(arrays: dict, ctrl: HybridController, robot: Robot, choreo, mode: s
     def timing(kind: str) -> dict:
         ms = arrays["solve_ms"][kinds == kind]
         its = arrays["solve_iterations"][kinds == kind]
-        violation = arrays["solve_violation"][kinds == kind] if "solve_violation" in arrays else np.zeros(0)
+        violation = arrays["solve_violation"][kinds == kind]
         if not len(ms):
             return {"mean_ms": None, "max_ms": None, "median_ms": None, "iterations": None,
                     "violation_median": None, "violation_max": None}
         return {"mean_ms": float(ms.mean()), "max_ms": float(ms.max()), "median_ms": float(np.median(ms)),
                 "iterations": float(np.median(its)),
-                "violation_median": float(np.median(violation)) if len(violation) else None,
-                "violation_max": float(violation.max()) if len(violation) else None}
+                "violation_median": float(np.median(violation)), "violation_max": float(violation.max())}
 
     def peak(name: str) -> float | None:
         return float(np.linalg.norm(arrays[name], axis=1).max()) if name in arrays and len(arrays[name]) else None
