@@ -598,7 +598,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="YAML scenario file: pushes, model error, noise, latency, friction, torque scale, faults")
     g.add_argument("--push", action="append", default=[], metavar="TIME:IMPULSE:DIRECTION",
                    help="a push on the base link for 0.1 s: TIME s (or random), IMPULSE N s, DIRECTION deg from "
-                        "the world x axis (90: +y); repeatable, added to the scenario's")
+                        "the world x axis (90: +y, or random); repeatable, added to the scenario's")
     g.add_argument("--mass-scale", type=float, default=None, metavar="X",
                    help="the simulated robot's link masses x X (the MPCs keep the nominal model)")
     g.add_argument("--extra-latency-ms", type=float, default=None, metavar="MS",

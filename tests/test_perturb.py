@@ -4,7 +4,7 @@ determinism of a perturbed dance."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import SimpleNamespace
 
 import mujoco
@@ -64,6 +64,23 @@ def test_scenario_file_is_read_with_its_keys_and_units(tmp_path, robot):
     assert Scenario().empty and not s.empty
 
 
+def test_a_random_direction_is_drawn_after_the_time_and_keeps_earlier_draws(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("seed: 4\npush: [{impulse: 15, direction: random}, {impulse: 5, time: 1.0, direction: 30}]\n")
+    s = load_scenario(path)
+    assert s.pushes[0].direction is None and s.pushes[1].direction == 30.0
+    with pytest.raises(ValueError, match="random"):
+        _ = s.pushes[0].force
+    r = s.resolved(0.0, 10.0)
+    assert 0.0 <= r.pushes[0].direction < 360.0 and r.pushes[1].direction == 30.0 and r == s.resolved(0.0, 10.0)
+    a = np.radians(r.pushes[0].direction)  # the force points where the drawn angle says, horizontally
+    np.testing.assert_allclose(r.pushes[0].force, 150.0 * np.array([np.cos(a), np.sin(a), 0.0]), atol=1e-12)
+    fixed = Scenario(seed=4, pushes=(replace(s.pushes[0], direction=0.0),)).resolved(0.0, 10.0)
+    assert fixed.pushes[0].time == r.pushes[0].time  # the time is drawn first: as with a fixed direction
+    directions = [Scenario(seed=k, pushes=s.pushes[:1]).resolved(0.0, 10.0).pushes[0].direction for k in range(200)]
+    assert np.histogram(directions, bins=4, range=(0, 360))[0].min() > 30  # uniform: 50 a quadrant expected
+
+
 BAD = [
     ("pushy: 1", "pushy: unknown key"),
     ("push: {time: 1}", "push.impulse: missing"),
@@ -72,6 +89,7 @@ BAD = [
     ("push: {impulse: 5, duration: 0}", "push.duration: 0 must be > 0"),
     ("push: {impulse: 5, body: 3}", "push.body: expected a body name"),
     ("push: {impulse: 5, force: 3}", "push.force: unknown key"),
+    ("push: {impulse: 5, direction: left}", "push.direction: expected a finite number"),
     ("model_error: {mass_scale: 0}", "model_error.mass_scale: 0 must be > 0"),
     ("model_error: {com_offset: [0, 1]}", "model_error.com_offset: expected 3 numbers"),
     ("model_error: {links: {x: {mass: 2}}}", "model_error.links.x.mass: unknown key"),
@@ -101,6 +119,7 @@ def test_a_bad_scenario_names_the_file_and_the_key(tmp_path, text, message):
 def test_push_option_and_its_errors():
     assert parse_push_option("3:15:90") == Push(3.0, 15.0, 90.0)
     assert parse_push_option("random:5:0").time is None
+    assert parse_push_option("2:5:random") == Push(2.0, 5.0, None)
     for text, message in (("3:15", "expected TIME:IMPULSE:DIRECTION"), ("3:-1:0", "impulse: -1 must be >= 0"),
                           ("a:1:0", "time: 'a' is not a number")):
         with pytest.raises(InputError, match=message) as err:

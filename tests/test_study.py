@@ -104,10 +104,33 @@ def test_table_cells_round_trip(tmp_path):
         RunTable(tmp_path / "x.csv", ["run_id"]).load()
 
 
-@pytest.mark.parametrize("name, runs", [("examples/study_pushes.yaml", 16), ("results/robustness/study.yaml", 42)])
+@pytest.mark.parametrize("name, runs", [("examples/study_pushes.yaml", 16), ("results/robustness/study.yaml", 42),
+                                        ("results/survival/study.yaml", 58)])
 def test_committed_study_files_are_valid(name, runs):
     study = load_study(Path(__file__).resolve().parents[1] / name)
     assert len(study.runs) == runs and len({r.id for r in study.runs}) == runs
+
+
+def test_random_push_directions_are_a_column_of_their_own_and_drawn_as_such(tmp_path):
+    from hmpc.study.study import figures_of
+    from hmpc.study.study_figures import draw_study
+
+    study = parse_study({"choreographies": ["part1"], "scenario_grid": {
+        "push.time": ["random"], "push.direction": ["random", 90], "push.impulse": [15], "seed": [0, 1]}},
+        tmp_path / "s.yaml")
+    random_run = study.runs[0]
+    assert random_run.inputs()["push_direction"] == "random" and random_run.inputs()["push.0.direction"] == "random"
+    assert study.runs[2].inputs()["push_direction"] == 90.0
+    rows = []
+    for k, run in enumerate(study.runs):  # the figures of summaries as the dance writes them: drawn values
+        applied = run.scenario.resolved(0.0, 10.0).as_applied("WAIST")
+        summary = {"fell": k == 1, "sim_time": 10.0, "perturbations": applied}
+        rows.append(run.inputs() | figures_of(summary))
+    drawn = study.runs[0].scenario.resolved(0.0, 10.0).pushes[0]
+    assert (rows[0]["push_direction"], rows[0]["push_time"]) == (drawn.direction, drawn.time)
+    assert rows[0]["push.0.direction"] == "random" and 0.0 <= drawn.direction < 360.0
+    names = sorted(p.name for p in draw_study([r | {"status": "ok"} for r in rows], tmp_path))
+    assert names == ["largest_impulse_survived.png", "push_outcomes.png"]
 
 
 def _descendants(pid: int) -> set[int]:

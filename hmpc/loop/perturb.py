@@ -5,7 +5,7 @@ A `Scenario` lists perturbations, each optional (docs/scenarios.md gives the YAM
 
 * `Push`: an external force on a body (default the base link) for `duration` s (default 0.1): the force
   [N] is `impulse` [N s] / `duration`, horizontal, at `direction` [deg] from the world x axis (90: +y, to the
-  robot's left); at `time` [s] or at a random time in the danced window.
+  robot's left) or in a random direction; at `time` [s] or at a random time in the danced window.
 * `ModelError`: the simulated robot's link masses scaled by `mass_scale` (inertias with them) and its link
   CoMs moved by `com_offset` [m] (world axes at the nominal posture, so the whole robot's CoM moves by it),
   with optional per-link overrides (the offset then in the link's frame); the MPCs keep the nominal model.
@@ -48,17 +48,20 @@ TOP_KEYS = ("seed", "push", "model_error", "noise", "latency", "friction", "torq
 @dataclass(frozen=True)
 class Push:
     """A horizontal push: `impulse` [N s] over `duration` [s] at `direction` [deg, world, from x towards y]
-    on `body` (None: the base link), at `time` [s] (None: random, drawn by `Scenario.resolved`)."""
+    on `body` (None: the base link), at `time` [s]; a time or direction of None is random, drawn by
+    `Scenario.resolved`."""
 
     time: float | None
     impulse: float
-    direction: float = 0.0
+    direction: float | None = 0.0
     body: str | None = None
     duration: float = PUSH_DURATION
 
     @property
     def force(self) -> np.ndarray:
         """The force [N] (3,), world, while the push lasts."""
+        if self.direction is None:
+            raise ValueError("the push's direction is random: draw it first (Scenario.resolved)")
         a = math.radians(self.direction)
         return self.impulse / self.duration * np.array([math.cos(a), math.sin(a), 0.0])
 
@@ -141,11 +144,17 @@ class Scenario:
         return np.random.default_rng(np.random.SeedSequence(self.seed).spawn(len(STREAMS))[STREAMS.index(stream)])
 
     def resolved(self, t0: float, t1: float) -> Scenario:
-        """This scenario with its random push times drawn in [t0, t1 - duration] [s] (its "push" stream)."""
+        """This scenario with its random push times drawn in [t0, t1 - duration] [s] and its random directions in
+        [0, 360) deg, push by push, time first (its "push" stream)."""
         rng = self.rng("push")
-        pushes = tuple(p if p.time is not None else
-                       replace(p, time=float(rng.uniform(t0, max(t0, t1 - p.duration)))) for p in self.pushes)
-        return replace(self, pushes=pushes)
+        pushes = []
+        for p in self.pushes:
+            if p.time is None:
+                p = replace(p, time=float(rng.uniform(t0, max(t0, t1 - p.duration))))
+            if p.direction is None:
+                p = replace(p, direction=float(rng.uniform(0.0, 360.0)))
+            pushes.append(p)
+        return replace(self, pushes=tuple(pushes))
 
     def as_applied(self, base_link: str) -> dict[str, Any]:
         """The perturbations as a JSON-able mapping in the scenario file's keys (push bodies named)."""
@@ -266,11 +275,14 @@ def _push(c: _Checker, value, key: str) -> Push:
     time = m.get("time", "random")
     if time != "random":
         time = c.number(time, f"{key}.time", **NONNEG)
+    direction = m.get("direction", 0.0)
+    if direction != "random":
+        direction = c.number(direction, f"{key}.direction")
     body = m.get("body")
     if body is not None and (not isinstance(body, str) or not body):
         raise c.fail(f"{key}.body", f"expected a body name, not {body!r}")
     return Push(None if time == "random" else time, c.number(m["impulse"], f"{key}.impulse", **NONNEG),
-                c.number(m.get("direction", 0.0), f"{key}.direction"), body,
+                None if direction == "random" else direction, body,
                 c.number(m.get("duration", PUSH_DURATION), f"{key}.duration", **POSITIVE))
 
 
@@ -293,14 +305,14 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def parse_push_option(text: str) -> Push:
-    """A push from the `--push TIME:IMPULSE:DIRECTION` option (s or "random", N s, deg)."""
+    """A push from the `--push TIME:IMPULSE:DIRECTION` option (s or "random", N s, deg or "random")."""
     parts = text.split(":")
     if len(parts) != 3:
-        raise InputError("--push", f"{text!r}: expected TIME:IMPULSE:DIRECTION (s or random, N s, deg)")
+        raise InputError("--push", f"{text!r}: expected TIME:IMPULSE:DIRECTION (s or random, N s, deg or random)")
     c = _Checker("--push")
     values: list[Any] = []
     for key, part in zip(("time", "impulse", "direction"), parts):
-        if key == "time" and part == "random":
+        if key != "impulse" and part == "random":
             values.append(None)
             continue
         try:
@@ -309,7 +321,7 @@ def parse_push_option(text: str) -> Push:
             raise c.fail(key, f"{part!r} is not a number") from None
     time, impulse, direction = values
     return Push(None if time is None else c.number(time, "time", **NONNEG), c.number(impulse, "impulse", **NONNEG),
-                c.number(direction, "direction"))
+                None if direction is None else c.number(direction, "direction"))
 
 
 def body_names(scenario: Scenario) -> set[str]:

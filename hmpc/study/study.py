@@ -104,7 +104,7 @@ class Run:
         return {"run_id": self.id, "index": self.index, "choreography": self.choreography, "robot": self.robot,
                 "weights": self.weights_label, "scenario": self.scenario_label, "seed": self.scenario.seed,
                 "duration": self.duration, "push_impulse": 0.0 if push is None else push.impulse,
-                "push_direction": None if push is None else push.direction,
+                "push_direction": None if push is None else "random" if push.direction is None else push.direction,
                 "mass_scale": 1.0 if me is None else me.mass_scale} | self.scenario_fields
 
 
@@ -128,14 +128,16 @@ class Study:
 
 
 def scenario_fields(scenario: Scenario) -> dict[str, Any]:
-    """A Scenario's perturbations as flat columns in the scenario file's keys; a random push time is "random"."""
+    """A Scenario's perturbations as flat columns in the scenario file's keys; a random push time or direction is
+    "random"."""
     out: dict[str, Any] = {}
     for f in fields(scenario):
         if f.name != "seed":
             _flatten(getattr(scenario, f.name), "push" if f.name == "pushes" else f.name, out)
     for i, push in enumerate(scenario.pushes):
-        if push.time is None:
-            out[f"push.{i}.time"] = "random"
+        for name in ("time", "direction"):
+            if getattr(push, name) is None:
+                out[f"push.{i}.{name}"] = "random"
     return out
 
 
@@ -410,12 +412,13 @@ def figures_of(summary: Mapping[str, Any]) -> dict[str, Any]:
     r = summary.get("robustness") or {}
     recovery = list(r.get("recovery_s") or [])
     pushes = (summary.get("perturbations") or {}).get("push") or []
-    push_time = max(pushes, key=lambda p: p["impulse"])["time"] if pushes else None
+    largest = max(pushes, key=lambda p: p["impulse"]) if pushes else {}
     peak = summary.get("L_peak") or {}
     timing = summary.get("timing") or {}
     return {
         "status": "ok", "error": "", "fell": bool(summary["fell"]), "fall_time": summary.get("fall_time"),
-        "push_time": push_time, "sim_time": summary["sim_time"], "com_rms_err": summary.get("com_rms_err"),
+        "push_time": largest.get("time"), "push_direction": largest.get("direction"),
+        "sim_time": summary["sim_time"], "com_rms_err": summary.get("com_rms_err"),
         "com_rms_err_cd": summary.get("com_rms_err_cd"), "com_peak_dev": r.get("com_peak_dev"),
         "zmp_margin_min": r.get("zmp_margin_min"), "recovery_s": json.dumps(recovery),
         "recovery_s_max": None if not recovery or None in recovery else max(recovery),

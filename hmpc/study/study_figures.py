@@ -6,7 +6,11 @@
   robot's mass over the model's (`model_error.mass_scale`), runs without a push, marked by what else perturbs them
   (a CoM offset, other perturbations), a line through the runs of a mass scale alone (needs two mass scales);
 * largest_impulse_survived.png: the largest push impulse [N s] survived against the time of the push [s, on the
-  choreography's clock], a line per direction (needs two push times).
+  choreography's clock], a line per direction (needs two push times);
+* push_outcomes.png: every pushed run at its push's time [s] and direction [deg] (random ones as drawn),
+  survived or fell, marker size by impulse (needs two pushed runs).
+
+Runs whose push direction is random share one line ("random directions") in the first and third figures.
 
 Failed runs (an error, a dead worker) are left out of every figure.
 """
@@ -19,7 +23,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-FIGURES = ("fall_rate.png", "com_err_vs_model_error.png", "largest_impulse_survived.png")
+FIGURES = ("fall_rate.png", "com_err_vs_model_error.png", "largest_impulse_survived.png", "push_outcomes.png")
+RANDOM_DIRECTIONS = "random directions"
 
 
 def draw_study(rows: Sequence[Mapping[str, Any]], out: Path) -> list[Path]:
@@ -29,22 +34,29 @@ def draw_study(rows: Sequence[Mapping[str, Any]], out: Path) -> list[Path]:
     matplotlib.use("Agg")
     ok = [r for r in rows if r.get("status") == "ok"]
     paths = []
-    for name, draw in zip(FIGURES, (_fall_rate, _com_vs_mass, _largest_survived)):
+    for name, draw in zip(FIGURES, (_fall_rate, _com_vs_mass, _largest_survived, _push_outcomes)):
         if draw(ok, Path(out) / name):
             paths.append(Path(out) / name)
     return paths
 
 
-def _direction(row: Mapping[str, Any]) -> float:
-    """The push direction [deg] of a pushed row, the key of its line."""
-    return float(row["push_direction"])
+def _direction(row: Mapping[str, Any]) -> str:
+    """The label of a pushed row's line: its push direction [deg], or `RANDOM_DIRECTIONS` where it was drawn."""
+    if any(k.startswith("push.") and k.endswith(".direction") and v == "random" for k, v in row.items()):
+        return RANDOM_DIRECTIONS
+    return f"direction {float(row['push_direction']):g} deg"
+
+
+def _line_order(label: str) -> tuple[float, str]:
+    """Fixed directions by angle, then random ones."""
+    return (float(label.split()[1]), "") if label != RANDOM_DIRECTIONS else (float("inf"), label)
 
 
 def _fall_rate(rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
     impulses = {r["push_impulse"] for r in rows}
     if len(impulses) < 2:
         return False
-    by_dir: dict[float, dict[float, list[bool]]] = defaultdict(lambda: defaultdict(list))
+    by_dir: dict[str, dict[float, list[bool]]] = defaultdict(lambda: defaultdict(list))
     unpushed = [r for r in rows if not r["push_impulse"]]
     for r in rows:
         if r["push_impulse"]:
@@ -52,14 +64,14 @@ def _fall_rate(rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
     if not by_dir:
         return False
     fig, ax = _axes()
-    for k, (d, cells) in enumerate(sorted(by_dir.items())):
+    for k, (d, cells) in enumerate(sorted(by_dir.items(), key=lambda item: _line_order(item[0]))):
         cells = dict(cells)
         if unpushed:
             cells[0.0] = [bool(r["fell"]) for r in unpushed]
         xs = sorted(cells)
         n = sum(len(cells[x]) for x in xs if x)
         ax.plot(xs, [100.0 * sum(cells[x]) / len(cells[x]) for x in xs], "o-", ms=7 - 1.2 * k, alpha=0.85,
-                label=f"direction {d:g} deg ({n} pushed runs)")
+                label=f"{d} ({n} pushed runs)")
     ax.set(xlabel="push impulse [N s]", ylabel="runs that fell [%]", ylim=(-5, 105),
            title="Fall rate against push impulse" + (f" (0 N s: {len(unpushed)} runs without a push)" if unpushed
                                                      else ""))
@@ -110,19 +122,41 @@ def _largest_survived(rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
     pushed = [r for r in rows if r["push_impulse"] and r.get("push_time") is not None]
     if len({r["push_time"] for r in pushed}) < 2:
         return False
-    by_dir: dict[float, dict[float, float]] = defaultdict(dict)
+    by_dir: dict[str, dict[float, float]] = defaultdict(dict)
     for r in pushed:
         cell = by_dir[_direction(r)]
         best = cell.get(r["push_time"], 0.0)
         cell[r["push_time"]] = max(best, 0.0 if r["fell"] else float(r["push_impulse"]))
     tested = max(r["push_impulse"] for r in pushed)
     fig, ax = _axes()
-    for k, (d, cell) in enumerate(sorted(by_dir.items())):
+    for k, (d, cell) in enumerate(sorted(by_dir.items(), key=lambda item: _line_order(item[0]))):
         xs = sorted(cell)
-        ax.plot(xs, [cell[x] for x in xs], "o-", ms=7 - 1.2 * k, alpha=0.85, label=f"direction {d:g} deg")
+        ax.plot(xs, [cell[x] for x in xs], "o-", ms=7 - 1.2 * k, alpha=0.85, label=d)
     ax.axhline(tested, color="0.6", ls="--", lw=1, label=f"largest tested ({tested:g} N s)")
     ax.set(xlabel="push time [s]", ylabel="largest impulse survived [N s]", ylim=(0, 1.1 * tested),
            title="The largest push survived over the dance (0: none survived)")
+    ax.legend()
+    return _save(fig, path)
+
+
+def _push_outcomes(rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
+    pushed = [r for r in rows if r["push_impulse"] and r.get("push_time") is not None
+              and r.get("push_direction") not in (None, "random")]
+    if len(pushed) < 2:
+        return False
+    fig, ax = _axes()
+    top = max(float(r["push_impulse"]) for r in pushed)
+    for fell, style, label in ((False, dict(marker="o", color="tab:green"), "survived"),
+                               (True, dict(marker="x", color="tab:red"), "fell")):
+        sel = [r for r in pushed if bool(r["fell"]) == fell]
+        if sel:
+            ax.scatter([r["push_time"] for r in sel], [float(r["push_direction"]) % 360.0 for r in sel],
+                       s=[60.0 * float(r["push_impulse"]) / top for r in sel], label=f"{label} ({len(sel)})",
+                       **style)
+    ax.set(xlabel="push time [s]", ylabel="push direction [deg, 0: +x, 90: +y]", ylim=(-10, 370),
+           yticks=range(0, 361, 90),
+           title=f"Pushes and their outcome ({len(pushed)} runs, {min(r['push_impulse'] for r in pushed):g}"
+                 f"-{top:g} N s)")
     ax.legend()
     return _save(fig, path)
 
