@@ -39,6 +39,7 @@ class TorqueCommand:
     tau: np.ndarray  # (n_dof,) N m, hmpc order, within the limits
     base_acc: np.ndarray  # (6,) pinocchio free-flyer acceleration (local frame) used
     saturated: bool  # some joint hit its torque limit
+    joint_acc: np.ndarray  # (n_dof,) rad/s², the joint accelerations the torques were computed for
 
 
 class InverseDynamics:
@@ -81,4 +82,4 @@ class InverseDynamics:
         acc[:6] = base_acc
         tau = pin.rnea(m, d, q, v, acc, fext)[6:] + self.damping * state.dtheta
         clipped = np.clip(tau, -self.limit, self.limit)
-        return TorqueCommand(clipped, base_acc, bool(np.any(clipped != tau)))
+        return TorqueCommand(clipped, base_acc, bool(np.any(clipped != tau)), np.array(ddtheta, dtype=float))

@@ -126,6 +126,7 @@ class NativeCycle:
         self.call = BoundCall(self.library.library, fn.name(), [self.state, *self._stage_rows, self.r_bar,
                                                                 self.alpha], self.outputs)
         self._slices = self._state_slices(self.n_dof)
+        self._ddtheta = layout.u["ddtheta"]
         self.solution = None
         self._contact = np.zeros((0, 2))
 
@@ -173,4 +174,5 @@ class NativeCycle:
     def command(self, t: float, state: RobotState) -> TorqueCommand:
         """The torque command at time t [s] for the measured `state` under the bound solution."""
         self.evaluate(t, state)
-        return TorqueCommand(self.tau.copy(), self.base_acc.copy(), bool(self.n_saturated[0] > 0))
+        return TorqueCommand(self.tau.copy(), self.base_acc.copy(), bool(self.n_saturated[0] > 0),
+                             self.u[self._ddtheta].copy())

@@ -44,6 +44,7 @@ import numpy as np
 from hmpc import stop
 from hmpc.choreography.reference import ReferenceMotion
 from hmpc.loop import log_schema
+from hmpc.loop.estimate import make_estimator
 from hmpc.loop.hybrid import HybridController, HybridOptions
 from hmpc.loop.log_schema import Signals
 from hmpc.loop.perturb import Measurement, Scenario, SolveFaults, robustness
@@ -102,6 +103,8 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
                      applied.model_error, 1.0 if applied.torque_scale is None else applied.torque_scale,
                      terrain=choreography_surfaces(choreo))
     measure = Measurement(applied)
+    estimator = make_estimator(ctrl.options.estimator, applied.noise, sim.config.control_period)
+    commanded = (None, None)  # the accelerations of the last command (joints, base angular in world) [rad/s²]
     deriver = SignalDeriver(robot)  # compiled before the clock starts
     sim.reset(ctrl.initial_state())
     n_cycles = int(round((t_end - choreo.times[0]) / sim.config.control_period))
@@ -124,11 +127,15 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
                     pacer.wait(t)
                 state = sim.state()
                 seen = measure(state)  # what the controller measures (the state itself without noise)
+                if estimator is not None:
+                    seen = estimator(seen, *commanded)
                 driver.update(t, seen)
                 if loop0 is None:
                     loop0 = time.perf_counter()
                     bar.restart()
                 cmd = driver.command(t, seen)
+                if estimator is not None:
+                    commanded = (cmd.joint_acc, seen.rot @ cmd.base_acc[3:])
                 record_cycle(rec, t, state, cmd, ctrl, sim)
                 sim.step(cmd.tau)
                 push_force[i] = sim.push_force

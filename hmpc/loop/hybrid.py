@@ -23,6 +23,7 @@ import numpy as np
 from hmpc.choreography.reference import ReferenceMotion
 from hmpc.loop.control import InverseDynamics, TorqueCommand, Wrench
 from hmpc.loop.cycle import NativeCycle
+from hmpc.loop.estimate import EstimatorOptions
 from hmpc.mpc.cd import CDMPCOptions, CDPlan, CentroidalMPC
 from hmpc.mpc.schedule import FaultSource, HybridSchedule, SolveRecord
 from hmpc.mpc.wb import WBMPCOptions, WBSolution, WholeBodyMPC
@@ -37,6 +38,9 @@ class HybridOptions:
     delay: float = 0.020  # s from a solve's start to its release (emulated in simulation mode)
     cd: CDMPCOptions = field(default_factory=CDMPCOptions)
     wb: WBMPCOptions = field(default_factory=WBMPCOptions)
+    # the state estimator between the sensors and the controller (hmpc.loop.estimate.make_estimator): "auto" filters
+    # where the run's sensors are noisy, with their noise levels; None: none; or EstimatorOptions
+    estimator: EstimatorOptions | str | None = "auto"
 
     @classmethod
     def debug(cls, **kw) -> HybridOptions:
