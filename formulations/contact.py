@@ -115,10 +115,10 @@ def contact_frame(normal: np.ndarray, foot_rotation: np.ndarray) -> np.ndarray:
 
 
 def contact_parameters(kind, normal: np.ndarray, foot_rotation: np.ndarray, sole, min_force: float,
-                       friction: float = FRICTION) -> np.ndarray:
+                       friction=FRICTION) -> np.ndarray:
     """The `PARAM` vectors (..., N_PARAM) of feet's contacts: `kind` (...) of KINDS, the surface normals (..., 3,
     world), the feet's (sole frames') rotations (..., 3, 3), the sole rectangles (x_min, x_max, y_min, y_max) [m]
-    in the sole frame ((4,), or (..., 4) per foot), the least normal force [N] and μ. A free foot gets a valid frame
+    in the sole frame ((4,), or (..., 4) per foot), the least normal force [N] and μ (a number, or (...) per foot). A free foot gets a valid frame
     and a zero region (its rows are masked)."""
     kind = np.asarray(kind)
     if unknown := set(np.unique(kind).tolist()) - set(KINDS):
@@ -134,8 +134,8 @@ def contact_parameters(kind, normal: np.ndarray, foot_rotation: np.ndarray, sole
     cop = np.where((kind == "free")[..., None], 0.0, cop)
     frame = contact_frame(normal, rot)
     lead = kind.shape
-    return np.concatenate([frame.reshape(lead + (9,)), offset, cop, np.broadcast_to([friction, min_force],
-                                                                                     lead + (2,))], -1)
+    mu = np.broadcast_to(np.asarray(friction, dtype=float), lead)[..., None]
+    return np.concatenate([frame.reshape(lead + (9,)), offset, cop, mu, np.full(lead + (1,), float(min_force))], -1)
 
 
 def cop_region(kind: str, foot_rotation: np.ndarray, sole: tuple[float, float, float, float]) -> np.ndarray:

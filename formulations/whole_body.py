@@ -383,12 +383,14 @@ class Layout:
         surfaces = np.broadcast_to(np.asarray(surfaces, dtype=float), lead + (2, wrench_cone.N_PARAM))
         return np.concatenate([r.reshape(lead + (9,)) for r in mats] + [flags, surfaces.reshape(lead + (-1,))], -1)
 
-    def surface_parameters(self, kinds: np.ndarray, normals: np.ndarray, foot_rotations: np.ndarray) -> np.ndarray:
+    def surface_parameters(self, kinds: np.ndarray, normals: np.ndarray, foot_rotations: np.ndarray,
+                           friction=wrench_cone.FRICTION) -> np.ndarray:
         """(..., 2, N_PARAM): the contact parameters of each foot (`formulations.contact.contact_parameters`) from
-        its kind (..., 2) (contact.KINDS), its surface's unit normal (..., 2, 3) and its sole rotation (..., 2, 3, 3),
-        with this robot's soles, μ = contact.FRICTION and the least normal force MIN_FORCE_FRACTION of the weight."""
+        its kind (..., 2) (contact.KINDS), its surface's unit normal (..., 2, 3), its sole rotation (..., 2, 3, 3)
+        and μ (a number or (..., 2)), with this robot's soles and the least normal force MIN_FORCE_FRACTION of the
+        weight."""
         return wrench_cone.contact_parameters(kinds, normals, foot_rotations, [self.soles[side] for side in FEET],
-                                              wrench_cone.MIN_FORCE_FRACTION * self.weight)
+                                              wrench_cone.MIN_FORCE_FRACTION * self.weight, friction)
 
     def reference(self, values: Mapping[str, np.ndarray], terminal: bool = False) -> np.ndarray:
         """Normalized y_ref from physical values by y name (SI; base_rotation as q = `tangent`(R_ref, R̄)); others 0.

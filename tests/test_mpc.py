@@ -54,6 +54,42 @@ def test_cd_mpc_is_a_feed_forward_filter(plans):
     assert second.xs[0] == pytest.approx(first.xs[1], abs=0.0)  # starts from its own previous plan
 
 
+def test_cd_mpc_starts_its_stance_feet_where_the_soles_are(reference):
+    """The support is measured: a stance foot moved by 5 cm starts the new window there, stays there, and is the
+    WB-MPC's foot target; a foot in swing keeps the plan's start. The soles come from pinocchio's kinematics,
+    checked against our CasADi kinematics."""
+    from hmpc.robot.kinematics import SymbolicKinematics
+
+    cd = CentroidalMPC(reference)
+    plans = [cd.solve(k) for k in range(3)]
+    k = next(k for k in range(3, 30) if cd.stance[k].any() and not cd.stance[k].all())  # one foot in stance
+    for j in range(3, k):
+        plans.append(cd.solve(j))
+    prev = plans[-1]
+    stance = cd.stance[k]
+    feet = np.stack(
+        [prev.xs[k - prev.k0, X[f"{side}_pos"]] for side in SIDES])
+    moved = feet + np.where(stance[:, None], [0.05, -0.03, 0.0], 0.0)
+    plan = cd.solve(k, moved + np.where(stance[:, None], 0.0, 1.0))  # a swing foot's measurement is not read
+    pos, _ = plan.footsteps()
+    for i, side in enumerate(SIDES):
+        assert plan.xs[0, X[f"{side}_pos"]] == pytest.approx(moved[i] if stance[i] else feet[i], abs=0.0)
+    i = int(np.argmax(stance))
+    held = np.cumprod(plan.contact[:, i]).astype(bool)  # the stance from the window's start
+    assert np.abs(pos[1:][held, i] - moved[i]).max() < 1e-9 and plan.violation < 1e-3
+    wb = WholeBodyMPC(reference, cd)
+    problem = wb.problem(plan.times[0] + 0.001, reference.robot.nominal_state(), plan)
+    rows = wb.layout.y[f"foot_position_{SIDES[i]}"]
+    target = np.array(problem.ocp.refs[0])[rows] * wb.layout.y_scale[rows]
+    assert target == pytest.approx(moved[i], abs=1e-9)
+    ctrl = HybridController(reference, HybridOptions.debug())
+    state = RobotState(np.array([0.1, 0.2, 0.8]), quat_exp(np.array([0.1, -0.2, 0.4])),
+                       reference.robot.nominal_theta() + 0.1)
+    fk = SymbolicKinematics(reference.robot).functions()["foot_pose"](state.pos, state.quat, state.theta)
+    expected = np.stack([np.array(fk[0]).ravel(), np.array(fk[2]).ravel()])
+    assert ctrl.sole_positions(state) == pytest.approx(expected, abs=1e-12)
+
+
 def test_cd_mpc_lowers_the_angular_momentum(robot):
     """The paper's point: the CD-MPC cancels the local angular momentum with the base rotation."""
     ref = ReferenceMotion(choreography.load(None, robot), robot)

@@ -84,9 +84,26 @@ def test_wb_mpc_targets_roll_about_the_toe_line(robot, toe_step):
         lines.append(pos + rot @ np.array([x_max, 0.0, 0.0]))
         pitches.append(np.arcsin(-rot[2, 0]))
         expected = wc.contact_parameters("toe", [0.0, 0.0, 1.0], rot, (x_min, x_max, y_min, y_max),
-                                         wc.MIN_FORCE_FRACTION * lay.weight)
+                                         wc.MIN_FORCE_FRACTION * lay.weight, wb.options.max_friction)
         np.testing.assert_allclose(p[lay.p[f"surface_{side}"]], expected, atol=1e-12)
         assert p[lay.p["contact"]][i] == 1.0
     lines = np.array(lines)
     assert np.ptp(pitches) > 0.01  # the targets turn
     assert np.abs(lines - lines[0]).max() < 1e-6  # about a line that stays still
+
+
+@pytest.mark.parametrize("surface_mu", [0.5, 2.0])
+def test_wb_mpc_friction_is_the_surfaces_within_its_margin(robot, toe_step, surface_mu):
+    """The friction pyramids' μ is each contact surface's, at most `WBMPCOptions.max_friction` (below the ground's
+    1.0: a force on the edge of the true cone slips)."""
+    from dataclasses import replace
+
+    choreo = replace(toe_step[0], friction=np.full_like(toe_step[0].friction, surface_mu))
+    reference = ReferenceMotion(choreo, robot)
+    cd = CentroidalMPC(reference)
+    wb = WholeBodyMPC(reference, cd)
+    plan = cd.solve(0)
+    problem = wb.problem(plan.key_time(0) + 0.01, robot.nominal_state(), plan)
+    mu = np.array([p[wb.layout.p[f"surface_{side}"]][wc.PARAM["friction"]] for p in problem.ocp.params[:-1]
+                   for side in SIDES])
+    assert wb.options.max_friction == 0.8 and np.all(mu == min(surface_mu, wb.options.max_friction))

@@ -188,6 +188,13 @@ def test_torque_scale_and_friction_reach_the_simulation(robot):
     sim = Simulation(robot, SimConfig(friction=0.6), torque_scale=0.8)
     np.testing.assert_allclose(sim.torque_limit, 0.8 * robot.torque_limit)
     assert sim.model.geom_friction[sim.floor][0] == 0.6
+    # the ground's parameters are the contacts' (MuJoCo would take the soles' larger friction of 1.0 and mix the
+    # stiffnesses without the floor's priority)
+    sim.reset(robot.nominal_state())
+    for _ in range(40):
+        sim.step(np.zeros(robot.n_dof))
+    contacts = [sim.data.contact[i] for i in range(sim.data.ncon)]
+    assert contacts and all(c.friction[0] == 0.6 and c.solref[0] == SimConfig().contact_timeconst for c in contacts)
 
 
 def test_noise_has_the_stated_levels_and_leaves_the_true_state(robot):

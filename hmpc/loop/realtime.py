@@ -25,6 +25,8 @@ import threading
 import time
 from dataclasses import dataclass
 
+import numpy as np
+
 from hmpc.loop.control import TorqueCommand
 from hmpc.loop.hybrid import HybridController
 from hmpc.mpc.schedule import WBStart
@@ -105,6 +107,7 @@ class RealtimeController:
         self.options = ctrl.options
         self._lock = threading.Lock()  # serializes the schedule's calls and the key-frame queue
         self._key_queue: list[int] = []
+        self._cd_feet: np.ndarray | None = None  # the measured soles when the queued switches were handed out
         self.cd_worker = _Worker("hmpc-cd", self._run_cd)
         self.wb_workers = [_Worker(f"hmpc-wb{i}", lambda job, i=i: self._run_wb(job, i))
                            for i in range(self.options.n_threads)]
@@ -128,10 +131,12 @@ class RealtimeController:
                 self._key_queue.append(k)
             first = self._key_queue.pop(0) if schedule.plan is None and self._key_queue else None
         if first is not None:  # start-up: the first plan and WB-MPC solution, before the clock matters
-            plan = ctrl.cd.solve(first)
+            plan = ctrl.cd.solve(first, ctrl.sole_positions(state))
             with self._lock:
                 schedule.cd_finished(t, plan)
         if self._key_queue:
+            with self._lock:
+                self._cd_feet = ctrl.sole_positions(state)  # the support at the switch
             self.cd_worker.offer(t)  # the time the switches were handed out
         with self._lock:
             starts = schedule.wb_starts(t)
@@ -160,8 +165,8 @@ class RealtimeController:
             with self._lock:
                 if not self._key_queue:
                     return
-                k = self._key_queue.pop(0)
-            plan = self.ctrl.cd.solve(k)
+                k, feet = self._key_queue.pop(0), self._cd_feet
+            plan = self.ctrl.cd.solve(k, feet)
             with self._lock:
                 self.schedule.cd_finished(start, plan)
 

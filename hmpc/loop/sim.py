@@ -7,8 +7,10 @@ solvers: it takes torques [N m] in hmpc joint order and gives back the full stat
 
 Perturbations (`hmpc.loop.perturb`): pushes as external forces on a body's CoM (MuJoCo ``xfrc_applied``)
 over the physics steps their window covers, a model error applied to the simulated links' masses, inertias
-and CoMs, and scaled torque limits. The floor's friction is `SimConfig.friction`. Without them the
-simulation is what it was, step for step.
+and CoMs, and scaled torque limits. The ground (floor and terrain) has contact priority: its friction and contact
+stiffness (`SimConfig`) are every foot contact's, whatever the robot's geoms say (MuJoCo would otherwise take the
+larger friction and mix the stiffnesses, so a floor less slippery than the soles' friction had no effect).
+Without them the simulation is what it was, step for step.
 
 Terrain (`hmpc.loop.terrain`): the contact surfaces of a choreography that are not the floor become static boxes
 of the world body (`terrain0`, ...), with the floor's contact stiffness and the surface's friction. The feet may
@@ -41,7 +43,9 @@ class SimConfig:
     timestep: float = 0.00025  # s, physics step
     control_period: float = 0.001  # s, torques held this long
     friction: float = 1.0  # sliding friction of the floor (rubber soles on a hard floor)
-    contact_timeconst: float = 0.004  # s, MuJoCo solref time constant of floor contacts (stiff, critically damped)
+    # s, MuJoCo solref time constant of ground contacts (critically damped); the value contacts have had since the
+    # first runs, when MuJoCo mixed the floor's 0.004 with the robot geoms' default 0.02
+    contact_timeconst: float = 0.012
     gravity: float = 9.80665  # m/s^2
 
 
@@ -93,7 +97,7 @@ def add_floor(spec: mujoco.MjSpec, config: SimConfig) -> mujoco.MjsGeom:
     """The floor plane z = 0 (geom "floor" of the world body) with `config`'s friction and contact stiffness."""
     floor = spec.worldbody.add_geom()
     floor.name, floor.type, floor.size = "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0.0, 0.0, 0.05]
-    floor.contype, floor.conaffinity = 1, 1
+    floor.contype, floor.conaffinity, floor.priority = 1, 1, 1  # the ground's contact parameters count
     floor.friction = [config.friction, 0.005, 0.0001]
     floor.solref = [config.contact_timeconst, 1.0]
     return floor

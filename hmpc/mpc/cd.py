@@ -1,13 +1,14 @@
 """CD-MPC (paper §IV-B): the long-horizon centroidal MPC, one stage per key-frame interval.
 
-Each solve looks `horizon` key frames ahead from the key frame the dance has reached,
-with the closed-form centroidal model of formulations.centroidal. It is triggered at
-every key frame switch, on its own schedule (the time its latest plan gives the key frame,
-which timing adaptation shifts from the choreography's), so that the time of a new plan's
-first key frame is the time it is solved; it is a feed-forward filter: it starts from its own previous
-plan (the state that plan predicted for the new window's first key frame), never from
-the robot's measured state. Past the last key frame the schedule is padded with key
-frames that hold the final pose (one per second), so every window has the same length.
+Each solve looks `horizon` key frames ahead from the key frame the dance has reached, with the closed-form
+centroidal model of formulations.centroidal. It is triggered at every key frame switch, on its own schedule (the
+time its latest plan gives the key frame, which timing adaptation shifts from the choreography's), so that the
+time of a new plan's first key frame is the time it is solved; it is a feed-forward filter: it starts from its
+own previous plan (the state that plan predicted for the new window's first key frame), never from the robot's
+measured CoM or momentum. Only the support is measured: a foot in contact starts where the robot's sole really
+is (`solve(k0, feet)`), so that a foot that slid or was pushed is where the plan's CMPs and the WB-MPC's foot
+targets put it, and the next steps go back to the choreography from there. Past the last key frame the schedule
+is padded with key frames that hold the final pose (one per second), so every window has the same length.
 
 A `CDPlan` is what the WB-MPC reads: the planned key times, CoM, angular momentum, base
 rotation and footsteps, and, at any time inside the window, the closed-form centroidal
@@ -68,6 +69,7 @@ class CDPlan:
     evaluate: ca.Function = field(repr=False)  # (x, u, contact flags, t) -> p, v, L
     kinds: np.ndarray  # (N, 2) str: each foot's contact kind over each interval (contact.KINDS)
     normals: np.ndarray  # (N, 2, 3): the unit normal of each foot's contact surface there (world)
+    frictions: np.ndarray  # (N, 2): the friction coefficient of each foot's contact surface there
     multipliers: list | None = None  # of the CMP constraints, N+1 entries (Solution.info["multipliers"])
     rho: float | None = None
     violation: float = 0.0  # max violation of the CMP constraints (normalized rows)
@@ -140,6 +142,7 @@ class CentroidalMPC:
         kinds = c.interval_kinds()
         self.kinds = np.concatenate([kinds, np.repeat(c.kind[-1:], opt.horizon, 0)])
         self.normals = np.concatenate([c.surface_normal[:-1], np.repeat(c.surface_normal[-1:], opt.horizon, 0)])
+        self.frictions = np.concatenate([c.friction[:-1], np.repeat(c.friction[-1:], opt.horizon, 0)])
         self.stance = self.kinds != "free"
         # a foot in contact whose pose changes over the interval (`Choreography.stance` is false) rolls about its
         # toe or heel line (`interval_kinds` admits no other moving contact)
@@ -183,8 +186,10 @@ class CentroidalMPC:
         """`interval_evaluator` of this MPC's mass and gravity."""
         return interval_evaluator(self.mass, self.models.gravity)
 
-    def solve(self, k0: int) -> CDPlan:
-        """Plan the window starting at key frame k0, from the previous plan where there is one."""
+    def solve(self, k0: int, feet: np.ndarray | None = None) -> CDPlan:
+        """Plan the window starting at key frame k0, from the previous plan where there is one; `feet` (2, 3) [m,
+        world], the measured sole origins (left, right) at the solve: the start of each foot in contact over the
+        window's first interval (None: the plan's)."""
         opt = self.options
         ref = self.window_reference(k0)
         prev = self._plan
@@ -199,6 +204,11 @@ class CentroidalMPC:
             xs_init = np.concatenate([prev.xs[shift:], np.repeat(prev.xs[-1:], shift, 0)])
             us_init = np.concatenate([prev.us[shift:], ref.u_ref[-shift:]])
             xs_init[-shift:] = ref.x_ref[-shift:]
+        if feet is not None:
+            for i, side in enumerate(SIDES):
+                if self.stance[k0, i]:
+                    x0[cdm.X[f"{side}_pos"]] = feet[i]
+            xs_init[0] = x0
         ocp = cdm.cd_mpc_ocp(self.models, ref, x0)
         solver = self._solver_for(ocp)
         start = time.perf_counter()
@@ -211,6 +221,7 @@ class CentroidalMPC:
         elapsed = 1e3 * (time.perf_counter() - start)
         plan = CDPlan(k0, sol.xs, sol.us, np.array(ref.contacts, dtype=bool), sol.iterations, elapsed, sol.converged,
                       sol.cost, self.evaluate, self.kinds[k0:k0 + opt.horizon], self.normals[k0:k0 + opt.horizon],
+                      self.frictions[k0:k0 + opt.horizon],
                       sol.info.get("multipliers"), sol.info.get("rho"),
                       float(sol.info.get("constraint_violation", 0.0)))
         if np.all(np.isfinite(sol.xs)) and np.all(np.isfinite(sol.us)):

@@ -65,6 +65,11 @@ class WBMPCOptions:
     wrench_constraints: bool = True
     outer_iterations: int = 1
     penalty: float = 1e4  # the augmented Lagrangian's ρ (DDPOptions.rho0; it stays there: the solves are truncated)
+    # μ of the friction pyramids (the constraints and the torque law's saturation): each contact surface's, at most
+    # this. A force planned on the edge of the true cone slips at the first error, so the plan keeps a margin below
+    # the ground's friction (the simulated floor's is 1.0, hmpc.loop.sim.SimConfig; the choreographies' surfaces say
+    # 2.0, the reference controller's value, by default).
+    max_friction: float = 0.8
 
 
 @dataclass
@@ -220,7 +225,8 @@ class WholeBodyMPC:
         feet = {side: out[:, TARGET_OUT[f"foot_rotation_{side}"]].reshape(-1, 3, 3) for side in SIDES}
         kinds, normals = plan.kinds[k], plan.normals[k]
         self._roll_feet(plan, k, kinds, wb, rate, values, feet)
-        surfaces = lay.surface_parameters(kinds, normals, np.stack([feet[side] for side in SIDES], 1))
+        surfaces = lay.surface_parameters(kinds, normals, np.stack([feet[side] for side in SIDES], 1),
+                                          np.minimum(plan.frictions[k], self.options.max_friction))
         params = list(lay.parameters(r_bar, feet, contact, surfaces))
         stage_refs = lay.reference(values)  # every stage time; the terminal keeps the prefix it has
         refs = [*stage_refs[:n], stage_refs[n, :lay.ny_terminal].copy()]
