@@ -118,8 +118,8 @@ def contact_parameters(kind, normal: np.ndarray, foot_rotation: np.ndarray, sole
                        friction=FRICTION) -> np.ndarray:
     """The `PARAM` vectors (..., N_PARAM) of feet's contacts: `kind` (...) of KINDS, the surface normals (..., 3,
     world), the feet's (sole frames') rotations (..., 3, 3), the sole rectangles (x_min, x_max, y_min, y_max) [m]
-    in the sole frame ((4,), or (..., 4) per foot), the least normal force [N] and μ (a number, or (...) per foot). A free foot gets a valid frame
-    and a zero region (its rows are masked)."""
+    in the sole frame ((4,), or (..., 4) per foot), the least normal force [N] and μ (a number, or (...) per foot).
+    A free foot gets a valid frame and a zero region (its rows are masked)."""
     kind = np.asarray(kind)
     if unknown := set(np.unique(kind).tolist()) - set(KINDS):
         raise ValueError(f"unknown contact kind {sorted(unknown)[0]!r} (one of {', '.join(KINDS)})")
