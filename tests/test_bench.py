@@ -177,7 +177,7 @@ def test_ddp_and_ipopt_reach_the_same_optimum_as_the_bench_reports(robot, toe_st
 def test_active_rows_counts_the_binding_inequalities():
     """`active_rows` on a hand-made OCP whose rows at the given point are known: u <= 1 at u = 1 (active), u >= -5
     (inactive), a row 0 * u >= 0 (on its bound but independent of x and u: a free foot's), an equality x - u = 0 at
-    x = u (not an inequality); N = 2 stages: 2 active rows. Moved off the bound by 2e-6, none."""
+    x = u (not an inequality); N = 2 stages: 2 active rows. Moved off the bound by twice ACTIVE_TOL, none."""
     import casadi as ca
 
     from hmpc.ocp import OCP, Constraint, StageModel, TerminalModel
@@ -190,7 +190,7 @@ def test_active_rows_counts_the_binding_inequalities():
     ocp = OCP([stage, stage], TerminalModel(ca.Function("yN", [x, p], [x]), np.ones(1)), np.zeros(1))
     xs, us = np.ones((3, 1)), np.ones((2, 1))
     assert bench.active_rows(ocp, xs, us) == 2
-    assert bench.active_rows(ocp, xs, us - 2e-6) == 0  # the equality rows then violated: not counted either way
+    assert bench.active_rows(ocp, xs, us - 2 * bench.ACTIVE_TOL) == 0  # the equality rows then violated: not counted either way
 
 
 def test_cddp_takes_the_iterations_of_ddp(cd_result):

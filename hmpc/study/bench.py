@@ -81,7 +81,9 @@ SOLVE_TOL = 1e-8  # every back-end's tolerance
 MAX_ITER = 500  # per inner solve (with constraints: per outer iteration of the DDPs' augmented Lagrangian)
 MAX_OUTER = 50  # the DDPs' outer iterations (a solver comparison: to convergence, not the MPCs' real-time few)
 VIOLATION_TOL = 1e-6  # accepted max constraint violation (normalized rows: 1e-6 of the weight, 0.1 um of CoP)
-ACTIVE_TOL = 1e-6  # an inequality row within this of a bound (normalized units) is active
+# an inequality row within this of a bound (normalized units) is active: the interior-point back-ends stop with their
+# active rows 1e-7 to 1e-6 inside the bound (their final barrier), the augmented Lagrangian on it
+ACTIVE_TOL = 1e-5
 # FATROP on the constrained instances: from its default barrier start it takes hundreds of iterations or fails (on a
 # CD-MPC window with a toe contact, 500 iterations and a cost 14 % above Ipopt's), and near the optimum it stalls at
 # a dual infeasibility of ~1e-7 (its bounds are relaxed by ~1e-8, tests/test_constraints.py), so tol 1e-8 is out of
