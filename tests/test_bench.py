@@ -190,7 +190,8 @@ def test_active_rows_counts_the_binding_inequalities():
     ocp = OCP([stage, stage], TerminalModel(ca.Function("yN", [x, p], [x]), np.ones(1)), np.zeros(1))
     xs, us = np.ones((3, 1)), np.ones((2, 1))
     assert bench.active_rows(ocp, xs, us) == 2
-    assert bench.active_rows(ocp, xs, us - 2 * bench.ACTIVE_TOL) == 0  # the equality rows then violated: not counted either way
+    # the equality rows then violated: not counted either way
+    assert bench.active_rows(ocp, xs, us - 2 * bench.ACTIVE_TOL) == 0
 
 
 def test_cddp_takes_the_iterations_of_ddp(cd_result):

@@ -96,3 +96,21 @@ def test_auto_filters_only_noisy_sensors():
     assert est.options == EstimatorOptions(0.05, 0.5, 0.03, 0.1)
     with pytest.raises(ValueError, match="estimator"):
         make_estimator("kalman", None, T)
+
+
+def test_settling_on_a_resting_robot_filters_the_first_estimate():
+    o = EstimatorOptions(0.05, 0.5, 0.03, 0.1)
+    est, rng = StateEstimator(o, T), np.random.default_rng(2)
+    rest = _state(np.zeros(32), np.zeros(32), 0.0, 0.0, np.array([0.0, 0.0, 1.0]))
+
+    def measure(s: RobotState) -> RobotState:
+        return RobotState(s.pos, quat_multiply(quat_exp(o.base_orientation * rng.standard_normal(3)), s.quat),
+                          s.theta + o.joint_angle * rng.standard_normal(32), s.vel,
+                          s.omega + o.base_angular_velocity * rng.standard_normal(3),
+                          s.dtheta + o.joint_rate * rng.standard_normal(32))
+
+    assert 1000 < est.settling_cycles < 2000  # 1.5 s at 1 kHz (the base rotation filter, the slower)
+    settled = est.settle(measure, rest)
+    assert np.std(settled.theta) < 0.15 * o.joint_angle and np.std(settled.dtheta) < 0.3 * o.joint_rate
+    assert np.linalg.norm(quat_log(settled.quat)) < 0.5 * o.base_orientation * np.sqrt(3)
+    assert np.std(measure(rest).theta) > 0.8 * o.joint_angle  # what the first estimate was without settling

@@ -107,6 +107,8 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
     commanded = (None, None)  # the accelerations of the last command (joints, base angular in world) [rad/s²]
     deriver = SignalDeriver(robot)  # compiled before the clock starts
     sim.reset(ctrl.initial_state())
+    if estimator is not None:  # standing still before the music starts, the robot settles its estimator
+        estimator.settle(measure, sim.state())
     n_cycles = int(round((t_end - choreo.times[0]) / sim.config.control_period))
     t_grid = choreo.times[0] + sim.config.control_period * np.arange(n_cycles)
     table = reference.table(sim.config.control_period)

@@ -12,11 +12,17 @@ discrete Riccati recursion, computed once. The base rotation is filtered on SO(3
 rotation vector Log(R_measured R̂⁻ᵀ) (world), applied as R̂ = Exp(K e) R̂⁻. The base position and linear
 velocity pass through (no sensor model here measures them with noise).
 
+The first call starts from the measurement as it is. A robot settles its estimator before it moves: `settle`
+feeds the filter a resting robot's measurements for `settling_cycles`, five time constants of its slowest
+position gain (1.5 s at 1 kHz for the noise levels of issue 15, the base rotation's), so the first plans start from a
+filtered state.
+
 Units SI (m, s, rad); the base angular velocity and acceleration are in the world frame (`RobotState`).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,6 +78,19 @@ class StateEstimator:
         self.joint_gain = steady_state_gain(period, o.joint_angle, o.joint_rate, o.process_joint)
         self.base_gain = steady_state_gain(period, o.base_orientation, o.base_angular_velocity, o.process_base)
         self.estimate: RobotState | None = None
+
+    @property
+    def settling_cycles(self) -> int:
+        """Cycles for an initial error to decay to e⁻⁵ (< 1 %) through the slower of the two position gains."""
+        return int(math.ceil(5.0 / min(self.joint_gain[0, 0], self.base_gain[0, 0])))
+
+    def settle(self, measure, state: RobotState) -> RobotState:
+        """Filter `settling_cycles` measurements `measure(state)` of a robot at rest in `state`; the estimate."""
+        rest = (np.zeros_like(state.theta), np.zeros(3))
+        est = self(measure(state))
+        for _ in range(self.settling_cycles - 1):
+            est = self(measure(state), *rest)
+        return est
 
     def __call__(self, measured: RobotState, joint_acc: np.ndarray | None = None,
                  base_angular_acc: np.ndarray | None = None) -> RobotState:
