@@ -82,12 +82,11 @@ def test_cd_mpc_starts_its_stance_feet_where_the_soles_are(reference):
     rows = wb.layout.y[f"foot_position_{SIDES[i]}"]
     target = np.array(problem.ocp.refs[0])[rows] * wb.layout.y_scale[rows]
     assert target == pytest.approx(moved[i], abs=1e-9)
-    ctrl = HybridController(reference, HybridOptions.debug())
     state = RobotState(np.array([0.1, 0.2, 0.8]), quat_exp(np.array([0.1, -0.2, 0.4])),
                        reference.robot.nominal_theta() + 0.1)
     fk = SymbolicKinematics(reference.robot).functions()["foot_pose"](state.pos, state.quat, state.theta)
     expected = np.stack([np.array(fk[0]).ravel(), np.array(fk[2]).ravel()])
-    assert ctrl.sole_positions(state) == pytest.approx(expected, abs=1e-12)
+    assert reference.robot.sole_positions(state) == pytest.approx(expected, abs=1e-12)
 
 
 def test_cd_mpc_lowers_the_angular_momentum(robot):

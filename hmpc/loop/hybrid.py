@@ -19,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 
 from hmpc.choreography.reference import ReferenceMotion
 from hmpc.loop.control import InverseDynamics, TorqueCommand, Wrench
@@ -103,15 +102,8 @@ class HybridController:
     def update(self, t: float, state: RobotState) -> None:
         """Run the solves due at time t [s] at once (simulation mode) and release the finished ones."""
         schedule = self.schedule
-        schedule.advance(t, lambda k: self.cd.solve(k, self.sole_positions(state)),
+        schedule.advance(t, lambda k: self.cd.solve(k, self.robot.sole_positions(state)),
                          lambda job: self.wb.solve(job.start, state, schedule.plan, schedule.applied))
-
-    def sole_positions(self, state: RobotState) -> np.ndarray:
-        """(2, 3) [m, world]: the sole frames' origins (left, right) of `state`, by pinocchio's kinematics."""
-        ctl = self.inverse_dynamics
-        q, _ = self.robot.to_pinocchio(state)
-        pin.framesForwardKinematics(ctl.model, ctl.data, q)
-        return np.array([ctl.data.oMf[ctl.sole_frames[side]].translation for side in SIDES])
 
     def switch_time(self, k: int) -> float:
         """When the CD-MPC is triggered for key frame k [s] (`CentroidalMPC.switch_time` of the latest plan)."""

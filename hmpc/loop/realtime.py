@@ -131,12 +131,12 @@ class RealtimeController:
                 self._key_queue.append(k)
             first = self._key_queue.pop(0) if schedule.plan is None and self._key_queue else None
         if first is not None:  # start-up: the first plan and WB-MPC solution, before the clock matters
-            plan = ctrl.cd.solve(first, ctrl.sole_positions(state))
+            plan = ctrl.cd.solve(first, ctrl.robot.sole_positions(state))
             with self._lock:
                 schedule.cd_finished(t, plan)
         if self._key_queue:
             with self._lock:
-                self._cd_feet = ctrl.sole_positions(state)  # the support at the switch
+                self._cd_feet = ctrl.robot.sole_positions(state)  # the support at the switch
             self.cd_worker.offer(t)  # the time the switches were handed out
         with self._lock:
             starts = schedule.wb_starts(t)

@@ -538,16 +538,17 @@ def run_mpcs(wb: WholeBodyMPC, table: ReferenceTable, end: float, wb_period: flo
              seed: int = SEED) -> MPCRun:
     """The CD-MPC and WB-MPC of `wb` (`wb.cd`) from the dance's start to `end` [s] on the hybrid schedule
     (`HybridSchedule`: the CD-MPC at every key frame switch, one WB-MPC thread every `wb_period`, each solution
-    applied at once and warm-starting the next) without the simulator: each WB-MPC solve starts from the
-    reference state of `table` perturbed (`perturbed_state`, seeded), drawn on the grid start + i wb_period."""
+    applied at once and warm-starting the next) without the simulator: each solve starts from the reference state of
+    `table` perturbed (`perturbed_state`, seeded), drawn on the grid start + i wb_period (the CD-MPC reads its
+    soles)."""
     cd = wb.cd
     t_start = float(cd.key_times[0])
     run = MPCRun(HybridSchedule(cd, n_threads=1, update_period=wb_period, delay=0.0))
     schedule, rng = run.schedule, np.random.default_rng(seed)
 
-    def solve_cd(k: int) -> CDPlan:
+    def solve_cd(state: RobotState, k: int) -> CDPlan:
         t0 = time.perf_counter()
-        plan = cd.solve(k)
+        plan = cd.solve(k, wb.reference.robot.sole_positions(state))  # the support measured, as in the loop
         run.cd_wall_ms.append(1e3 * (time.perf_counter() - t0))
         run.cd_tau_min.append(float(np.min(np.diff(plan.times))))
         run.contact_sequences.add(tuple(map(tuple, plan.contact)))
@@ -563,7 +564,8 @@ def run_mpcs(wb: WholeBodyMPC, table: ReferenceTable, end: float, wb_period: flo
         return wb.solve(t, state, plan, warm)
 
     for t in t_start + wb_period * np.arange(int(np.floor((end - t_start) / wb_period + 1e-9)) + 1):
-        schedule.advance(float(t), solve_cd, partial(solve_wb, perturbed_state(table, float(t), rng)))
+        state = perturbed_state(table, float(t), rng)
+        schedule.advance(float(t), partial(solve_cd, state), partial(solve_wb, state))
     return run
 
 
@@ -655,6 +657,7 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
 
     def make_wb_mpc_solve():
         m = WholeBodyMPC(reference, cd, wb_opt)
+        m.prepare_threads([0], problem.ocp)  # built here: CasADi's symbolic work is not thread-safe
         return lambda: m.solve(t, state, plan, warm)
 
     speed = threads_speedup(make_wb_solve, thread_solves)
