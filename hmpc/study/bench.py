@@ -657,7 +657,7 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
 
     def make_wb_mpc_solve():
         m = WholeBodyMPC(reference, cd, wb_opt)
-        m.prepare_threads([0], problem.ocp)  # built here: CasADi's symbolic work is not thread-safe
+        m.prepare_threads([0], m.problem(t, state, plan).ocp)  # built here: CasADi's symbolic work is not thread-safe
         return lambda: m.solve(t, state, plan, warm)
 
     speed = threads_speedup(make_wb_solve, thread_solves)
