@@ -206,8 +206,9 @@ def test_the_threaded_driver_hands_turns_to_idle_threads_on_the_schedule():
     schedule = HybridSchedule(Clock(), n_threads=2, update_period=0.004, delay=0.020, speed=1.0)
     wb = SimpleNamespace(solve=wb_solve, prepare_threads=lambda threads, ocp: None,
                          problem=lambda t, state, plan: SimpleNamespace(ocp=None))
-    ctrl = SimpleNamespace(schedule=schedule, options=SimpleNamespace(n_threads=2), cd=SimpleNamespace(solve=Plan),
-                           wb=wb)
+    ctrl = SimpleNamespace(schedule=schedule, options=SimpleNamespace(n_threads=2),
+                           cd=SimpleNamespace(solve=lambda k, feet: Plan(k)), wb=wb,
+                           robot=SimpleNamespace(sole_positions=lambda state: None))
     driver = RealtimeController(ctrl)
     try:
         for t in (0.0, 0.004, 0.008, 0.012):  # threads 1, 0 take their turns at 4 and 8 ms; 1 is busy at 12 ms

@@ -198,7 +198,8 @@ def test_tiny_study_is_deterministic_and_resumes(tmp_path, session):
               scenario=parse_scenario({"push": {"time": 0.2, "impulse": 5, "direction": 90}})).summary
     assert rows[2]["com_rms_err"] == s["com_rms_err"] and rows[2]["L_peak_measured"] == s["L_peak"]["measured"]
     assert rows[2]["com_peak_dev"] == s["robustness"]["com_peak_dev"]
-    assert [Path(f).name for f in r["figures"]] == ["fall_rate.png"]  # one mass scale, one push time
+    # one mass scale, one push time; two pushed runs (seeds 0 and 1)
+    assert [Path(f).name for f in r["figures"]] == ["fall_rate.png", "push_outcomes.png"]
     # resume: nothing is launched (an unreachable Ray address would fail), the table is unchanged
     before = Path(r["table"]).read_bytes()
     again = run_study(study, out, progress=False, address="127.0.0.1:1", draw=False)

@@ -46,12 +46,12 @@ def _arrays(model: mujoco.MjModel) -> dict[str, np.ndarray]:
 
 
 def test_without_terrain_the_scene_is_the_flat_ground_one(robot):
-    # the scene as hmpc.loop.sim built it before terrain (an independent copy of those lines)
+    # the flat-ground scene as hmpc.loop.sim builds it (an independent copy of those lines)
     config = SimConfig()
     spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
     floor = spec.worldbody.add_geom()
     floor.name, floor.type, floor.size = "floor", mujoco.mjtGeom.mjGEOM_PLANE, [0.0, 0.0, 0.05]
-    floor.contype, floor.conaffinity = 1, 1
+    floor.contype, floor.conaffinity, floor.priority = 1, 1, 1
     floor.friction = [config.friction, 0.005, 0.0001]
     floor.solref = [config.contact_timeconst, 1.0]
     spec.option.timestep = config.timestep
@@ -122,16 +122,17 @@ def test_a_box_dropped_on_an_inclined_foothold_rests_on_its_face():
     mujoco.mj_step(model, data, nstep=int(1.0 / config.timestep))
     v1 = data.qvel[:3].copy()
     mujoco.mj_step(model, data, nstep=int(0.5 / config.timestep))
-    # at rest, but for the steady creep of MuJoCo's soft friction (0.67 mm/s here: proportional to the contact's
-    # time constant, 4 ms), which does not accelerate; no rotation
-    assert np.linalg.norm(data.qvel[:3]) < 1e-3 and np.abs(data.qvel[:3] - v1).max() < 1e-7
+    # at rest, but for the steady creep of MuJoCo's soft friction (0.67 mm/s at a time constant of 4 ms,
+    # proportional to it: 2 mm/s at the ground's 12 ms), which does not accelerate; no rotation
+    tau = config.contact_timeconst
+    assert np.linalg.norm(data.qvel[:3]) < 0.25 * tau and np.abs(data.qvel[:3] - v1).max() < 1e-7
     assert np.abs(data.qvel[3:]).max() < 1e-6
     z = data.xmat[1].reshape(3, 3)[:, 2]
     assert np.degrees(np.arccos(min(1.0, z @ normal))) < 0.05  # flat on the face
     # its bottom face on the top face: the sole centre's height over the plane is its half thickness less the
-    # contact's penetration (< 1 mm at this load)
+    # contact's penetration, the static deflection of a soft contact of time constant tau: about g tau^2 (1.4 mm)
     gap = (data.xpos[1] - surface.point) @ normal - half[2]
-    assert -1e-3 < gap < 0.0
+    assert -2.0 * 9.81 * tau**2 < gap < 0.0
     # every contact is on the face with the face's normal (from the terrain box to the sole: geom1 -> geom2)
     terrain_geom = model.geom("terrain0").id
     assert data.ncon >= 3
@@ -178,7 +179,8 @@ def test_feet_may_stand_on_terrain_and_a_knee_on_it_is_a_fall(robot):
     total = w["left"].force + w["right"].force
     assert total[2] == pytest.approx(robot.mass * sim.config.gravity, rel=0.05)
     for side in w:  # the centre of pressure is on the platform, under the foot
-        assert w[side].cop[2] == pytest.approx(lift, abs=1e-3)
+        # on the platform, less the contact's static deflection (about g tau^2 = 1.4 mm, tau = 12 ms)
+        assert w[side].cop[2] == pytest.approx(lift, abs=2.0 * 9.81 * sim.config.contact_timeconst**2)
         assert np.abs(w[side].cop[:2] - feet[side][:2]).max() < 0.1
     # a platform under the left knee: the shank (and the foot) inside it
     sim = Simulation(robot)
