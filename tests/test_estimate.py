@@ -114,3 +114,16 @@ def test_settling_on_a_resting_robot_filters_the_first_estimate():
     assert np.std(settled.theta) < 0.15 * o.joint_angle and np.std(settled.dtheta) < 0.3 * o.joint_rate
     assert np.linalg.norm(quat_log(settled.quat)) < 0.5 * o.base_orientation * np.sqrt(3)
     assert np.std(measure(rest).theta) > 0.8 * o.joint_angle  # what the first estimate was without settling
+
+
+def test_a_noisy_dance_runs_the_estimator_and_says_so(robot):
+    from hmpc import choreography
+    from hmpc.loop.dance import dance
+    from hmpc.loop.perturb import Scenario
+
+    choreo = choreography.load("part1", robot)
+    noisy = dance(robot, choreo, duration=0.3, progress=False, scenario=Scenario(noise=Noise(0.05, 0.5, 0.03, 0.1)))
+    est = noisy.summary["estimator"]
+    assert est["joint_angle"] == 0.05 and est["base_angular_velocity"] == 0.1 and 1000 < est["settling_cycles"] < 2000
+    assert not noisy.summary["fell"]
+    assert dance(robot, choreo, duration=0.05, progress=False).summary["estimator"] is None

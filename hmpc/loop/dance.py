@@ -36,7 +36,7 @@ from __future__ import annotations
 import json
 import sys
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -167,6 +167,8 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
         summary = _summary(arrays, ctrl, robot, choreo, mode, fell, reason, interrupted, wall, startup)
         soles = {side: robot.meta.feet[side].sole for side in SIDES}
         summary |= {"fall_time": fall_time, "perturbations": as_applied,
+                    "estimator": None if estimator is None else {**asdict(estimator.options),
+                                                                 "settling_cycles": estimator.settling_cycles},
                     "robustness": robustness(arrays, soles, applied.pushes) if "com" in arrays else None}
         if pacer is not None:
             summary["realtime"] = {"speed": speed, "late_cycles": pacer.late_cycles, "max_lag_s": pacer.max_lag,

@@ -153,10 +153,10 @@ def _push_outcomes(rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
             ax.scatter([r["push_time"] for r in sel], [float(r["push_direction"]) % 360.0 for r in sel],
                        s=[60.0 * float(r["push_impulse"]) / top for r in sel], label=f"{label} ({len(sel)})",
                        **style)
+    low = min(float(r["push_impulse"]) for r in pushed)
+    impulses = f"{top:g} N s" if low == top else f"{low:g}-{top:g} N s"
     ax.set(xlabel="push time [s]", ylabel="push direction [deg, 0: +x, 90: +y]", ylim=(-10, 370),
-           yticks=range(0, 361, 90),
-           title=f"Pushes and their outcome ({len(pushed)} runs, {min(r['push_impulse'] for r in pushed):g}"
-                 f"-{top:g} N s)")
+           yticks=range(0, 361, 90), title=f"Pushes and their outcome ({len(pushed)} runs, {impulses})")
     ax.legend()
     return _save(fig, path)
 
