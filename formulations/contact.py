@@ -115,7 +115,7 @@ def contact_frame(normal: np.ndarray, foot_rotation: np.ndarray) -> np.ndarray:
 
 
 def contact_parameters(kind, normal: np.ndarray, foot_rotation: np.ndarray, sole, min_force: float,
-                       friction=FRICTION) -> np.ndarray:
+                       friction: float | np.ndarray = FRICTION) -> np.ndarray:
     """The `PARAM` vectors (..., N_PARAM) of feet's contacts: `kind` (...) of KINDS, the surface normals (..., 3,
     world), the feet's (sole frames') rotations (..., 3, 3), the sole rectangles (x_min, x_max, y_min, y_max) [m]
     in the sole frame ((4,), or (..., 4) per foot), the least normal force [N] and μ (a number, or (...) per foot).

@@ -384,7 +384,7 @@ class Layout:
         return np.concatenate([r.reshape(lead + (9,)) for r in mats] + [flags, surfaces.reshape(lead + (-1,))], -1)
 
     def surface_parameters(self, kinds: np.ndarray, normals: np.ndarray, foot_rotations: np.ndarray,
-                           friction=wrench_cone.FRICTION) -> np.ndarray:
+                           friction: float | np.ndarray = wrench_cone.FRICTION) -> np.ndarray:
         """(..., 2, N_PARAM): the contact parameters of each foot (`formulations.contact.contact_parameters`) from
         its kind (..., 2) (contact.KINDS), its surface's unit normal (..., 2, 3), its sole rotation (..., 2, 3, 3)
         and μ (a number or (..., 2)), with this robot's soles and the least normal force MIN_FORCE_FRACTION of the

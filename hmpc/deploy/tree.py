@@ -55,7 +55,6 @@ from hmpc.mpc.wb import TARGET_IN, stage_targets
 from hmpc.mpc.weights import default_weights
 from hmpc.native.build import c_sources
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
-from hmpc.robot.meta import SIDES
 from hmpc.robot.model import Robot
 from hmpc.solvers.ddp import DDP, DDPOptions, compiled
 
@@ -196,7 +195,7 @@ def standing(robot: Robot) -> Standing:
     q, v = robot.to_pinocchio(robot.nominal_state())
     pin.forwardKinematics(pm, pd, q, v)
     pin.updateFramePlacements(pm, pd)
-    feet = np.array([pd.oMf[pm.getFrameId(robot.meta.feet[side].frame)].translation for side in SIDES])
+    feet = robot.sole_positions(robot.nominal_state())
     com = np.array(pin.centerOfMass(pm, pd, q, v))
     pin.ccrba(pm, pd, q, v)
     return Standing(com, feet, np.array(pd.Ig.inertia))

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from hmpc.robot.meta import SIDES
 from hmpc.robot.model import Robot
 from hmpc.robot.state import RobotState
 from hmpc.rotations import cross3
@@ -49,7 +48,7 @@ class InverseDynamics:
         self.robot = robot
         self.model = robot.pin_model
         self.data = self.model.createData()
-        self.sole_frames = {side: self.model.getFrameId(robot.meta.feet[side].frame) for side in SIDES}
+        self.sole_frames = robot.sole_frames
         self.damping = np.array(self.model.damping[6:])
         self.limit = robot.torque_limit
         self.sole_joints = {side: self.model.frames[fid].parentJoint for side, fid in self.sole_frames.items()}

@@ -7,10 +7,11 @@ solvers: it takes torques [N m] in hmpc joint order and gives back the full stat
 
 Perturbations (`hmpc.loop.perturb`): pushes as external forces on a body's CoM (MuJoCo ``xfrc_applied``)
 over the physics steps their window covers, a model error applied to the simulated links' masses, inertias
-and CoMs, and scaled torque limits. The ground (floor and terrain) has contact priority: its friction and contact
-stiffness (`SimConfig`) are every foot contact's, whatever the robot's geoms say (MuJoCo would otherwise take the
-larger friction and mix the stiffnesses, so a floor less slippery than the soles' friction had no effect).
-Without them the simulation is what it was, step for step.
+and CoMs, and scaled torque limits. Without them the simulation is what it was, step for step.
+
+The ground (floor and terrain) has contact priority: its friction and contact stiffness (`SimConfig`) are every
+foot contact's, whatever the robot's geoms say (MuJoCo would otherwise take the larger friction and mix the
+stiffnesses, so a floor less slippery than the soles' friction had no effect).
 
 Terrain (`hmpc.loop.terrain`): the contact surfaces of a choreography that are not the floor become static boxes
 of the world body (`terrain0`, ...), with the floor's contact stiffness and the surface's friction. The feet may

@@ -69,7 +69,7 @@ def check_robot(robot: Robot, samples: int = 20, seed: int = 0) -> dict:
     pm, pd = robot.pin_model, robot.pin_model.createData()
     mm, md = robot.mj_model, mujoco.MjData(robot.mj_model)
     root_body = mm.body(robot.meta.base_link).id
-    foot_frames = {s: pm.getFrameId(robot.meta.feet[s].frame) for s in SIDES}
+    foot_frames = robot.sole_frames
     foot_sites = {s: mm.site(robot.meta.feet[s].frame).id for s in SIDES}
     worst = _Worst()
     for s in random_states(robot, samples, seed):

@@ -177,16 +177,21 @@ class Robot:
         return float(pin.centerOfMass(self.pin_model, self.pin_model.createData(), q)[2])
 
     @cached_property
-    def _sole_kinematics(self) -> tuple[pin.Data, list[int]]:
-        return self.pin_model.createData(), [self.pin_model.getFrameId(self.meta.feet[s].frame) for s in SIDES]
+    def sole_frames(self) -> dict[str, int]:
+        """The pinocchio frame id of each foot's sole frame, by side."""
+        return {side: self.pin_model.getFrameId(self.meta.feet[side].frame) for side in SIDES}
+
+    @cached_property
+    def _sole_data(self) -> pin.Data:
+        return self.pin_model.createData()
 
     def sole_positions(self, state: RobotState) -> np.ndarray:
         """(2, 3) [m, world]: the sole frames' origins (left, right) of `state`, by pinocchio's kinematics (one data
         object of this robot: not for concurrent calls)."""
-        data, frames = self._sole_kinematics
+        data = self._sole_data
         q, _ = self.to_pinocchio(state)
         pin.framesForwardKinematics(self.pin_model, data, q)
-        return np.array([data.oMf[f].translation for f in frames])
+        return np.array([data.oMf[self.sole_frames[side]].translation for side in SIDES])
 
     # ---- the free-flyer conventions -------------------------------------------------
     def to_pinocchio(self, s: RobotState) -> tuple[np.ndarray, np.ndarray]:

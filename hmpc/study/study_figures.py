@@ -40,23 +40,24 @@ def draw_study(rows: Sequence[Mapping[str, Any]], out: Path) -> list[Path]:
     return paths
 
 
-def _direction(row: Mapping[str, Any]) -> str:
-    """The label of a pushed row's line: its push direction [deg], or `RANDOM_DIRECTIONS` where it was drawn."""
+def _direction(row: Mapping[str, Any]) -> float | None:
+    """The key of a pushed row's line: its push direction [deg], None where it was drawn at random."""
     if any(k.startswith("push.") and k.endswith(".direction") and v == "random" for k, v in row.items()):
-        return RANDOM_DIRECTIONS
-    return f"direction {float(row['push_direction']):g} deg"
+        return None
+    return float(row["push_direction"])
 
 
-def _line_order(label: str) -> tuple[float, str]:
-    """Fixed directions by angle, then random ones."""
-    return (float(label.split()[1]), "") if label != RANDOM_DIRECTIONS else (float("inf"), label)
+def _lines(by_dir: Mapping[float | None, Any]) -> list[tuple[str, Any]]:
+    """(label, cells) of each line: fixed directions by angle, then the random ones."""
+    keys = sorted(by_dir, key=lambda d: (d is None, d or 0.0))
+    return [(RANDOM_DIRECTIONS if d is None else f"direction {d:g} deg", by_dir[d]) for d in keys]
 
 
 def _fall_rate(rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
     impulses = {r["push_impulse"] for r in rows}
     if len(impulses) < 2:
         return False
-    by_dir: dict[str, dict[float, list[bool]]] = defaultdict(lambda: defaultdict(list))
+    by_dir: dict[float | None, dict[float, list[bool]]] = defaultdict(lambda: defaultdict(list))
     unpushed = [r for r in rows if not r["push_impulse"]]
     for r in rows:
         if r["push_impulse"]:
@@ -64,7 +65,7 @@ def _fall_rate(rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
     if not by_dir:
         return False
     fig, ax = _axes()
-    for k, (d, cells) in enumerate(sorted(by_dir.items(), key=lambda item: _line_order(item[0]))):
+    for k, (d, cells) in enumerate(_lines(by_dir)):
         cells = dict(cells)
         if unpushed:
             cells[0.0] = [bool(r["fell"]) for r in unpushed]
@@ -122,14 +123,14 @@ def _largest_survived(rows: Sequence[Mapping[str, Any]], path: Path) -> bool:
     pushed = [r for r in rows if r["push_impulse"] and r.get("push_time") is not None]
     if len({r["push_time"] for r in pushed}) < 2:
         return False
-    by_dir: dict[str, dict[float, float]] = defaultdict(dict)
+    by_dir: dict[float | None, dict[float, float]] = defaultdict(dict)
     for r in pushed:
         cell = by_dir[_direction(r)]
         best = cell.get(r["push_time"], 0.0)
         cell[r["push_time"]] = max(best, 0.0 if r["fell"] else float(r["push_impulse"]))
     tested = max(r["push_impulse"] for r in pushed)
     fig, ax = _axes()
-    for k, (d, cell) in enumerate(sorted(by_dir.items(), key=lambda item: _line_order(item[0]))):
+    for k, (d, cell) in enumerate(_lines(by_dir)):
         xs = sorted(cell)
         ax.plot(xs, [cell[x] for x in xs], "o-", ms=7 - 1.2 * k, alpha=0.85, label=d)
     ax.axhline(tested, color="0.6", ls="--", lw=1, label=f"largest tested ({tested:g} N s)")
