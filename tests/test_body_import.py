@@ -631,6 +631,25 @@ def test_sr1_metadata_inferred(sr1):
         assert any(n.startswith(prefix) for n in res.notes), prefix
 
 
+def test_sr1_defaults_scale_with_the_robot(sr1):
+    """SR1.body gives no torque limits: each joint gets its weight at a quarter of its nominal CoM height (pinocchio's
+    CoM; the lower sole at z = 0), rounded up to 10 N m; and its ankle-pitch links, which share the foot links'
+    origins, carry visual shapes only (their cylinder hangs 5 mm above the sole)."""
+    res, robot = sr1
+    q, _ = robot.to_pinocchio(robot.nominal_state())
+    com_height = float(pin.centerOfMass(robot.pin_model, robot.pin_model.createData(), q)[2])
+    expected = 10.0 * np.ceil(130.8 * 9.81 * com_height / 4 / 10.0)
+    assert expected == 250.0 and np.all(robot.torque_limit == expected)
+    assert any(n.startswith("no torque limit in the file: every joint gets 250 N m") for n in res.notes)
+    m = robot.mj_model
+    for link, foot in (("LLEG_ANKLE_P", "LLEG_ANKLE_R"), ("RLEG_ANKLE_P", "RLEG_ANKLE_R")):
+        ankle = [g for g in range(m.ngeom) if m.geom_bodyid[g] == m.body(link).id]
+        assert ankle and all(m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0 for g in ankle)
+        assert any(m.geom_contype[g] for g in range(m.ngeom) if m.geom_bodyid[g] == m.body(foot).id)
+        assert f"ankle links of {foot} ({link}): visual shapes only (a foot touches the ground with its sole)" \
+            in res.notes
+
+
 def test_sr1_passes_the_self_check(sr1):
     from hmpc.robot.check import check_robot
 

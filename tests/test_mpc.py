@@ -12,7 +12,7 @@ from hmpc import choreography
 from hmpc.choreography.reference import ReferenceMotion
 from hmpc.loop.dance import dance
 from hmpc.loop.hybrid import HybridController, HybridOptions
-from hmpc.mpc.cd import CentroidalMPC
+from hmpc.mpc.cd import CDMPCOptions, CentroidalMPC, split_intervals
 from hmpc.mpc.wb import WholeBodyMPC
 from hmpc.mpc.weights import default_weights, effective_weights, with_weights
 from hmpc.robot.meta import SIDES
@@ -46,6 +46,38 @@ def test_cd_plan_is_consistent(plans):
             stance = plan.contact[:, i]
             assert np.abs(pos[1:][stance, i] - pos[:-1][stance, i]).max(initial=0.0) < 1e-9  # stance feet stay
         assert np.all(plan.us[:, U["tau"]] > 0.0)
+
+
+def test_split_intervals():
+    times, parent = split_intervals(np.array([0.0, 1.0, 4.6, 5.1]), 1.5)  # 3.6 s: three of 1.2 s
+    assert times == pytest.approx([0.0, 1.0, 2.2, 3.4, 4.6, 5.1], abs=1e-15)
+    assert parent.tolist() == [0, 1, 1, 1, 2]
+    same, parent = split_intervals(np.array([0.0, 1.5, 3.0]), 1.5)  # at the bound: not split
+    assert same.tolist() == [0.0, 1.5, 3.0] and parent.tolist() == [0, 1]
+
+
+def test_cd_mpc_splits_long_key_intervals(robot):
+    """Part 1 at a quarter tempo has key intervals of up to 6 s: the CD-MPC's stages are at most 5 T = 1.51 s
+    (humanoid32: l = 0.9 m), each foot's contact over a stage that of its key interval, and its first plan,
+    solved to convergence, agrees with its own closed form (a plan left with defects does not: cold-started,
+    20 iterations leave its key states 26 cm off). Unsplit, the 6 s stages make the window's states depend on its
+    inputs by factors of e^(6 / 0.3): the solve stops far from any plan."""
+    slow = choreography.load("part1", robot).at_tempo(0.25)
+    cd = CentroidalMPC(ReferenceMotion(slow, robot))
+    limit = 5.0 * np.sqrt(0.9 / 9.80665)
+    keys = cd.key_times[: cd.n_keyframes]
+    assert np.max(np.diff(keys)) <= limit + 1e-12 and keys[-1] == slow.times[-1]
+    assert np.all(np.isin(slow.times, keys))
+    assert cd.n_keyframes > slow.n_keyframes
+    k = np.searchsorted(slow.times, keys[:-1], side="right") - 1  # each stage's key interval
+    assert np.array_equal(cd.stance[: cd.n_keyframes - 1], slow.interval_kinds()[k] != "free")
+    plan = cd.solve(0)
+    assert plan.converged
+    p, _, L = plan.centroidal(plan.times[1:-1] - 1e-12)
+    assert p == pytest.approx(plan.xs[1:-1, X["p"]], abs=1e-6)
+    unsplit = CentroidalMPC(ReferenceMotion(slow, robot), CDMPCOptions(max_interval=100.0)).solve(0)
+    p, _, _ = unsplit.centroidal(unsplit.times[1:-1] - 1e-12)
+    assert not unsplit.converged and np.max(np.abs(p - unsplit.xs[1:-1, X["p"]])) > 1.0
 
 
 def test_cd_mpc_is_a_feed_forward_filter(plans):

@@ -94,7 +94,11 @@ def test_biped_kinematics_and_inertias(biped):
     assert (lo[robot.index["l_hip"]], hi[robot.index["l_hip"]]) == (-1.0, 1.0)
     assert np.isinf(hi[robot.index["l_knee"]])  # continuous
     torque = dict(zip(robot.joint_names, robot.torque_limit))
-    assert (torque["l_hip"], torque["arm_roll"], torque["l_ankle"]) == (80.0, 30.0, 100.0)  # effort 0: the default
+    # effort 0: the default, the weight at a quarter of the nominal CoM height (pinocchio's; the lower sole at z = 0)
+    q, _ = robot.to_pinocchio(robot.nominal_state())
+    com_height = float(pin.centerOfMass(robot.pin_model, robot.pin_model.createData(), q)[2])
+    default = 10.0 * np.ceil(robot.mass * 9.81 * com_height / 4 / 10.0)
+    assert (torque["l_hip"], torque["arm_roll"], torque["l_ankle"]) == (80.0, 30.0, default)
     assert robot.meta.velocity_limits == {"l_hip": 6.0, "r_hip": 6.0, "arm_roll": 3.0}
     # the arm's frame: origin rpy (0.1, 0.2, 0.3), against pinocchio's own rpy convention
     d = mujoco.MjData(m)
@@ -124,7 +128,7 @@ def test_biped_geometry_feet_and_notes(biped):
     meshes = [g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
     assert len(meshes) == 2 and 'file="meshes/foot.stl"' in res.out.read_text()
     for text in ("merged the links of fixed joints into their parents: imu_mount",
-                 "joints without a positive effort limit get 100 N m: l_ankle, r_ankle",
+                 "no torque limit in the file: l_ankle, r_ankle gets",
                  "joints without damping get 0 N m s/rad: l_knee, l_ankle, arm_roll, r_knee, r_ankle",
                  "URDF gives no armature: every joint gets 0 kg m^2"):
         assert text in res.notes or any(n.startswith(text.split(":")[0]) for n in res.notes), text

@@ -60,14 +60,25 @@ class FootWrench:
     cop: np.ndarray
 
 
-def contact_pairs(model: mujoco.MjModel, ground: np.ndarray, feet: list[int]) -> np.ndarray:
+def foot_assembly(model: mujoco.MjModel, foot: int, tol: float = 1e-3) -> list[int]:
+    """The bodies of a foot: the foot link `foot` and the ancestors that share its origin (within `tol` [m] at
+    every joint angle: each one's offset in its parent is below tol), the intermediate links of an ankle whose
+    axes intersect. Their shapes sit at the sole (SR1's ankle-pitch link: 5 mm above it), so their ground contacts
+    are the foot's, not a fall."""
+    bodies = [foot]
+    while np.linalg.norm(model.body_pos[bodies[-1]]) < tol and model.body_parentid[bodies[-1]] > 0:
+        bodies.append(int(model.body_parentid[bodies[-1]]))
+    return bodies
+
+
+def contact_pairs(model: mujoco.MjModel, ground: np.ndarray, feet: list[list[int]]) -> np.ndarray:
     """What a contact between geom1 = g and geom2 = h is, as a table (ngeom, ngeom) int8 of codes: the ground
-    (geoms where `ground` is true) under foot j (the body `feet[j]`) as geom2: j, as geom1: len(feet) + j; the
-    ground touching another body's geom: 2 len(feet); anything else: -1."""
+    (geoms where `ground` is true) under foot j (a body of `feet[j]`, `foot_assembly`) as geom2: j, as geom1:
+    len(feet) + j; the ground touching another body's geom: 2 len(feet); anything else: -1."""
     n = len(feet)
     foot = np.full(model.ngeom, -1)
-    for j, body in enumerate(feet):
-        foot[model.geom_bodyid == body] = j
+    for j, bodies in enumerate(feet):
+        foot[np.isin(model.geom_bodyid, bodies)] = j
     other = ~ground & (model.geom_bodyid > 0) & (foot < 0)  # a geom of the robot that is not a foot's
     g, h = np.meshgrid(np.arange(model.ngeom), np.arange(model.ngeom), indexing="ij")
     code = np.full((model.ngeom, model.ngeom), -1, dtype=np.int8)
@@ -127,7 +138,7 @@ class Simulation:
         self.foot_bodies = {side: m.body(robot.meta.feet[side].link).id for side in SIDES}
         ground = np.zeros(m.ngeom, dtype=bool)
         ground[[self.floor, *self.terrain_geoms]] = True
-        self._pair = contact_pairs(m, ground, [self.foot_bodies[side] for side in SIDES])
+        self._pair = contact_pairs(m, ground, [foot_assembly(m, self.foot_bodies[side]) for side in SIDES])
         self._contacts = contacts_library()
         self._sums = np.zeros((len(SIDES), 7))  # hmpc_foot_wrenches' output
         self._wrench_args = (ct.c_void_p(struct_address(m)), ct.c_void_p(struct_address(self.data)),

@@ -40,6 +40,9 @@ PAD_INTERVAL = 1.0  # s, spacing of the hold key frames after the last one
 class CDMPCOptions:
     horizon: int = 15  # key-frame intervals ahead (paper Table I(a))
     iterations: int = 20  # solver iterations per solve
+    # the first solve's: its window starts from the reference, not from a plan, and is solved before the dance
+    # starts moving; a plan left with defects would put the plan's key states off its own closed form
+    first_iterations: int = 200
     n_substeps: int = 10  # base-rotation sub-steps per interval
     solver: str = "cddp"
     tol: float = 1e-8
@@ -52,6 +55,22 @@ class CDMPCOptions:
     cmp_constraints: bool = True
     outer_iterations: int = 1
     penalty: float = 1e4  # the augmented Lagrangian's first ρ (DDPOptions.rho0)
+    # The longest CD-MPC interval, in the model's time unit T = √(l/g) (`formulations.common.Scales`): a longer key
+    # interval is split into equal stages (`split_intervals`). Over an interval the CoM moves as e^(±λt) with
+    # λ ≈ 1/T: a long one makes the window's end states depend on its inputs by factors of e^(τ/T) and the solve
+    # ill-conditioned. 5 T is 1.5 s on humanoid32 (l = 0.9 m), the longest interval its dances have.
+    max_interval: float = 5.0
+
+
+def split_intervals(times: np.ndarray, max_interval: float) -> tuple[np.ndarray, np.ndarray]:
+    """Key times [s] (K,) with every interval longer than `max_interval` [s] split into the fewest equal ones
+    that are not; and for each interval of the result, the index of the key interval it belongs to."""
+    times = np.asarray(times, dtype=float)
+    if not max_interval > 0:
+        raise ValueError("split_intervals: max_interval must be positive")
+    parts = np.maximum(np.ceil(np.diff(times) / max_interval - 1e-9).astype(int), 1)
+    out = [times[:1]] + [times[k] + (times[k + 1] - times[k]) * np.arange(1, n + 1) / n for k, n in enumerate(parts)]
+    return np.concatenate(out), np.repeat(np.arange(len(parts)), parts)
 
 
 @dataclass
@@ -135,24 +154,27 @@ class CentroidalMPC:
         self.models = cdm.cd_mpc_models(self.mass, n_substeps=opt.n_substeps, weights=dict(opt.weights),
                                         length=reference.robot.cd_length_scale, cmp_constraints=opt.cmp_constraints)
         c = reference.choreo
+        # the CD-MPC's key frames: the choreography's, long intervals split (`max_interval`), then the hold
+        times, parent = split_intervals(c.times, opt.max_interval * self.models.scales.time)
         pad = c.times[-1] + PAD_INTERVAL * np.arange(1, opt.horizon + 1)
-        self.key_times = np.concatenate([c.times, pad])
+        self.key_times = np.concatenate([times, pad])
         # each foot's contact over each interval (free, flat, toe, heel) and its surface's normal; the hold after
         # the last key frame: feet in contact there stay so
-        kinds = c.interval_kinds()
+        kinds = c.interval_kinds()[parent]
         self.kinds = np.concatenate([kinds, np.repeat(c.kind[-1:], opt.horizon, 0)])
-        self.normals = np.concatenate([c.surface_normal[:-1], np.repeat(c.surface_normal[-1:], opt.horizon, 0)])
-        self.frictions = np.concatenate([c.friction[:-1], np.repeat(c.friction[-1:], opt.horizon, 0)])
+        self.normals = np.concatenate([c.surface_normal[:-1][parent], np.repeat(c.surface_normal[-1:], opt.horizon, 0)])
+        self.frictions = np.concatenate([c.friction[:-1][parent], np.repeat(c.friction[-1:], opt.horizon, 0)])
         self.stance = self.kinds != "free"
         # a foot in contact whose pose changes over the interval (`Choreography.stance` is false) rolls about its
         # toe or heel line (`interval_kinds` admits no other moving contact)
-        self.rolling = np.concatenate([(kinds != "free") & ~c.stance(), np.zeros((opt.horizon, 2), dtype=bool)])
+        self.rolling = np.concatenate([(kinds != "free") & ~c.stance()[parent], np.zeros((opt.horizon, 2), dtype=bool)])
         self._plan: CDPlan | None = None
         self._solver: Solver | None = None
 
     @property
     def n_keyframes(self) -> int:
-        return self.reference.choreo.n_keyframes
+        """The CD-MPC's key frames (the choreography's and those splitting its long intervals), padding excluded."""
+        return len(self.key_times) - self.options.horizon
 
     @cached_property
     def _key_references(self):
@@ -217,7 +239,8 @@ class CentroidalMPC:
             shift = k0 - prev.k0
             lam = list(prev.multipliers[shift:-1]) + [np.zeros_like(prev.multipliers[0])] * shift + [None]
             start_al = {"multipliers": lam, "rho": prev.rho}
-        sol = solver.solve(xs_init, us_init, max_iter=opt.iterations, tol=opt.tol, **start_al)
+        iterations = opt.iterations if prev is not None else max(opt.iterations, opt.first_iterations)
+        sol = solver.solve(xs_init, us_init, max_iter=iterations, tol=opt.tol, **start_al)
         elapsed = 1e3 * (time.perf_counter() - start)
         plan = CDPlan(k0, sol.xs, sol.us, np.array(ref.contacts, dtype=bool), sol.iterations, elapsed, sol.converged,
                       sol.cost, self.evaluate, self.kinds[k0:k0 + opt.horizon], self.normals[k0:k0 + opt.horizon],

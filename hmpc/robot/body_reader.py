@@ -21,8 +21,8 @@ Choices the file does not make (each import's notes say which it took):
 * a revolute joint without ``joint_axis`` turns about z (Choreonoid's default);
 * mesh files beside the body file that MuJoCo reads (STL, OBJ, MSH) and IndexedFaceSet
   geometry become MJCF meshes; other meshes are skipped (the link gets a stand-in later);
-* every joint gets the torque limit `DEFAULT_TORQUE_LIMIT` and no damping (body files carry
-  neither); ``joint_axis_inertia`` (or ``gear_ratio`` squared times ``rotor_inertia``) is the
+* every joint gets the torque limit `imported.default_torque_limit` and no damping (body files
+  carry neither); ``joint_axis_inertia`` (or ``gear_ratio`` squared times ``rotor_inertia``) is the
   joint armature, 0 where the file gives neither;
 * sensors and devices are ignored (the shapes under them are kept).
 """
@@ -39,7 +39,6 @@ import yaml
 from hmpc.errors import InputError
 from hmpc.robot import meshes
 from hmpc.robot.imported import (
-    DEFAULT_TORQUE_LIMIT,
     ParsedRobot,
     Pose,
     combined_inertial,
@@ -202,7 +201,8 @@ class BodyReader:
         self.check_joints(links)
         parsed = ParsedRobot(self.path, spec, frames, self.notes, force_sensors=sensors, skipped_meshes=skipped,
                              initial_angles={r.joint.name: r.initial for r in links.values()
-                                             if r.joint is not None and r.initial is not None})
+                                             if r.joint is not None and r.initial is not None},
+                             torque_defaulted=[j.name for j in spec.joints])
         parsed.checked(spec.validate)
         parsed.sole_centres = self.foot_links(_get(doc, "foot_links"), frames)
         self.summary_notes(spec)
@@ -215,7 +215,6 @@ class BodyReader:
         for what, names in self.defaults.items():
             self.note(f"{what}: {', '.join(names)}")
         if spec.joints:
-            self.note(f"body files give no torque limits: every joint gets {DEFAULT_TORQUE_LIMIT:g} N m")
             self.note("body files give no joint damping: every joint gets 0 N m s/rad")
 
     def default(self, what: str, where: str) -> None:
@@ -300,7 +299,6 @@ class BodyReader:
             axis=self.axis(axis, f"{where}: joint_axis"),
             range=self.joint_range(_get(raw, "joint_range"), f"{where}: joint_range"),
             armature=self.armature(raw, name, where),
-            torque_limit=DEFAULT_TORQUE_LIMIT,
             choreonoid_id=joint_id if joint_id is not None and joint_id >= 0 else None,
             velocity_limit=self.velocity_limit(raw, where),
         )

@@ -24,7 +24,16 @@ from hmpc.robot.spec import Geom, Inertial, RobotSpec
 
 T = TypeVar("T")
 Pose = tuple[np.ndarray, np.ndarray]  # (position [m], rotation) in a link frame
-DEFAULT_TORQUE_LIMIT = 100.0  # [N m] for every joint whose file gives none
+TORQUE_LEVER = 0.25  # the default torque limit: the robot's weight at this fraction of its nominal CoM height
+
+
+def default_torque_limit(mass: float, com_height: float, gravity: float = 9.81) -> float:
+    """The torque limit [N m] a joint whose file gives none gets: the whole weight m g [N] at a lever of
+    `TORQUE_LEVER` times the nominal CoM height above the soles [m], rounded up to 10 N m. A stance leg's joints
+    carry the weight at levers of a few centimetres to a few decimetres; the rule scales with the robot (57 kg,
+    0.8 m: 120 N m; SR1, 131 kg: 250 N m), where one fixed value either starves a heavy robot or lets a light
+    one's arms push like its legs."""
+    return float(10.0 * np.ceil(mass * gravity * TORQUE_LEVER * com_height / 10.0))
 
 
 @dataclass
@@ -44,7 +53,8 @@ class ParsedRobot:
 
     `frames` maps every link of the file to the link of `spec` carrying it and its pose in
     that link's frame; `sole_centres` (from the file's foot hints, None where not given) and
-    `force_sensors` are in the frame of the `spec` link they are keyed by. `skipped_meshes`
+    `force_sensors` are in the frame of the `spec` link they are keyed by; `torque_defaulted` names the joints
+    whose torque limit the file does not give. `skipped_meshes`
     lists, per spec link, the mesh files that did not convert (missing or unreadable: the
     link gets a visual stand-in). `initial_angles` [rad] is the file's initial posture by joint.
     """
@@ -57,6 +67,8 @@ class ParsedRobot:
     force_sensors: dict[str, list[np.ndarray]] = field(default_factory=dict)
     skipped_meshes: dict[str, list[str]] = field(default_factory=dict)
     initial_angles: dict[str, float] = field(default_factory=dict)
+    # joints whose file gives no torque limit: `infer.robot_meta` gives them `default_torque_limit`
+    torque_defaulted: list[str] = field(default_factory=list)
 
     def note(self, text: str) -> None:
         if text not in self.notes:

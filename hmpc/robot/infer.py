@@ -15,6 +15,10 @@
 * the nominal posture: the file's initial angles, else 0, clamped into the joint ranges; with a
   `knee_bend`, each knee bent by it, the hip and ankle pitch keeping the sole flat with the ankle
   above its unbent place; the nominal base height stands the lower sole on z = 0;
+* the ankle links (the foot link's ancestors at its origin: a multi-axis ankle's intermediate links)
+  have visual shapes only: the foot touches the ground with its sole;
+* the torque limit of every joint whose file gives none (`imported.default_torque_limit` of the mass
+  and the nominal CoM height above the soles);
 * visual stand-ins (capsules) on links whose meshes did not convert.
 """
 
@@ -25,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from hmpc.errors import InputError
-from hmpc.robot.imported import ImportResult, ParsedRobot, Pose, short, tidy
+from hmpc.robot.imported import ImportResult, ParsedRobot, Pose, default_torque_limit, short, tidy
 from hmpc.robot.meshes import vertices
 from hmpc.robot.meta import SIDES, Foot, RobotMeta, metadata_path_for
 from hmpc.robot.roles import infer_roles
@@ -76,12 +80,15 @@ def robot_meta(parsed: ParsedRobot, out_xml: Path, feet: tuple[str, str] | None 
         nominal = _bend_knees(parsed, nominal, roles, knee_bend)
     poses = link_poses(spec, nominal)
     foot = {side: _add_sole(parsed, link, poses) for side, link in zip(SIDES, (left, right))}
+    for link in (left, right):
+        _visual_ankle(parsed, link)
     _add_stand_ins(parsed, {left, right})
     sole_z = min(_site_height(spec, foot[side].frame, poses) for side in SIDES)
     ids = {j.name: j.choreonoid_id for j in spec.joints if j.choreonoid_id is not None}
     for note in _group_notes(spec, torso, head, arms, legs, ids) + role_notes:
         parsed.note(note)
     parsed.note(f"nominal base height {-sole_z:.6g} m: the lower sole on z = 0 in the nominal posture")
+    _default_torques(parsed, poses, sole_z)
     return RobotMeta(
         name=spec.name,
         mjcf=out_xml.resolve(),
@@ -209,6 +216,32 @@ def _add_sole(parsed: ParsedRobot, link_name: str, poses: dict[str, Pose]) -> Fo
     return Foot(frame=frame, link=link_name, sole=sole)
 
 
+def ankle_links(spec: RobotSpec, foot: str, tol: float = 1e-3) -> list[str]:
+    """The intermediate links of a multi-axis ankle above foot link `foot`: its ancestors that share its origin
+    at every joint angle (each one's child on the way down sits within `tol` [m] of its origin), nearest first."""
+    out, link = [], spec.link(foot)
+    while link.parent is not None and np.linalg.norm(link.pos) < tol:
+        link = spec.link(link.parent)
+        if link.parent is None:
+            break  # the root is never an ankle
+        out.append(link.name)
+    return out
+
+
+def _visual_ankle(parsed: ParsedRobot, foot: str) -> None:
+    """Make the collision shapes of the ankle links above `foot` visual only, with a note. They hang at the sole
+    (SR1's ankle-pitch cylinder: 5 mm above it), so a leg leaning 6 degrees over a flat foot would put them on the
+    ground beside the sole, a contact no MPC of hmpc models (a foot's contact is its sole)."""
+    names = [name for name in ankle_links(parsed.spec, foot)
+             if any(g.collide for g in parsed.spec.link(name).geoms)]
+    for name in names:
+        for geom in parsed.spec.link(name).geoms:
+            geom.collide = False
+    if names:
+        parsed.note(f"ankle links of {foot} ({', '.join(names)}): visual shapes only (a foot touches the ground "
+                    "with its sole)")
+
+
 def _box_under_shapes(parsed: ParsedRobot, link_name: str, r_world: np.ndarray, r_site: np.ndarray) -> None:
     """A sole box under a foot's collision shapes (none of them a box): their footprint in the
     world-aligned axes, `SOLE_BOX`'s thickness (at most theirs), its bottom at their lowest point.
@@ -252,6 +285,24 @@ def _corners(geom: Geom, r_world: np.ndarray) -> np.ndarray:
     signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
     local = geom.pos + (signs * np.asarray(geom.size)) @ np.asarray(geom.rot).T
     return local @ r_world.T
+
+
+def _default_torques(parsed: ParsedRobot, poses: dict[str, Pose], sole_z: float) -> None:
+    """Give the joints of `parsed.torque_defaulted` `default_torque_limit` (the CoM height above the lower sole
+    at the posture of `poses`, root at the origin), with a note."""
+    if not parsed.torque_defaulted:
+        return
+    spec = parsed.spec
+    com = sum(link.inertial.mass * (poses[link.name][0] + poses[link.name][1] @ link.inertial.com)
+              for link in spec.links) / spec.mass
+    limit = default_torque_limit(spec.mass, float(com[2] - sole_z))
+    names = set(parsed.torque_defaulted)
+    for joint in spec.joints:
+        if joint.name in names:
+            joint.torque_limit = limit
+    which = "every joint" if len(names) == len(spec.joints) else ", ".join(parsed.torque_defaulted)
+    parsed.note(f"no torque limit in the file: {which} gets {limit:g} N m (the weight, {spec.mass:.4g} kg, at a "
+                f"quarter of the CoM height, {com[2] - sole_z:.3f} m)")
 
 
 def _site_height(spec: RobotSpec, site: str, poses: dict[str, Pose]) -> float:

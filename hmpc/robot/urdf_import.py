@@ -8,7 +8,7 @@ visual and collision geometry with its poses in the link frames, materials, and 
 was given at all) is read from the file with xml.etree. Units are URDF's: SI, angles in rad,
 ``rpy`` fixed-axis roll, pitch, yaw (R = Rz Ry Rx).
 
-Defaults, stated in the notes: a joint without a positive effort gets `DEFAULT_TORQUE_LIMIT`;
+Defaults, stated in the notes: a joint without a positive effort gets `imported.default_torque_limit`;
 without damping 0; armature 0 (URDF has none); a velocity of 0 means no velocity limit; a
 continuous joint is unlimited. Mesh files that MuJoCo reads (STL, OBJ) become MJCF meshes,
 others (e.g. COLLADA .dae) are skipped and get stand-ins. The metadata is inferred as for body
@@ -28,7 +28,7 @@ import pinocchio as pin
 
 from hmpc.errors import InputError
 from hmpc.robot import meshes
-from hmpc.robot.imported import DEFAULT_TORQUE_LIMIT, ImportResult, ParsedRobot, Pose, moved_geom, short, tidy
+from hmpc.robot.imported import ImportResult, ParsedRobot, Pose, moved_geom, short, tidy
 from hmpc.robot.infer import check_output, write_import
 from hmpc.robot.spec import Geom, Inertial, Joint, Link, Mesh, RobotSpec
 from hmpc.rotations import rpy_to_matrix
@@ -62,8 +62,8 @@ def read_urdf(urdf_path: str | Path) -> ParsedRobot:
     for name, element in joints.items():
         if element.find("mimic") is not None:
             raise InputError(path, f"joint {name}: mimic joints are not supported")
-    spec, frames = _spec(path, root.get("name") or path.stem, model, joints, notes)
-    parsed = ParsedRobot(path, spec, frames, notes)
+    spec, frames, torque_defaulted = _spec(path, root.get("name") or path.stem, model, joints, notes)
+    parsed = ParsedRobot(path, spec, frames, notes, torque_defaulted=torque_defaulted)
     _geometry(parsed, root)
     parsed.checked(spec.validate)
     return parsed
@@ -122,9 +122,10 @@ def _pinocchio_model(path: Path) -> tuple[pin.Model, list[str]]:
 
 
 def _spec(path: Path, name: str, model: pin.Model, joints: dict[str, ET.Element],
-          notes: list[str]) -> tuple[RobotSpec, dict[str, tuple[str, Pose]]]:
-    """The spec links (one per pinocchio joint, the root on the free flyer) and the frame of every
-    URDF link in them."""
+          notes: list[str]) -> tuple[RobotSpec, dict[str, tuple[str, Pose]], list[str]]:
+    """The spec links (one per pinocchio joint, the root on the free flyer), the frame of every
+    URDF link in them, and the joints without a positive effort limit (their torque limit is
+    `infer.robot_meta`'s default)."""
     body_of = {}  # pinocchio joint -> the URDF link it moves (the body frame right after its joint frame)
     frames: dict[str, tuple[str, Pose]] = {}
     for frame in model.frames:
@@ -148,15 +149,14 @@ def _spec(path: Path, name: str, model: pin.Model, joints: dict[str, ET.Element]
         joint = None if j == 1 else _joint(path, model, j, joints.get(model.names[j]), defaults)
         links.append(Link(body_of[j], parent, tidy(placement.translation), tidy(placement.rotation), inertial, joint))
     texts = {
-        "torque": f"joints without a positive effort limit get {DEFAULT_TORQUE_LIMIT:g} N m",
         "damping": "joints without damping get 0 N m s/rad",
         "velocity": "joints with velocity 0 (or none) get no velocity limit",
         "range": "joints without a joint range (continuous, or lower >= upper) are unlimited",
     }
-    notes += [f"{texts[key]}: {', '.join(names)}" for key, names in defaults.items() if names]
+    notes += [f"{texts[key]}: {', '.join(names)}" for key, names in defaults.items() if names and key in texts]
     if len(links) > 1:
         notes.append("URDF gives no armature: every joint gets 0 kg m^2")
-    return RobotSpec(name, links), frames
+    return RobotSpec(name, links), frames, defaults["torque"]
 
 
 def _joint(path: Path, model: pin.Model, j: int, element: ET.Element | None, defaults: dict[str, list[str]]) -> Joint:
@@ -182,7 +182,7 @@ def _joint(path: Path, model: pin.Model, j: int, element: ET.Element | None, def
     effort, velocity, damping = (float(a[iv]) for a in (model.effortLimit, model.velocityLimit, model.damping))
     if not (np.isfinite(effort) and effort > 0.0):
         defaults["torque"].append(name)
-        effort = DEFAULT_TORQUE_LIMIT
+        effort = 0.0  # set by infer.robot_meta
     if not (np.isfinite(velocity) and velocity > 0.0):
         defaults["velocity"].append(name)
         velocity = None
