@@ -51,6 +51,8 @@ from hmpc.choreography.model import (
     surface_misfit,
     upper_body_joints,
 )
+from hmpc.choreography.retarget import JointNaming, clip_to_limits, retarget_positions
+from hmpc.errors import InputError
 from hmpc.robot.meta import SIDES
 from hmpc.rotations import matrix_to_quat, quat_to_matrix, rpy_to_matrix
 
@@ -80,6 +82,9 @@ class YamlReader(FileReader):
         names = upper_body_joints(self.robot)
         index = {n: i for i, n in enumerate(names)}
         legs = set(self.robot.joint_names) - set(names)
+        source = self.source_robot(raw.get("robot"))
+        naming = JointNaming(self.robot, source)
+        keyed: set[str] = set()
         current = self.robot.nominal_theta()[[self.robot.index[n] for n in names]]
         out = {k: [] for k in ("times", "transition", "base_pos", "base_quat", "joints", "foot_pos", "foot_quat",
                                "kind", "surface_point", "surface_normal", "friction")}
@@ -104,11 +109,19 @@ class YamlReader(FileReader):
                 raise self.fail("'joints' must map joint names to angles")
             current = current.copy()
             for name, value in joints.items():
-                if name in legs:
+                angle = self.number(value, f"joint {name}")
+                try:
+                    mapped = naming.resolve(str(name))
+                except KeyError:
+                    raise self.fail(f"unknown joint {name!r} (robot {self.robot.name} has no such joint, and it is "
+                                    "no joint role)") from None
+                if mapped is None:
+                    continue
+                joint, factor = mapped
+                if joint in legs:
                     raise self.fail(f"joint {name!r} is a leg joint: legs follow the feet by inverse kinematics")
-                if name not in index:
-                    raise self.fail(f"unknown joint {name!r} (robot {self.robot.name} has no such joint)")
-                current[index[name]] = self.number(value, f"joint {name}")
+                current[index[joint]] = factor * angle
+                keyed.add(joint)
             feet = [self.foot(frame.get(FOOT_KEYS[side]), i) for i, side in enumerate(SIDES)]
             for key, value in (("times", t), ("transition", transition), ("base_pos", pos), ("base_quat", quat),
                                ("joints", current), ("foot_pos", [f[0] for f in feet]),
@@ -118,9 +131,32 @@ class YamlReader(FileReader):
                                ("friction", [f[3].friction for f in feet])):
                 out[key].append(value)
         arrays = {k: np.array(v, dtype="<U4" if k == "kind" else float) for k, v in out.items()}
+        notes = naming.notes(names, keyed)
+        if source is not None:
+            arrays, scaled = retarget_positions(arrays, source, self.robot)
+            notes.append(scaled)
+        if naming.by_role or source is not None:
+            arrays["joints"], clipped = clip_to_limits(arrays["joints"], names, self.robot)
+            notes += clipped
         return Choreography(name=str(raw.get("name") or self.path.stem), joint_names=names, source=self.path,
-                            notes=self.notes + self.projection_note(), contact=arrays["kind"] != "free",
+                            notes=self.notes + self.projection_note() + notes, contact=arrays["kind"] != "free",
                             soles=self.soles, **arrays)
+
+    def source_robot(self, name):
+        """The robot a choreography names (``robot:``) where it is another robot hmpc can load by name, else None
+        (a name hmpc cannot load: noted, the joints taken by name or role and the lengths as written)."""
+        if name is None or name == self.robot.name:
+            return None
+        if not isinstance(name, str):
+            raise self.fail(f"robot must be a robot name, got {short_repr(name)}")
+        from hmpc.robot.model import Robot
+
+        try:
+            return Robot.load(name)
+        except (InputError, FileNotFoundError, KeyError, ValueError):
+            self.notes.append(f"written for robot {name}, which hmpc cannot load: joints taken by name or role, "
+                              "lengths as written")
+            return None
 
     def pose(self, raw, what: str) -> tuple[np.ndarray, np.ndarray]:
         if not isinstance(raw, dict) or "pos" not in raw:
