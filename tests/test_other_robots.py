@@ -1,7 +1,13 @@
 """Robots other than humanoid32 dance from their metadata alone: Choreonoid's SR1 (130.8 kg, hips roll-pitch-yaw,
-7-joint arms) imported from its .body file walks its own walk pattern to the end (skipped without ../shared)."""
+7-joint arms) imported from its .body file walks its own walk pattern to the end (skipped without ../shared), and
+Unitree's G1 (33.3 kg, 29 joints, hips pitch-roll-yaw, no closed-form leg IK) imported from the URDF of
+example-robot-data (the `robots` extra; skipped without it) dances the built-in dance, retargeted by role."""
 
 from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from importlib import metadata
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -10,8 +16,75 @@ from cli import hmpc
 from conftest import reference_file
 
 from hmpc import choreography
+from hmpc.choreography.retarget import retarget_positions
 from hmpc.loop.sim import foot_assembly
+from hmpc.robot.check import check_robot
+from hmpc.robot.leg_ik import LegIK
 from hmpc.robot.model import Robot
+from hmpc.robot.urdf_import import import_urdf
+
+
+def example_robot(relative: str) -> Path:
+    """A file of example-robot-data's robots folder, or skip the test where the package is not installed."""
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed (pip install -e '.[robots]')")
+    path = Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")) / relative
+    if not path.is_file():
+        pytest.skip(f"{path} is absent")
+    return path
+
+
+@pytest.fixture(scope="module")
+def g1(tmp_path_factory) -> Robot:
+    urdf = example_robot("g1_description/urdf/g1_29dof_rev_1_0.urdf")
+    return Robot.load(import_urdf(urdf, tmp_path_factory.mktemp("g1") / "g1.xml").out)
+
+
+def test_g1_imports_from_its_urdf(g1):
+    """29 joints, the mass of the URDF's links (summed here from the file), the feet, legs and roles inferred, and
+    the symbolic kinematics agreeing with pinocchio and MuJoCo."""
+    urdf = example_robot("g1_description/urdf/g1_29dof_rev_1_0.urdf")
+    masses = [float(m.get("value")) for m in ET.parse(urdf).getroot().iter("mass")]
+    assert g1.n_dof == 29 and g1.mass == pytest.approx(sum(masses), abs=1e-9)
+    assert (g1.meta.feet["left"].link, g1.meta.feet["right"].link) == ("left_ankle_roll_link", "right_ankle_roll_link")
+    roles = g1.meta.roles
+    assert (roles["l_hip_pitch"], roles["l_knee"], roles["r_ankle_roll"], roles["l_elbow_pitch"]) == \
+        ("left_hip_pitch_joint", "left_knee_joint", "right_ankle_roll_joint", "left_elbow_joint")
+    report = check_robot(g1, samples=4, seed=3)
+    assert max(report["max_err"].values()) < 1e-8
+
+
+def test_leg_ik_bends_a_stretched_knee_the_way_its_range_allows(g1):
+    """G1's knees are stretched at its nominal posture (0 rad, range -0.087 to 2.88 rad) and its legs have no closed
+    form: Newton from the guess (the knee bent by +0.3 rad) finds the forward knee within the limits, at the first
+    key pose of the built-in dance retargeted to G1 (standing 98 % stretched). From the stretched nominal, Newton
+    found the knee bent backward, beyond its limit."""
+    ik = LegIK(g1)
+    human = Robot.load(None)
+    feet = np.array([[[0, 0.08, 0], [0, -0.08, 0]]])
+    pose, _ = retarget_positions({"base_pos": np.array([[0, 0, 0.865]]), "base_quat": np.array([[1.0, 0, 0, 0]]),
+                                  "foot_pos": feet, "surface_point": feet}, human, g1)
+    for i, side in enumerate(("left", "right")):
+        knee = g1.meta.legs[side].index(g1.meta.roles[f"{side[0]}_knee"])
+        res = ik.solve(side, pose["base_pos"][0], np.eye(3), pose["foot_pos"][0, i], np.eye(3))
+        assert res.reachable and res.within_limits and res.residual < 1e-9 and res.theta[knee] > 0.05
+        stretched = ik.solve(side, pose["base_pos"][0], np.eye(3), pose["foot_pos"][0, i], np.eye(3),
+                             guess=g1.nominal_theta()[[g1.index[n] for n in g1.meta.legs[side]]])
+        assert not stretched.within_limits
+
+
+@pytest.mark.slow
+def test_g1_dances_part1_of_the_builtin_dance(g1, tmp_path):
+    """Part 1 (10.6 s) written for humanoid32 (57 kg, legs 0.879 m), retargeted to G1 (33 kg, legs 0.689 m): it
+    dances to the end, the CoM within 2 cm RMS of the reference, the ZMP in the support polygon 99 % of the time."""
+    res = hmpc("dance", "part1", "--robot", g1.meta.path, "--out", tmp_path / "run", "--no-figures", "--quiet",
+               "--json")
+    assert res.code == 0, res.stderr
+    summary = res.json
+    assert not summary["fell"] and summary["sim_time"] == pytest.approx(10.6, abs=2e-3)
+    assert summary["com_rms_err"] < 0.02 and summary["zmp_in_support"] > 0.99
 
 
 def test_a_foot_is_its_link_and_the_ankle_links_at_its_origin(robot):

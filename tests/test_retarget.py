@@ -1,5 +1,6 @@
 """Retargeting a choreography to another robot (hmpc.choreography.retarget): joints by role with the axes' signs,
-limits clipped and reported, lengths scaled by the legs' reach; the built-in dance on Choreonoid's SR1."""
+limits clipped and reported, lengths scaled by the legs' reach (the built-in dance on other robots:
+tests/test_other_robots.py)."""
 
 from __future__ import annotations
 
@@ -8,14 +9,14 @@ import pytest
 import yaml
 from cli import hmpc
 from conftest import reference_file
+from mesh_files import box_stl
+from test_urdf_import import BIPED
 
 from hmpc import choreography
 from hmpc.choreography.retarget import JointNaming, Proportions, axis_signs, retarget_positions
 from hmpc.robot.body_import import import_body
 from hmpc.robot.model import Robot
 from hmpc.robot.urdf_import import import_urdf
-from mesh_files import box_stl
-from test_urdf_import import BIPED
 
 
 @pytest.fixture(scope="module")
@@ -93,15 +94,3 @@ def test_lengths_scale_by_the_legs_reach(sr1):
     assert rel == pytest.approx(np.array([[0.05 + 0.1 * s, 0.09], [0.05, -0.09]]), abs=1e-12)
     assert out["foot_pos"][1, :, 2] == pytest.approx([0, 0.05 * s], abs=1e-15)
     assert note.startswith("lengths scaled from humanoid32 to SR1 by 0.806")
-
-
-@pytest.mark.slow
-def test_sr1_dances_part1_of_the_builtin_dance(sr1, tmp_path):
-    """Part 1 (10.6 s, 26 key frames, arms to 10 rad/s) written for humanoid32, retargeted: SR1 dances it to the end,
-    the CoM within 3 cm RMS of the reference and the ZMP in the support polygon 99 % of the time."""
-    res = hmpc("dance", "part1", "--robot", sr1.meta.path, "--out", tmp_path / "run", "--no-figures", "--quiet",
-               "--json")
-    assert res.code == 0, res.stderr
-    summary = res.json
-    assert not summary["fell"] and summary["sim_time"] == pytest.approx(10.6, abs=2e-3)
-    assert summary["com_rms_err"] < 0.03 and summary["zmp_in_support"] > 0.99

@@ -1,4 +1,5 @@
-"""CD-MPC (paper §IV-B): the long-horizon centroidal MPC, one stage per key-frame interval.
+"""CD-MPC (paper §IV-B): the long-horizon centroidal MPC, one stage per key-frame interval (a long interval split
+into several, `CDMPCOptions.max_interval`).
 
 Each solve looks `horizon` key frames ahead from the key frame the dance has reached, with the closed-form
 centroidal model of formulations.centroidal. It is triggered at every key frame switch, on its own schedule (the

@@ -24,6 +24,8 @@ if TYPE_CHECKING:  # a type only: importing the model would import MuJoCo
 REACH_TOL = 1e-9  # [m] a foot this far beyond full stretch is still reachable (at full stretch)
 LIMIT_TOL = 1e-9  # [rad] slack of `Leg.within_limits`
 POLISH_STEPS = 3  # Levenberg-Marquardt steps of `Leg.polish`
+STRETCHED = 0.05  # [rad] a nominal knee this close to 0 is stretched: `Leg.guess` bends it
+KNEE_GUESS = 0.3  # [rad] how far
 
 
 class Leg:
@@ -53,8 +55,22 @@ class Leg:
         self.lo, self.hi = lo[self.index], hi[self.index]
         self.limits = self.lo.tolist(), self.hi.tolist()
         self.nominal = robot.nominal_theta()[self.index]
+        self.guess = self._bent(robot, side)
         self.chain: Chain | None = None  # numpy kinematics, where the closed form is available
         self.closed, self.why_not = self._analyse()
+
+    def _bent(self, robot: Robot, side: str) -> np.ndarray:
+        """The default guess of a solve [rad]: the nominal posture, but with a stretched knee (within `STRETCHED` of
+        0) bent by `KNEE_GUESS` the way its range allows more of. At a stretched knee the two branches (knee forward
+        or backward) meet, and Newton from there may take either: Unitree G1's URDF, stretched at 0, solved into a
+        knee bent backward beyond its limits."""
+        guess = self.nominal.copy()
+        knee = robot.meta.role_joints.get(("l_" if side == "left" else "r_") + "knee")
+        if knee in self.names:
+            i = self.names.index(knee)
+            if abs(guess[i]) < STRETCHED:
+                guess[i] = KNEE_GUESS if self.hi[i] >= -self.lo[i] else -KNEE_GUESS
+        return guess
 
     def _analyse(self) -> tuple[ClosedForm | None, str]:
         m, d = self.model, self.data

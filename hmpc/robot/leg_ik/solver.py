@@ -69,8 +69,8 @@ class LegIK:
               method: str = "auto") -> LegIKResult:
         """Leg angles putting the sole frame at (foot_pos [m], foot_rot) in the world with the
         base link at (base_pos [m], base_rot). `guess` (6,) [rad]: the solution to stay near
-        (default: the nominal posture). `method`: "auto" (closed form where the leg has it,
-        else Newton), "closed_form" or "newton" (Levenberg-Marquardt from the guess only).
+        (default `Leg.guess`: the nominal posture, a stretched knee bent). `method`: "auto" (closed form where the
+        leg has it, else Newton), "closed_form" or "newton" (Levenberg-Marquardt from the guess only).
         Never raises for an unreachable pose: reports it in the result."""
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, not {method!r}")
@@ -78,7 +78,7 @@ class LegIK:
         base = np.asarray(base_rot, dtype=float), np.asarray(base_pos, dtype=float)
         root = leg.root(base[1], base[0])
         target = pin.SE3(np.asarray(foot_rot, dtype=float), np.asarray(foot_pos, dtype=float))
-        ref = leg.nominal if guess is None else np.asarray(guess, dtype=float)
+        ref = leg.guess if guess is None else np.asarray(guess, dtype=float)
         if method == "closed_form" and leg.closed is None:
             raise ValueError(f"no closed form for the {side} leg: {leg.why_not}")
         if method == "newton" or leg.closed is None:
@@ -101,7 +101,7 @@ class LegIK:
         """`solve` of N independent samples at once: world poses as in `solve`, base_pos,
         foot_pos (N, 3) [m], base_rot, foot_rot (N, 3, 3) (a base pose (3,), (3, 3) or a foot
         rotation (3, 3) holds for all), each sample near its own guess (N, 6) [rad] (e.g. the
-        interpolation of key-frame solutions; default: the nominal posture). Returns theta
+        interpolation of key-frame solutions; default: `Leg.guess`). Returns theta
         (N, 6) [rad], the residual (N,) (max of sole position [m] and orientation [rad] error,
         by a numpy forward kinematics) and ok (N,): reachable, within the limits (+- LIMIT_TOL)
         and residual <= REACH_TOL. With the closed form: vectorized, and each sample as `solve`
@@ -110,7 +110,7 @@ class LegIK:
         leg = self._leg(side)
         base_pos, base_rot, foot_pos, foot_rot = _samples(base_pos, base_rot, foot_pos, foot_rot)
         n = len(foot_pos)
-        ref = np.broadcast_to(leg.nominal if guess is None else np.asarray(guess, dtype=float), (n, 6))
+        ref = np.broadcast_to(leg.guess if guess is None else np.asarray(guess, dtype=float), (n, 6))
         theta, residual, ok = np.empty((n, 6)), np.empty(n), np.empty(n, dtype=bool)
         for rows in _blocks(n):
             args = base_pos[rows], base_rot[rows], foot_pos[rows], foot_rot[rows], ref[rows]
