@@ -32,7 +32,7 @@ EXAMPLES = {
              "  hmpc dance ../shared/reference/choreonoid/motion/boxstep.pseq --out runs/boxstep --json\n"
              "  hmpc dance part1 --video --out runs/part1\n"
              "  hmpc dance --mode realtime --speed 0.2 --duration 6 --out runs/realtime",
-    "reproduce": "hmpc reproduce\n  hmpc reproduce --seconds 2 --instances 1 --out runs/quick_study",
+    "reproduce": "hmpc reproduce --robots\n  hmpc reproduce --seconds 2 --instances 1 --out runs/quick_study",
     "plot": "hmpc plot runs/dance\n  hmpc plot runs/dance --video",
     "study": "hmpc study examples/study_pushes.yaml --out runs/pushes --json\n"
              "  hmpc study examples/study_pushes.yaml --address ray-head:6379",
@@ -366,7 +366,7 @@ def _reproduce(args: argparse.Namespace) -> tuple[dict, str]:
         raise InputError(None, "--instances must be at least 1")
     out = output_folder(args.out)
     options = ReproduceOptions(seconds=args.seconds, instances=args.instances, strip=not args.no_strip,
-                               video=args.video)
+                               video=args.video, robots=args.robots)
     study = reproduce(out, options, progress=not args.quiet)
     lines = [f"rewrote {out}: {', '.join(study['runs'])}, the solver comparison and the MPC timing "
              f"({study['wall_s'] / 60:.1f} min); see {out / 'README.md'}"]
@@ -626,6 +626,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--instances", type=int, default=5, metavar="N", help="solver comparison instances (default 5)")
     p.add_argument("--no-strip", action="store_true", help="no strip of stills (no offscreen rendering)")
     p.add_argument("--video", action="store_true", help="also an MP4 of each part")
+    p.add_argument("--robots", action="store_true",
+                   help="also dance every robot and sequence (humanoid32, SR1 from ../shared, G1 from "
+                        "example-robot-data, where present) into OUT/robots/ and a table of OUT/README.md")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = command(sub, "study", "study", _study,

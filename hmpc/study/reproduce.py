@@ -8,6 +8,8 @@ What it runs, in order, and where it writes (all under OUT, default results/):
   (Table II), and a strip of stills (Fig. 1) when `strip` is set;
 * the solver comparison (`hmpc bench solvers`): OUT/bench/solvers.{json,md,png};
 * the MPC timing along the dance (`hmpc bench mpc`): OUT/bench/mpc.json;
+* with `robots` (``--robots``): every robot and sequence danced, one table (`hmpc.study.robots_table`:
+  OUT/robots/, and a section of OUT/README.md);
 * OUT/README.md: the machine, the command, and our figures beside the paper's.
 
 `seconds` limits every dance and the MPC timing (for a quick look; the committed results
@@ -43,6 +45,7 @@ class ReproduceOptions:
     instances: int = 5  # per problem in the solver comparison
     strip: bool = True  # a strip of stills per part (needs offscreen rendering)
     video: bool = False  # an MP4 per part
+    robots: bool = False  # the table of every robot and sequence (hmpc.study.robots_table)
 
 
 def reproduce(out: Path, options: ReproduceOptions | None = None, robot: Robot | None = None,
@@ -66,8 +69,15 @@ def reproduce(out: Path, options: ReproduceOptions | None = None, robot: Robot |
     solvers = bench.bench_solvers(robot, dance_choreo, instances=opt.instances, out=out / "bench")
     _say(progress, "timing the MPCs along the dance")
     mpc = bench.bench_mpc(robot, dance_choreo, seconds=opt.seconds, out=out / "bench")
+    table = None
+    if opt.robots:
+        from hmpc.study.robots_table import robots_table
+
+        _say(progress, "dancing every robot and sequence")
+        table = robots_table(out / "robots", progress, opt.seconds)
     study = {"command": _command(), "machine": bench.machine_info(), "wall_s": time.perf_counter() - wall0,
-             "runs": runs, "solvers": solvers["rows"], "solvers_agree": solvers["passed"], "mpc": _mpc_figures(mpc)}
+             "runs": runs, "solvers": solvers["rows"], "solvers_agree": solvers["passed"], "mpc": _mpc_figures(mpc),
+             "robots": table}
     (out / "study.json").write_text(json.dumps(study, indent=2, default=str))
     (out / "README.md").write_text(readme(study))
     return study
@@ -163,6 +173,12 @@ def readme(study: dict) -> str:
                   f"- WB-MPC: mean {number(mpc['wb'].get('mean_ms'))} ms, max {number(mpc['wb'].get('max_ms'))} ms",
                   f"- two solves on two threads: {number(mpc.get('threads_speedup'), 2)}x faster than in turn",
                   f"- where the time goes: {mpc['dominant']}"]
+    if study.get("robots"):
+        from hmpc.study.robots_table import table_markdown
+
+        lines += ["", "## Every robot and sequence", "",
+                  "`hmpc reproduce --robots` (robots/README.md: the robots and how they are imported); simulation "
+                  "mode, defaults:", "", table_markdown(study["robots"])]
     lines += ["", "## Solver comparison", "",
               "`bench/solvers.md` and `bench/solvers.png`: the same CD-MPC and WB-MPC instances solved to "
               "tolerance by our DDP (Python and C), Ipopt and FATROP; "
