@@ -107,7 +107,7 @@ def read_body(body_path: str | Path) -> ParsedRobot:
         return reader.body(doc)
     except InputError:
         raise
-    except (TypeError, ValueError, KeyError, AttributeError, IndexError) as exc:  # a shape this reader missed
+    except (TypeError, ValueError, KeyError, AttributeError, IndexError, OverflowError) as exc:  # a shape missed
         reader.fail(f"malformed body file ({type(exc).__name__}: {exc})")
 
 
@@ -558,6 +558,8 @@ class BodyReader:
             if isinstance(value, bool) or not isinstance(value, (int, float, str)):
                 raise ValueError
             x = float(value)
+        except OverflowError:  # an integer beyond any float
+            self.fail(f"{what} must be finite, got {short(value)}")
         except ValueError:
             self.fail(f"{what} must be a number, got {short(value)}")
         if not np.isfinite(x):
