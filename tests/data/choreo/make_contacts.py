@@ -1,5 +1,6 @@
 """Writes the contact test sequences of this folder for humanoid32 (our own moves, in our YAML):
-toe_step.yaml, heel_touch.yaml, moonwalk.yaml and inclined_step.yaml.
+toe_step.yaml, heel_touch.yaml, moonwalk.yaml and inclined_step.yaml; and spin.yaml, stepping turns in place
+(two full turns in all, both ways: the CD-MPC's base-rotation charts, issue 13).
 
 Run ``python tests/data/choreo/make_contacts.py`` after changing the moves below; the YAML files are
 committed (tests/test_choreo_contacts.py checks they match this script). Toe and heel poses turn a
@@ -26,21 +27,23 @@ DIGITS = 12  # decimals written (a toe line stays in place to 1e-12 m)
 
 
 class Sequence:
-    """Key frames: each `key` adds one after `dt` s with the current base and feet (a foot: sole
-    position [m], rpy [rad], contact kind and optionally a surface)."""
+    """Key frames: each `key` adds one after `dt` s with the current base (position [m], yaw [rad]) and feet
+    (a foot: sole position [m], rpy [rad], contact kind and optionally a surface), the feet first at ±`width` [m]
+    across."""
 
-    def __init__(self, name: str, robot: Robot):
+    def __init__(self, name: str, robot: Robot, width: float = HIP_Y):
         self.name, self.t, self.frames = name, 0.0, []
         self.sole = {side: robot.meta.feet[side].sole for side in ("left", "right")}
-        self.base = [0.0, 0.0, HEIGHT]
+        self.base, self.yaw = [0.0, 0.0, HEIGHT], 0.0
         self.joints: dict[str, float] = {}
-        self.feet = {side: {"pos": [0.0, sign * HIP_Y, 0.0], "rpy": [0.0, 0.0, 0.0], "contact": "flat"}
+        self.feet = {side: {"pos": [0.0, sign * width, 0.0], "rpy": [0.0, 0.0, 0.0], "contact": "flat"}
                      for side, sign in (("left", 1.0), ("right", -1.0))}
         self.key(0.0)
 
     def key(self, dt: float, **joints: float) -> Sequence:
         self.t = round(self.t + dt, 6)
-        frame = {"time": self.t, "base": {"pos": [round(v, DIGITS) for v in self.base], "rpy": [0.0, 0.0, 0.0]}}
+        frame = {"time": self.t, "base": {"pos": [round(v, DIGITS) for v in self.base],
+                                          "rpy": [0.0, 0.0, round(self.yaw, DIGITS)]}}
         if joints:
             frame["joints"] = {k: float(v) for k, v in joints.items()}
         for side, foot in self.feet.items():
@@ -195,9 +198,58 @@ def inclined_step(robot: Robot) -> Sequence:
     return s
 
 
+SPIN_WIDTH = 0.23  # m between the feet: at 45 degrees to each other the soles keep 2 cm apart
+SPIN_STEP = math.radians(45.0)  # the turn of one step
+SPIN_TIMES = (0.4, 0.3, 0.3)  # s: the weight over the stance foot, the swing foot at mid-step, landed
+
+
+def spin_step(s: Sequence, side: str, yaw: float) -> None:
+    """`side` steps to heading `yaw` [rad] beside the stance foot: SPIN_WIDTH from it, across the mean of the two
+    headings (so the feet stand symmetric about it, toes in or out); three key frames: the weight over the stance
+    foot, the foot lifted 5 cm half-way (position and heading), then down flat. The base yaw is the mean of the
+    feet's headings (the swing foot's at each key), so the base turns over the stance foot."""
+    stance = "right" if side == "left" else "left"
+    sign = 1.0 if side == "left" else -1.0
+    start, hold = s.feet[side]["rpy"][2], s.feet[stance]["rpy"][2]
+    old, origin = np.array(s.feet[side]["pos"]), np.array(s.feet[stance]["pos"])
+    across = 0.5 * (hold + yaw)
+    new = origin + sign * SPIN_WIDTH * np.array([-math.sin(across), math.cos(across), 0.0])
+    s.over(stance)
+    s.yaw = 0.5 * (start + hold)
+    s.key(SPIN_TIMES[0])
+    for pos, heading, contact, dt in ((0.5 * (old + new) + [0.0, 0.0, 0.05], 0.5 * (start + yaw), "free",
+                                       SPIN_TIMES[1]), (new, yaw, "flat", SPIN_TIMES[2])):
+        s.feet[side] = {"pos": [float(v) for v in pos], "rpy": [0.0, 0.0, heading], "contact": contact}
+        s.yaw = 0.5 * (heading + hold)
+        s.key(dt)
+
+
+def spin(robot: Robot) -> Sequence:
+    """Stepping turns in place, 2 full turns in all: 450 degrees to the left, then 270 back to the right (the base
+    yaw ends at 180 degrees). Each step turns the swing foot 45 degrees past the stance foot's heading (90 degrees
+    in the air; the first and the squaring steps 45), so the base turns 45 degrees a step, 225 within 15 key
+    frames while it turns."""
+    s = Sequence("spin", robot, width=SPIN_WIDTH / 2)
+    s.over(None)
+    s.key(0.8)
+    side = "left"
+    for direction, steps in ((1.0, 10), (-1.0, 6)):
+        if direction < 0:  # the foot that leads the other way goes first
+            side = "right" if side == "left" else "left"
+        for _ in range(steps):
+            other = "right" if side == "left" else "left"
+            spin_step(s, side, s.feet[other]["rpy"][2] + direction * SPIN_STEP)
+            side = other
+        spin_step(s, side, s.feet["right" if side == "left" else "left"]["rpy"][2])  # square up
+    s.over(None)
+    s.key(0.6)
+    s.key(0.6)
+    return s
+
+
 def write(folder: Path = HERE) -> list[Path]:
     robot = Robot.load("humanoid32")
-    return [make(robot).write(folder) for make in (toe_step, heel_touch, moonwalk, inclined_step)]
+    return [make(robot).write(folder) for make in (toe_step, heel_touch, moonwalk, inclined_step, spin)]
 
 
 if __name__ == "__main__":
