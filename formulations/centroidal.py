@@ -19,6 +19,10 @@ Part 2, CD-MPC: an `hmpc.ocp` stage and terminal model per key-frame interval (s
 Table I(b), `TABLE_1B_WEIGHTS`; the CD-MPC's effective weights are hmpc.mpc.weights.CD_WEIGHTS), plus a helper
 that builds the per-stage references and parameters from a numeric key-frame schedule.
 
+The base rotation of the state is a rotation vector in a chart per key frame (`base_charts`): θ_k with
+R_k = Exp(θ_k) C_k (world frame), C_k a stage parameter, so that the state stays far from the cut of the
+rotation vector at |θ| = π however far the base turns.
+
 Units SI (m, s, kg, N, rad); every vector is in world axes unless its name says local.
 Everything here builds CasADi expressions (SX, MX or numeric DM); nothing imports MuJoCo or
 pinocchio.
@@ -52,6 +56,7 @@ from formulations.common import (
 )
 from formulations.common import skew as skew  # re-exported (public here before formulations.common)
 from formulations.contact import MOMENT_LENGTH, cmp_rows, cop_region
+from hmpc import rotations as rotations_np
 from hmpc.ocp import OCP, Constraint, StageModel, TerminalModel
 
 # ---------------------------------------------------------------------------------------------
@@ -192,6 +197,41 @@ def solve3(A: Expr, b: Expr) -> Expr:
     return ca.vertcat(ca.dot(r1, b), ca.dot(r2, b), ca.dot(r3, b)) / ca.dot(c1, r1)
 
 
+# ---------------------------------------------------------------------------------------------
+# Charts of the base rotation
+# ---------------------------------------------------------------------------------------------
+
+HALF_TURN = np.diag([-1.0, -1.0, 1.0])  # Rz(π)
+
+
+def base_charts(rotations: np.ndarray) -> np.ndarray:
+    """The chart C_k (n, 3, 3) of each key frame's reference base rotation R_k (n, 3, 3, world): the identity where
+    R_k's heading (the yaw of its x axis) is within π/2 of 0, else the half turn Rz(π).
+
+    The state's base rotation at key frame k is θ_k = Log(R C_kᵀ) [rad, world] (R = Exp(θ_k) C_k), a chart of SO(3)
+    centred on C_k, as manifold-aware OCP libraries move the chart with the state (Crocoddyl's StateMultibody
+    diff / integrate). The principal Log is cut at |θ| = π, where its derivatives blow up; with these charts
+    |θ| ≤ π/2 + the tilt + the plan's distance from the reference, however many turns the choreography makes, and a
+    stage maps its start's chart to its end's (`cd_mpc_dynamics`). A choreography whose base heading stays within
+    ±π/2 has C_k = I throughout: the very problem of the principal rotation vector (R = Exp(θ)), so runs that never
+    turned so far are unchanged to rounding. (Centring each chart on the reference itself, θ_ref = 0, would change
+    the cost from |θ − θ_ref| of the principal vectors to |Log(R R_refᵀ)| for every choreography, also those.)"""
+    rotations = np.asarray(rotations, dtype=float)
+    charts = np.tile(np.eye(3), (len(rotations), 1, 1))
+    charts[np.abs(np.arctan2(rotations[:, 1, 0], rotations[:, 0, 0])) > 0.5 * np.pi] = HALF_TURN
+    return charts
+
+
+def chart_coordinates(rotations: np.ndarray, charts: np.ndarray) -> np.ndarray:
+    """θ = Log(R Cᵀ) [rad, world] (n, 3) of rotations R in charts C (n, 3, 3 each): the inverse of `chart_rotations`."""
+    return rotations_np.quat_log(rotations_np.matrix_to_quat(rotations @ np.swapaxes(charts, -1, -2)))
+
+
+def chart_rotations(theta: np.ndarray, charts: np.ndarray) -> np.ndarray:
+    """R = Exp(θ) C (n, 3, 3) of rotation vectors θ [rad, world] (n, 3) in charts C (n, 3, 3)."""
+    return rotations_np.quat_to_matrix(rotations_np.quat_exp(theta)) @ charts
+
+
 def base_rotation_substeps(R0: Expr, interval: CentroidalInterval, tau: Expr, inertias: Sequence[Expr],
                            local_momenta: Sequence[Expr]) -> list[Expr]:
     """Base rotations R_0 .. R_n over an interval of length tau [s] split into n = len(inertias) sub-steps.
@@ -220,7 +260,8 @@ _X_FIELDS = (
     Field("v", 3, "velocity", "com_velocity"),
     Field("L", 3, "angular_momentum", "angular_momentum"),
     Field("t", 1, "time", "time"),
-    Field("base_rot", 3, "angle", "base_rotation"),  # rotation vector, world: R_base = Exp(base_rot)
+    Field("base_rot", 3, "angle", "base_rotation"),  # rotation vector, world, in the key frame's chart C_k:
+    # R_base = Exp(base_rot) C_k (`base_charts`)
     *(f for side in FEET for f in (Field(f"{side}_pos", 3, "length", "foot_position"),
                                    Field(f"{side}_rpy", 3, "angle", "foot_rotation"))),
 )
@@ -236,7 +277,9 @@ X = layout_slices(_X_FIELDS)  # state layout, name -> slice of x (25)
 U = layout_slices(_U_FIELDS)  # input layout, name -> slice of u (25)
 NX, NU = X["right_rpy"].stop, U["right_omega"].stop
 PAR_CONTACT = slice(0, 2)  # stage parameters: contact flags (left, right) ∈ {0, 1}, then per sub-step j
-PAR_PER_SUBSTEP = 12  # I_j (9, row-major) [kg m²], L̂_j (3) [kg m²/s]; then the feet's CMP regions (2 x 4)
+PAR_PER_SUBSTEP = 12  # I_j (9, row-major) [kg m²], L̂_j (3) [kg m²/s]; then PAR_CHARTS, then PAR_TAIL
+PAR_CHARTS = 18  # the base rotation's charts C_k, C_k+1 at the interval's start and end (9 each, row-major)
+PAR_TAIL = 12  # the last parameters: the feet's CMP regions (2 x (4 + heading)), then the rolling flags (2)
 DEFAULT_SOLE = (-0.10, 0.15, -0.05, 0.05)  # m, the reference controller's flat CoP region (x_min, x_max, y_min, y_max)
 DEFAULT_REGION = np.array([(*DEFAULT_SOLE, 0.0)] * 2)  # per foot (region, heading): a level foot heading along x
 
@@ -273,11 +316,14 @@ def cd_mpc_dynamics(x: Expr, u: Expr, par: Expr, mass: float, n_substeps: int, g
     The contact flags c_l = par[PAR_CONTACT] mask the wrench (λ_l, η_l) of a swing foot and the
     velocity (v_l, ω_l) of a stance foot that does not roll (the rolling flags ρ_l, the last two parameters: a
     foot rolling about its toe or heel line moves while it bears weight), so contact consistency holds exactly
-    in every back-end.
+    in every back-end. The base rotation starts at Exp(θ) C_k and ends as Log(R C_k+1ᵀ), C_k and C_k+1 the
+    charts of the interval's start and end (parameters; `base_charts`).
     """
     tau = u[U["tau"]]
     flags = par[PAR_CONTACT]
     rolling = par[par.numel() - 2:]
+    first = par.numel() - PAR_TAIL - PAR_CHARTS
+    start_chart, end_chart = (row_major_matrix(par[first + 9 * i:first + 9 * (i + 1)]) for i in range(2))
     feet = []
     for i, side in enumerate(FEET):
         free = 1 - flags[i] * (1 - rolling[i])
@@ -288,22 +334,26 @@ def cd_mpc_dynamics(x: Expr, u: Expr, par: Expr, mass: float, n_substeps: int, g
     blocks = [par[PAR_CONTACT.stop + j * PAR_PER_SUBSTEP:PAR_CONTACT.stop + (j + 1) * PAR_PER_SUBSTEP]
               for j in range(n_substeps)]
     inertias = [row_major_matrix(b[:9]) for b in blocks]
-    rots = base_rotation_substeps(rotation_exp(x[X["base_rot"]]), interval, tau, inertias, [b[9:] for b in blocks])
-    return ca.vertcat(end.p, end.v, end.L, x[X["t"]] + tau, rotation_log(rots[-1]), *feet)
+    rots = base_rotation_substeps(ca.mtimes(rotation_exp(x[X["base_rot"]]), start_chart), interval, tau, inertias,
+                                  [b[9:] for b in blocks])
+    return ca.vertcat(end.p, end.v, end.L, x[X["t"]] + tau, rotation_log(ca.mtimes(rots[-1], end_chart.T)), *feet)
 
 
 def stage_parameters(contact: Sequence[bool], inertias: np.ndarray, local_momenta: np.ndarray,
-                     regions: np.ndarray | None = None, rolling: Sequence[bool] = (False, False)) -> np.ndarray:
-    """Stage parameter vector: contact flags (left, right), then per sub-step I_j (row-major 9), L̂_j (3), then per
-    foot the region (x_lo, x_hi, y_lo, y_hi) [m] of its CMP offset in the frame of its heading ψ [rad], and ψ
-    (`formulations.contact.cop_region`; default `DEFAULT_REGION`, a flat contact of the reference controller's
-    sole heading along x), then the rolling flags (left, right: 1 for a stance foot rolling about its toe or heel
-    line, which may move)."""
+                     regions: np.ndarray | None = None, rolling: Sequence[bool] = (False, False),
+                     charts: np.ndarray | None = None) -> np.ndarray:
+    """Stage parameter vector: contact flags (left, right), then per sub-step I_j (row-major 9), L̂_j (3), then the
+    base rotation's charts C_k, C_k+1 (2, 3, 3; row-major 9 each; default the identity: θ is the principal rotation
+    vector; `base_charts`) of the interval's start and end, then per foot the region (x_lo, x_hi, y_lo, y_hi) [m] of
+    its CMP offset in the frame of its heading ψ [rad], and ψ (`formulations.contact.cop_region`; default
+    `DEFAULT_REGION`, a flat contact of the reference controller's sole heading along x), then the rolling flags
+    (left, right: 1 for a stance foot rolling about its toe or heel line, which may move)."""
     inertias = np.asarray(inertias, dtype=float).reshape(-1, 9)
     local_momenta = np.asarray(local_momenta, dtype=float).reshape(-1, 3)
     regions = np.broadcast_to(DEFAULT_REGION if regions is None else np.asarray(regions, dtype=float), (2, 5))
+    charts = np.broadcast_to(np.eye(3) if charts is None else np.asarray(charts, dtype=float), (2, 3, 3))
     return np.concatenate([np.asarray(contact, dtype=float), np.hstack([inertias, local_momenta]).ravel(),
-                           regions.ravel(), np.asarray(rolling, dtype=float)])
+                           charts.ravel(), regions.ravel(), np.asarray(rolling, dtype=float)])
 
 
 def cmp_constraint(x: Expr, u: Expr, par: Expr) -> tuple[Expr, np.ndarray, np.ndarray]:
@@ -311,7 +361,7 @@ def cmp_constraint(x: Expr, u: Expr, par: Expr) -> tuple[Expr, np.ndarray, np.nd
     (the 10 parameters before the rolling flags, `stage_parameters`) in the frame of its heading there (a parameter,
     the reference's, not the state's yaw: the rows stay linear, so Gauss-Newton steps on the penalty are exact),
     normalized by `formulations.contact.MOMENT_LENGTH`; a swing foot's rows are 0."""
-    start = par.numel() - 12
+    start = par.numel() - PAR_TAIL
     rows = [cmp_rows(u[U[f"{side}_r"]], par[start + 5 * i + 4], par[PAR_CONTACT][i],
                      par[start + 5 * i:start + 5 * i + 4], MOMENT_LENGTH) for i, side in enumerate(FEET)]
     return (ca.vertcat(*(r[0] for r in rows)), np.concatenate([r[1] for r in rows]),
@@ -322,7 +372,7 @@ def cmp_constraint(x: Expr, u: Expr, par: Expr) -> tuple[Expr, np.ndarray, np.nd
 class CDMPCModels:
     """The CD-MPC models: one stage model per contact mode (shared Functions, own bounds), the terminal."""
 
-    dynamics: ca.Function  # (x 25, u 25, p 2+12n+8) -> x+ 25
+    dynamics: ca.Function  # (x 25, u 25, p 2+12n+30) -> x+ 25
     output: ca.Function  # (x, u, p) -> y 50 = [x / x_scale, u / u_scale]
     cmp_constraint: ca.Function  # (x, u, p) -> h 8 (`cmp_constraint`), bounds cmp_bounds
     cmp_bounds: tuple[np.ndarray, np.ndarray]
@@ -364,12 +414,12 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     """The CD-MPC stage and terminal models of paper §IV-B.
 
     State x (25): p [m], v [m/s], L [kg m²/s] (about the CoM), t [s] (start of the interval),
-    base rotation vector [rad] (world, R = Exp), then per foot (left, right) position [m] and
-    roll-pitch-yaw [rad] (R = Rz Ry Rx). Input u (25): τ [s], then per foot λ [1/s], r (x, y) [m],
-    η [N m], v [m/s], rpy rate [rad/s] (= the world angular velocity for a level foot).
-    Stage parameters (2 + 12 n_substeps + 12): contact flags, the I_j / L̂_j samples, the feet's CMP regions and
-    rolling flags (`stage_parameters`), which the stage constraint `cmp_constraint` reads (every stage model's, unless
-    `cmp_constraints` is off).
+    base rotation vector θ [rad] (world, in the key frame's chart C_k: R = Exp(θ) C_k, `base_charts`), then per
+    foot (left, right) position [m] and roll-pitch-yaw [rad] (R = Rz Ry Rx). Input u (25): τ [s], then per foot
+    λ [1/s], r (x, y) [m], η [N m], v [m/s], rpy rate [rad/s] (= the world angular velocity for a level foot).
+    Stage parameters (2 + 12 n_substeps + 18 + 12): contact flags, the I_j / L̂_j samples, the charts of the
+    interval's start and end, the feet's CMP regions and rolling flags (`stage_parameters`), which the stage
+    constraint `cmp_constraint` reads (every stage model's, unless `cmp_constraints` is off).
     Output y = [x / x_scale, u / u_scale] weighted by `weights`: every key of TABLE_1B_WEIGHTS and no other
     (`formulations.common.complete_weights`; default the table itself, the paper's values);
     scales default to `Scales(mass, length)` (l [m]: the robot's, `Robot.cd_length_scale`; 0.9 m by default,
@@ -379,14 +429,14 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     Foot orientation is roll-pitch-yaw, not a rotation vector: the yaw of a footstep is then one
     coordinate with no cut at ±π (turns accumulate), roll and pitch are the flatness (0 in contact),
     and the rpy rate integrated by rpy += τ ω equals the world angular velocity of a level foot.
-    The base rotation vector is principal (|θ| < π): a choreography turning the base by more than
-    ~π needs references re-centred (a chart per stage). The I_j, L̂_j samples are per sub-step: when
-    the optimizer changes τ they are stretched with the interval.
+    The base rotation is a rotation vector in a chart per key frame (`base_charts`), so the base
+    turns by any amount (the stage maps chart C_k to C_k+1; the terminal's state is in its own key frame's).
+    The I_j, L̂_j samples are per sub-step: when the optimizer changes τ they are stretched with the interval.
     """
     scales = scales or Scales(mass, length=length, gravity=float(np.linalg.norm(gravity)))
     w = complete_weights(weights, TABLE_1B_WEIGHTS, "CD-MPC")
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
-    par = ca.SX.sym("p", PAR_CONTACT.stop + PAR_PER_SUBSTEP * n_substeps + 12)
+    par = ca.SX.sym("p", PAR_CONTACT.stop + PAR_PER_SUBSTEP * n_substeps + PAR_CHARTS + PAR_TAIL)
     x_scale, u_scale = scales.vector(_X_FIELDS), scales.vector(_U_FIELDS)
     y_x = x / ca.DM(x_scale)
     dynamics = ca.Function("cd_dynamics", [x, u, par], [cd_mpc_dynamics(x, u, par, mass, n_substeps, gravity)],
@@ -429,25 +479,27 @@ def static_stiffness(com_height: float, n_contacts: int, gravity: float = STANDA
 class CDMPCReference:
     """Per-stage data of an N-interval CD-MPC problem (physical x_ref, u_ref; normalized refs)."""
 
-    x_ref: np.ndarray  # (N+1, 25)
+    x_ref: np.ndarray  # (N+1, 25), the base rotation in the charts
     u_ref: np.ndarray  # (N, 25)
     contacts: list[tuple[bool, bool]]  # N
     rolling: list[tuple[bool, bool]]  # N: a stance foot rolling about its toe or heel line (it may move)
     params: list[np.ndarray]  # N+1 (the terminal's is empty)
     refs: list[np.ndarray]  # N+1, in output units
+    charts: np.ndarray  # (N+1, 3, 3) the base rotation's chart at each key frame (`base_charts`)
 
 
 def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray, base_rot: np.ndarray,
                      foot_pos: np.ndarray, foot_rpy: np.ndarray, contact: np.ndarray, inertias: np.ndarray,
                      local_momenta: np.ndarray, com_vel: np.ndarray | None = None, kinds: np.ndarray | None = None,
-                     soles: Sequence[Sequence[float]] | None = None,
-                     rolling: np.ndarray | None = None) -> CDMPCReference:
+                     soles: Sequence[Sequence[float]] | None = None, rolling: np.ndarray | None = None,
+                     charts: np.ndarray | None = None) -> CDMPCReference:
     """References and parameters of the intervals [t_k, t_{k+1}] of a key-frame schedule, k = 0 .. N-1.
 
-    key_times (N+1,) [s]; com, com_vel (N+1, 3) [m, m/s] (com_vel default 0); base_rot (N+1, 3) rotation
-    vectors [rad]; foot_pos, foot_rpy (N+1, 2, 3) [m, rad] (left, right; yaw unwrapped); contact (N, 2)
-    the contact state of each foot over interval k; inertias (N, n, 3, 3) [kg m²] and local_momenta
-    (N, n, 3) [kg m²/s] at the n sub-steps of each interval. Desired: L = 0, t = key times,
+    key_times (N+1,) [s]; com, com_vel (N+1, 3) [m, m/s] (com_vel default 0); base_rot the base rotations, (N+1,
+    3, 3) matrices or (N+1, 3) rotation vectors [rad] (world, R = Exp; of any length), in the charts `charts`
+    (N+1, 3, 3; default `base_charts` of them); foot_pos, foot_rpy (N+1, 2, 3) [m, rad] (left, right; yaw
+    unwrapped); contact (N, 2) the contact state of each foot over interval k; inertias (N, n, 3, 3) [kg m²] and
+    local_momenta (N, n, 3) [kg m²/s] at the n sub-steps of each interval. Desired: L = 0, t = key times,
     τ = t_{k+1} − t_k, λ = `static_stiffness` of the CoM height above the mean sole height of the
     stance feet at t_k (0 in swing), r = η = 0, swing-foot velocities (pose_{k+1} − pose_k)/τ (0 in stance).
     kinds (N, 2) the contact kind of each foot over interval k (`formulations.contact.KINDS`; default flat where in
@@ -468,7 +520,10 @@ def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray
     com_vel = np.zeros((n + 1, 3)) if com_vel is None else np.asarray(com_vel, dtype=float)
     x_ref = np.zeros((n + 1, NX))
     x_ref[:, X["p"]], x_ref[:, X["v"]], x_ref[:, X["t"]] = com, com_vel, key_times[:, None]
-    x_ref[:, X["base_rot"]] = base_rot
+    base_rot = np.asarray(base_rot, dtype=float)
+    rotations = base_rot if base_rot.ndim == 3 else rotations_np.quat_to_matrix(rotations_np.quat_exp(base_rot))
+    charts = base_charts(rotations) if charts is None else np.asarray(charts, dtype=float)
+    x_ref[:, X["base_rot"]] = chart_coordinates(rotations, charts)
     u_ref = np.zeros((n, NU))
     u_ref[:, U["tau"]] = tau[:, None]
     for i, side in enumerate(FEET):
@@ -488,11 +543,12 @@ def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray
     soles = [DEFAULT_SOLE] * 2 if soles is None else soles
     regions = [[(*cop_region(str(kinds[k, i]), np.array(rpy_matrix(foot_rpy[k, i])), soles[i]), foot_rpy[k, i, 2])
                 for i in range(2)] for k in range(n)]
-    params = [stage_parameters(contact[k], inertias[k], local_momenta[k], np.array(regions[k]), rolling[k])
-              for k in range(n)]
+    params = [stage_parameters(contact[k], inertias[k], local_momenta[k], np.array(regions[k]), rolling[k],
+                               charts[k:k + 2]) for k in range(n)]
     params.append(np.zeros(0))
     refs = [models.normalize(x_ref[k], u_ref[k]) for k in range(n)] + [models.normalize(x_ref[n])]
-    return CDMPCReference(x_ref, u_ref, contacts, [tuple(bool(r) for r in row) for row in rolling], params, refs)
+    return CDMPCReference(x_ref, u_ref, contacts, [tuple(bool(r) for r in row) for row in rolling], params, refs,
+                          charts)
 
 
 def cd_mpc_ocp(models: CDMPCModels, ref: CDMPCReference, x0: np.ndarray | None = None) -> OCP:

@@ -352,8 +352,10 @@ def models() -> cd.CDMPCModels:
     return cd.cd_mpc_models(MASS, n_substeps=N_SUB)
 
 
-def random_stage(rng: np.random.Generator, contact: tuple[bool, bool], zero_rotation: bool = False):
-    """A realistic random (x, u, p) of one interval; zero_rotation: L = L̂ = η = r = 0 and base_rot = 0."""
+def random_stage(rng: np.random.Generator, contact: tuple[bool, bool], zero_rotation: bool = False,
+                 charts: np.ndarray | None = None):
+    """A realistic random (x, u, p) of one interval; zero_rotation: L = L̂ = η = r = 0 and base_rot = 0; charts
+    (2, 3, 3) of the base rotation at the start and end (default the identity)."""
     x = np.zeros(cd.NX)
     x[cd.X["p"]] = [rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(0.85, 0.95)]
     x[cd.X["v"]], x[cd.X["L"]] = rng.uniform(-0.3, 0.3, 3), rng.uniform(-3, 3, 3)
@@ -374,11 +376,15 @@ def random_stage(rng: np.random.Generator, contact: tuple[bool, bool], zero_rota
         x[cd.X["L"]] = x[cd.X["base_rot"]] = local[:] = 0.0
         for side in cd.FEET:
             u[cd.U[f"{side}_r"]] = u[cd.U[f"{side}_eta"]] = 0.0
-    return x, u, cd.stage_parameters(contact, inertias, local), inertias, local
+    return x, u, cd.stage_parameters(contact, inertias, local, charts=charts), inertias, local
 
 
-def simulate_stage(x: np.ndarray, u: np.ndarray, contact, inertias, local) -> np.ndarray:
-    """Direct simulation: RK4 of the centroidal ODE per sub-step, Euler-on-SO(3) base rotation."""
+IDENTITY_CHARTS = np.array([np.eye(3), np.eye(3)])
+
+
+def simulate_stage(x: np.ndarray, u: np.ndarray, contact, inertias, local, charts=IDENTITY_CHARTS) -> np.ndarray:
+    """Direct simulation: RK4 of the centroidal ODE per sub-step, Euler-on-SO(3) base rotation from Exp(θ) C_0, its
+    end as Log(R C_1ᵀ) (charts C_0, C_1)."""
     tau = u[cd.U["tau"]][0]
     contacts = []
     for c, side in zip(contact, cd.FEET):
@@ -386,13 +392,13 @@ def simulate_stage(x: np.ndarray, u: np.ndarray, contact, inertias, local) -> np
             r = np.append(u[cd.U[f"{side}_r"]], 0.0)[None]
             contacts.append((u[cd.U[f"{side}_lambda"]], r, u[cd.U[f"{side}_eta"]][None],
                              x[cd.X[f"{side}_pos"]][None]))
-    z, R = x[0:9][None].copy(), np_exp(x[cd.X["base_rot"]])
+    z, R = x[0:9][None].copy(), np_exp(x[cd.X["base_rot"]]) @ charts[0]
     delta = tau / len(inertias)
     for inertia, lhat in zip(inertias, local):
         omega = np.linalg.solve(inertia, z[0, 6:9] - R @ lhat)
         R = np_exp(omega * delta) @ R
         z = rk4_richardson(lambda s: centroidal_rhs(s, contacts, MASS), z, np.array([delta]), steps=50)
-    out = [z[0], [x[cd.X["t"]][0] + tau], np_log(R)]
+    out = [z[0], [x[cd.X["t"]][0] + tau], np_log(R @ charts[1].T)]
     for c, side in zip(contact, cd.FEET):
         move = 0.0 if c else tau
         out += [x[cd.X[f"{side}_pos"]] + move * u[cd.U[f"{side}_vel"]],
@@ -406,7 +412,7 @@ MODES = [(True, True), (True, False), (False, True), (False, False)]
 def test_model_sizes(models):
     for mode in MODES:
         s = models.stage(mode)
-        assert (s.nx, s.nu, s.npar, s.ny) == (25, 25, 2 + 12 * N_SUB + 12, 50)
+        assert (s.nx, s.nu, s.npar, s.ny) == (25, 25, 2 + 12 * N_SUB + 18 + 12, 50)
         assert s.weights.shape == (50,) and s.u_bounds[0].shape == (25,)
     assert (models.terminal.nx, models.terminal.npar, models.terminal.ny) == (25, 0, 25)
     w = models.stage(MODES[0]).weights
@@ -424,6 +430,48 @@ def test_stage_dynamics_matches_direct_simulation(models, mode):
         err = np.abs(got - want) / np.maximum(np.abs(want), 1.0)
         assert err.max() <= 1e-11, (err.max(), int(err.argmax()))
 
+
+
+def rz(angle: float) -> np.ndarray:
+    """The rotation about the vertical by `angle` [rad]."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@pytest.mark.parametrize("heading, turn", [(2.8, 0.4), (-3.0, -0.5), (3 * math.pi, 0.3)])
+def test_charted_stage_matches_direct_simulation(models, heading, turn):
+    """In charts far from the identity (tilted, headed past ±π and beyond a full turn, the end's turned from the
+    start's), the stage is the direct simulation started at Exp(θ) C_0 and read in C_1, as closely as in the
+    identity chart (1e-11)."""
+    rng = np.random.default_rng(RNG_SEED + 21)
+    start = rz(heading) @ np_exp(rng.uniform(-0.1, 0.1, 3))
+    charts = np.array([start, rz(turn) @ start])
+    for mode in MODES[:2]:
+        x, u, p, inertias, local = random_stage(rng, mode, charts=charts)
+        got = np.array(models.dynamics(x, u, p)).ravel()
+        want = simulate_stage(x, u, mode, inertias, local, charts)
+        err = np.abs(got - want) / np.maximum(np.abs(want), 1.0)
+        assert err.max() <= 1e-11, (err.max(), int(err.argmax()))
+
+
+def test_charts_change_the_coordinates_not_the_motion(models):
+    """The identity chart is the model before the charts (θ the principal rotation vector, R = Exp(θ)); the same
+    motion written in other charts gives the same x+ (to 1e-12: the closed form does not depend on the chart) and
+    the same world rotation Exp(θ+) C_1 (1e-12)."""
+    rng = np.random.default_rng(RNG_SEED + 22)
+    for mode in MODES:
+        x, u, p, inertias, local = random_stage(rng, mode)
+        charts = np.array([np_exp(rng.normal(0.0, 0.6, 3)) for _ in range(2)])
+        moved = x.copy()
+        moved[cd.X["base_rot"]] = np_log(np_exp(x[cd.X["base_rot"]]) @ charts[0].T)
+        assert np.linalg.norm(moved[cd.X["base_rot"]]) < 2.5  # well inside the chart
+        plain = np.array(models.dynamics(x, u, p)).ravel()
+        charted = np.array(models.dynamics(moved, u, cd.stage_parameters(mode, inertias, local, charts=charts))).ravel()
+        rot = cd.X["base_rot"]
+        others = np.ones(cd.NX, dtype=bool)
+        others[rot] = False
+        assert np.abs(charted[others] - plain[others]).max() <= 1e-12 * max(1.0, np.abs(plain).max())
+        assert np.abs(np_exp(charted[rot]) @ charts[1] - np_exp(plain[rot])).max() <= 1e-12
 
 
 def test_contact_consistency_is_structural(models):
@@ -492,10 +540,56 @@ def test_static_stiffness():
 def test_reference_of_standing_is_an_equilibrium(models):
     ref = cd.cd_mpc_reference(models, *standing_schedule())
     ocp = cd.cd_mpc_ocp(models, ref)
-    assert ocp.N == 4 and len(ref.params[0]) == 2 + 12 * N_SUB + 12 and ref.refs[0].shape == (50,)
+    assert ocp.N == 4 and len(ref.params[0]) == 2 + 12 * N_SUB + 18 + 12 and ref.refs[0].shape == (50,)
     assert np.abs(ocp.defects(ref.x_ref, ref.u_ref)).max() < 1e-12
     assert ocp.cost(ref.x_ref, ref.u_ref) < 1e-20
     assert ref.u_ref[0, cd.U["left_lambda"]][0] == pytest.approx(math.sqrt(9.80665 / (2 * 0.9)))
+
+
+def turning_schedule(n: int = 15, total: float = 3 * math.pi):
+    """Standing on both feet while the base turns by `total` [rad] about the vertical at a constant rate, as a
+    robot whose limbs counter-rotate: L̂ = −I ω (I diagonal, so in base axes too) keeps L = 0, the reference's,
+    and with constant ω the sub-steps' Euler on SO(3) is exact: the reference is a trajectory of the model. Returns
+    the schedule of `standing_schedule` with its rotations, and the headings ψ_k [rad]."""
+    times, com, _, feet, rpy, contact, inertias, local = standing_schedule(n)
+    heading = total * np.arange(n + 1) / n
+    rate = total / times[-1]
+    local[..., 2] = -inertias[0, 0, 2, 2] * rate
+    return (times, com, np.array([rz(a) for a in heading]), feet, rpy, contact, inertias, local), heading
+
+
+def test_a_reference_turning_3pi_is_a_trajectory_in_its_charts(models):
+    """3π in 15 key frames: the principal rotation vector jumps by ~2π at each cut, the charts' coordinates stay
+    within π/2 and give back the reference's rotations; the model maps each chart to the next (defects 1e-12)."""
+    schedule, heading = turning_schedule()
+    ref = cd.cd_mpc_reference(models, *schedule)
+    theta = ref.x_ref[:, cd.X["base_rot"]]
+    assert np.abs(theta).max() <= 0.5 * math.pi + 1e-12
+    assert np.abs(cd.chart_rotations(theta, ref.charts) - schedule[2]).max() < 1e-14
+    principal = cd.cd_mpc_reference(models, *schedule, charts=np.tile(np.eye(3), (16, 1, 1)))
+    assert np.abs(np.diff(principal.x_ref[:, cd.X["base_rot"].stop - 1])).max() > 1.5 * math.pi
+    ocp = cd.cd_mpc_ocp(models, ref)
+    assert np.abs(ocp.defects(ref.x_ref, ref.u_ref)).max() < 1e-12
+    assert ocp.cost(ref.x_ref, ref.u_ref) < 1e-20
+
+
+@pytest.mark.parametrize("solver", ["ddp", "cddp"])
+def test_the_solution_of_a_3pi_turn_tracks_it(models, solver):
+    """From a guess 0.2 rad off in every key frame's base rotation and 5 % off in its inputs, the solver finds the
+    turning reference (its optimum, cost 0): the planned world rotations at all 16 key frames are the reference's
+    within 1e-6 rad, across the cut at ±π and the charts' half turns."""
+    from hmpc.solvers import make_solver
+
+    schedule, heading = turning_schedule()
+    ref = cd.cd_mpc_reference(models, *schedule)
+    ocp = cd.cd_mpc_ocp(models, ref)
+    rng = np.random.default_rng(RNG_SEED + 23)
+    xs, us = ref.x_ref.copy(), ref.u_ref * (1.0 + 0.05 * rng.uniform(-1, 1, ref.u_ref.shape))
+    xs[1:, cd.X["base_rot"]] += rng.uniform(-0.2, 0.2, (len(xs) - 1, 3))
+    sol = make_solver(ocp, solver).solve(xs, us, max_iter=50, tol=1e-12)
+    planned = cd.chart_rotations(sol.xs[:, cd.X["base_rot"]], ref.charts)
+    errors = [np.linalg.norm(np_log(r @ rz(a).T)) for r, a in zip(planned, heading)]
+    assert max(errors) < 1e-6, errors
 
 
 def test_reference_of_a_step(models):

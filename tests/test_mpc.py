@@ -137,7 +137,7 @@ def _targets_by_numpy(wb: WholeBodyMPC, plan, t: np.ndarray, r_bar: np.ndarray) 
     s = np.clip((t - times[k]) / tau, 0.0, 1.0)
     p, v, L = plan.centroidal(t)
     force, moment = cd.wrenches(plan, t)
-    q = quat_exp(plan.xs[:, X["base_rot"]])
+    q = quat_multiply(quat_exp(plan.xs[:, X["base_rot"]]), matrix_to_quat(plan.charts))  # R = Exp(θ) C
     base = quat_to_matrix(slerp(q[k], q[k + 1], s)[0])
     t_ref, rate = cd.reference_time(plan, t)
     _, cen = wb.reference.table().at(t_ref)

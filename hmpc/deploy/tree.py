@@ -239,12 +239,20 @@ def cd_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
         contact = modes[k % len(modes)]
         x, u = _cd_operating_point(rng, contact, 0.2 * k, stand)
         inertias = np.array([stand.inertia + stand.inertia_noise(rng) for _ in range(models.n_substeps)])
-        p = cd.stage_parameters(contact, inertias, rng.normal(scale=0.3, size=(models.n_substeps, 3)))
+        p = cd.stage_parameters(contact, inertias, rng.normal(scale=0.3, size=(models.n_substeps, 3)),
+                                charts=_charts(rng))
         samples.append(Sample(x, u, p, np.zeros(models.terminal.npar)))
     stage = models.stage((True, True))  # every contact mode shares these Functions (modes differ in bounds)
     sizes = {"NX": stage.nx, "NU": stage.nu, "NP": stage.npar, "NY": stage.ny, "NP_N": models.terminal.npar,
              "NY_N": models.terminal.ny}
     return Family("cd", stage, models.terminal, samples, sizes, standing=stand)
+
+
+def _charts(rng: np.random.Generator) -> np.ndarray:
+    """Charts of the base rotation at an interval's start and end (`formulations.centroidal.base_charts`): a
+    rotation of up to a few radians and one near it, so the generated C is checked off the identity chart."""
+    start = _rotation(rng, 1.5)
+    return np.array([start, _rotation(rng, 0.3) @ start])
 
 
 def _sym(rng: np.random.Generator, scale: float) -> np.ndarray:
@@ -479,7 +487,7 @@ def _inputs(entry: Entry, fam: Family, s: Sample, rng: np.random.Generator) -> l
 def _target_column(rng: np.random.Generator, stand: Standing) -> np.ndarray:
     """An input of `stage_targets`: a CD-MPC interval (`_cd_operating_point`) in a random contact mode, a swing
     foot moving to its next footstep, a random instant in it, an inertia near the robot's standing one, an L_hat,
-    and a tilted R̄."""
+    the charts of the base rotation (`_charts`) and an R̄ tilted from the start's."""
     from formulations import centroidal as cd
 
     contact = [(1, 1), (1, 0), (0, 1)][rng.integers(3)]
@@ -492,7 +500,9 @@ def _target_column(rng: np.random.Generator, stand: Standing) -> np.ndarray:
         x1[cd.X[f"{side}_rpy"]] = x0[cd.X[f"{side}_rpy"]] + (0.0 if c else rng.normal(scale=0.1, size=3))
     parts = {"x_start": x0, "x_end": x1, "u": u, "contact": contact, "elapsed": rng.uniform(0.0, tau),
              "inertia": stand.inertia + stand.inertia_noise(rng), "l_hat": rng.normal(scale=0.5, size=3),
-             "rate": rng.uniform(0.8, 1.2), "r_bar": _rotation(rng, 0.2)}
+             "rate": rng.uniform(0.8, 1.2)}
+    parts["chart_start"], parts["chart_end"] = _charts(rng)
+    parts["r_bar"] = _rotation(rng, 0.2) @ parts["chart_start"]
     col = np.zeros(TARGET_IN["r_bar"].stop)
     for name, value in parts.items():
         col[TARGET_IN[name]] = np.ravel(value)  # R̄ row-major, as WholeBodyMPC.problem passes it

@@ -13,6 +13,11 @@ is padded with key frames that hold the final pose (one per second), so every wi
 A `CDPlan` is what the WB-MPC reads: the planned key times, CoM, angular momentum, base
 rotation and footsteps, and, at any time inside the window, the closed-form centroidal
 state and the contact wrenches of eq. (3).
+
+Turns of any size: the state's base rotation is a rotation vector in a chart per key frame
+(`formulations.centroidal.base_charts`, of the reference's base rotation at the key frame, fixed for the dance), so
+a shifted plan is in the charts of the next window; `CDPlan.base_rotations` gives the world rotations. The feet's
+yaw is unwrapped once over the whole schedule, so every window and the plan it starts from agree on it.
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ from hmpc.choreography.reference import ReferenceMotion
 from hmpc.mpc.weights import default_weights
 from hmpc.ocp import OCP
 from hmpc.robot.meta import SIDES
-from hmpc.rotations import matrix_to_rpy, quat_log, quat_to_matrix
+from hmpc.rotations import matrix_to_rpy, quat_to_matrix
 from hmpc.solvers import DDPOptions, Solver, make_solver
 
 PAD_INTERVAL = 1.0  # s, spacing of the hold key frames after the last one
@@ -70,6 +75,7 @@ class CDPlan:
     kinds: np.ndarray  # (N, 2) str: each foot's contact kind over each interval (contact.KINDS)
     normals: np.ndarray  # (N, 2, 3): the unit normal of each foot's contact surface there (world)
     frictions: np.ndarray  # (N, 2): the friction coefficient of each foot's contact surface there
+    charts: np.ndarray  # (N+1, 3, 3): the chart of the base rotation at each key frame (xs' base_rot is in it)
     multipliers: list | None = None  # of the CMP constraints, N+1 entries (Solution.info["multipliers"])
     rho: float | None = None
     violation: float = 0.0  # max violation of the CMP constraints (normalized rows)
@@ -94,6 +100,10 @@ class CDPlan:
         local = np.clip(t - self.times[k], 0.0, None)
         out = self.evaluate(self.xs[k].T, self.us[k].T, self.contact[k].T.astype(float), local[None, :])
         return tuple(np.array(o).T for o in out)
+
+    def base_rotations(self) -> np.ndarray:
+        """Planned base rotations (N+1, 3, 3) at the key frames (world): Exp(base_rot) in each key frame's chart."""
+        return cdm.chart_rotations(self.xs[:, cdm.X["base_rot"]], self.charts)
 
     def footsteps(self) -> tuple[np.ndarray, np.ndarray]:
         """Planned sole positions (N+1, 2, 3) [m] and roll-pitch-yaw (N+1, 2, 3) [rad] at the key frames."""
@@ -155,6 +165,15 @@ class CentroidalMPC:
         return self.reference.choreo.n_keyframes
 
     @cached_property
+    def _foot_rpy(self) -> np.ndarray:
+        """Roll-pitch-yaw (K, 2, 3) [rad] of the soles at every key frame of the padded schedule, the yaw unwrapped
+        over it all (a foot turning by more than π over several key frames keeps counting)."""
+        wb, _, n_keys = self._key_references
+        rpy = matrix_to_rpy(quat_to_matrix(wb.foot_quat[:n_keys]))
+        rpy[..., 2] = np.unwrap(rpy[..., 2], axis=0)
+        return rpy
+
+    @cached_property
     def _key_references(self):
         """Whole-body and centroidal reference at every key frame and every sub-step of the padded schedule."""
         n_sub = self.options.n_substeps
@@ -172,10 +191,9 @@ class CentroidalMPC:
         wb, cen, n_keys = self._key_references
         keys = np.arange(k0, k0 + n + 1)
         sub = (n_keys + (np.arange(k0, k0 + n)[:, None] * n_sub + np.arange(n_sub)[None, :])).ravel()
-        foot_rpy = matrix_to_rpy(quat_to_matrix(wb.foot_quat[keys]))
-        foot_rpy[..., 2] = np.unwrap(foot_rpy[..., 2], axis=0)
         return cdm.cd_mpc_reference(
-            self.models, self.key_times[keys], cen.com[keys], quat_log(wb.base_quat[keys]), wb.foot_pos[keys], foot_rpy,
+            self.models, self.key_times[keys], cen.com[keys], quat_to_matrix(wb.base_quat[keys]), wb.foot_pos[keys],
+            self._foot_rpy[keys],
             self.stance[k0:k0 + n], cen.inertia[sub].reshape(n, n_sub, 3, 3), cen.L_hat[sub].reshape(n, n_sub, 3),
             com_vel=cen.com_vel[keys], kinds=self.kinds[k0:k0 + n], rolling=self.rolling[k0:k0 + n],
             soles=[self.reference.robot.meta.feet[side].sole for side in SIDES],
@@ -221,7 +239,7 @@ class CentroidalMPC:
         elapsed = 1e3 * (time.perf_counter() - start)
         plan = CDPlan(k0, sol.xs, sol.us, np.array(ref.contacts, dtype=bool), sol.iterations, elapsed, sol.converged,
                       sol.cost, self.evaluate, self.kinds[k0:k0 + opt.horizon], self.normals[k0:k0 + opt.horizon],
-                      self.frictions[k0:k0 + opt.horizon],
+                      self.frictions[k0:k0 + opt.horizon], ref.charts,
                       sol.info.get("multipliers"), sol.info.get("rho"),
                       float(sol.info.get("constraint_violation", 0.0)))
         if np.all(np.isfinite(sol.xs)) and np.all(np.isfinite(sol.us)):

@@ -4,7 +4,8 @@ Each solve starts from the measured robot state and tracks:
 
 * the CoM position and velocity and the angular momentum of the latest CD-MPC plan,
   through its closed form at every stage time;
-* the base rotation the CD-MPC planned at its key frames (slerp between them) and the
+* the base rotation the CD-MPC planned at its key frames (slerp between them: by the relative rotation of
+  consecutive key frames, whatever their charts, so the base turns by any amount) and the
   base angular velocity that eq. (2) gives for the planned angular momentum,
   omega = I^-1 (L_cd - R L_hat), with I and L_hat of the reference motion;
 * the feet along cycloids between the CD-MPC footsteps (zero velocity at both ends);
@@ -33,7 +34,7 @@ from formulations.centroidal import NX as CD_NX
 from formulations.centroidal import U as CD_U
 from formulations.centroidal import X as CD_X
 from formulations.centroidal import rpy_matrix, solve3
-from formulations.common import Field, layout_slices, rotation_exp, rotation_log
+from formulations.common import Field, layout_slices, rotation_exp, rotation_log, row_major_matrix
 from formulations.whole_body import wb_mpc_models
 from hmpc.choreography.reference import ReferenceMotion
 from hmpc.mpc.cd import CDPlan, CentroidalMPC
@@ -135,11 +136,12 @@ class WBProblem:
     contact: np.ndarray  # (N + 1, 2) bool, the CD-MPC's stance at each stage time
 
 
-# One stage time's column of `stage_targets`: its inputs (the CD-MPC's interval, then the reference there and R̄)
+# One stage time's column of `stage_targets`: its inputs (the CD-MPC's interval with the charts of its key frames'
+# base rotations, row-major; then the reference there and R̄)
 # and its outputs (targets in SI units, world frame; sole rotations row-major), by name.
 TARGET_IN = layout_slices([Field(n, k, "") for n, k in (
     ("x_start", CD_NX), ("x_end", CD_NX), ("u", CD_NU), ("contact", 2), ("elapsed", 1), ("inertia", 9),
-    ("l_hat", 3), ("rate", 1), ("r_bar", 9))])
+    ("l_hat", 3), ("rate", 1), ("chart_start", 9), ("chart_end", 9), ("r_bar", 9))])
 TARGET_OUT = layout_slices([Field(n, k, "") for n, k in (
     ("com_position", 3), ("com_velocity", 3), ("angular_momentum", 3), ("base_angular_velocity", 3),
     ("base_rotation", 3), *((f"{q}_{side}", k) for q, k in (("foot_force", 3), ("foot_moment", 3),
@@ -151,10 +153,11 @@ TARGET_OUT = layout_slices([Field(n, k, "") for n, k in (
 def stage_targets(evaluate: ca.Function, mass: float) -> ca.Function:
     """The WB-MPC's targets at one stage time from the CD-MPC plan's interval holding it (`TARGET_IN` ->
     `TARGET_OUT`, one column each): the closed form (p, v, L), the wrenches of eq. (3) masked by contact, the base
-    rotation slerped between the interval's key frames as q = Log(R R̄') and omega = I^-1 (L - R rate L_hat), and
-    the swing feet along cycloids c(s) = s - sin(2 pi s) / (2 pi) of the interval's fraction s from one footstep to
-    the next (zero velocity at both ends). `evaluate` is `CentroidalMPC.evaluate`; `CDPlan.wrenches` is eq. (3)
-    in numpy (the run logs' CD-MPC ZMP), and tests/test_mpc.py checks every target against numpy."""
+    rotation slerped between the interval's key frames (R = Exp(θ) C in their charts: the slerp is of the relative
+    rotation R1 R0', small however far the base has turned) as q = Log(R R̄') and omega = I^-1 (L - R rate L_hat),
+    and the swing feet along cycloids c(s) = s - sin(2 pi s) / (2 pi) of the interval's fraction s from one
+    footstep to the next (zero velocity at both ends). `evaluate` is `CentroidalMPC.evaluate`; `CDPlan.wrenches` is
+    eq. (3) in numpy (the run logs' CD-MPC ZMP), and tests/test_mpc.py checks every target against numpy."""
     col = ca.SX.sym("in", TARGET_IN["r_bar"].stop)
     x0, x1, u, c = (col[TARGET_IN[k]] for k in ("x_start", "x_end", "u", "contact"))
     elapsed, rate = col[TARGET_IN["elapsed"]], col[TARGET_IN["rate"]]
@@ -162,8 +165,9 @@ def stage_targets(evaluate: ca.Function, mass: float) -> ca.Function:
     s = ca.fmin(ca.fmax(elapsed / tau, 0.0), 1.0)
     arc, darc = s - ca.sin(2 * np.pi * s) / (2 * np.pi), (1.0 - ca.cos(2 * np.pi * s)) / tau
     p, v, L = evaluate(x0, u, c, ca.fmax(elapsed, 0.0))
-    r0 = rotation_exp(x0[CD_X["base_rot"]])
-    rot = ca.mtimes(rotation_exp(s * rotation_log(ca.mtimes(rotation_exp(x1[CD_X["base_rot"]]), r0.T))), r0)
+    r0, r1 = (ca.mtimes(rotation_exp(x[CD_X["base_rot"]]), row_major_matrix(col[TARGET_IN[chart]]))
+              for x, chart in ((x0, "chart_start"), (x1, "chart_end")))  # R = Exp(θ) C (`base_charts`)
+    rot = ca.mtimes(rotation_exp(s * rotation_log(ca.mtimes(r1, r0.T))), r0)
     r_bar_t = ca.reshape(col[TARGET_IN["r_bar"]], 3, 3)  # R̄ row-major, read column-major: R̄'
     l_hat = ca.mtimes(rot, rate * col[TARGET_IN["l_hat"]])
     out = {"com_position": p, "com_velocity": v, "angular_momentum": L,
@@ -217,8 +221,8 @@ class WholeBodyMPC:
         k = plan.interval(t)
         contact = plan.contact[k].astype(bool)
         columns = np.concatenate([plan.xs[k], plan.xs[k + 1], plan.us[k], contact, (t - plan.times[k])[:, None],
-                                  cen.inertia.reshape(-1, 9), cen.L_hat, rate[:, None],
-                                  np.broadcast_to(r_bar.ravel(), (n + 1, 9))], 1)
+                                  cen.inertia.reshape(-1, 9), cen.L_hat, rate[:, None], plan.charts[k].reshape(-1, 9),
+                                  plan.charts[k + 1].reshape(-1, 9), np.broadcast_to(r_bar.ravel(), (n + 1, 9))], 1)
         out = self._targets(columns)[0]
         values = {name: out[:, TARGET_OUT[name]] for name in TARGET_OUT if not name.startswith("foot_rotation")}
         values |= {"joint_angle": wb.theta, "joint_velocity": rate[:, None] * wb.dtheta}
