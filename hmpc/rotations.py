@@ -5,18 +5,23 @@ Every function accepts one rotation or a stack of them along the leading axes.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
 def quat_to_matrix(quat) -> np.ndarray:
     """Rotation matrices (..., 3, 3) of quaternions (..., 4) = (w, x, y, z), normalized here."""
     q = np.asarray(quat, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    if q.ndim == 1:  # one rotation (the control loop's case): no stacking overhead
+    if q.ndim == 1:  # one rotation (the control loop's case): in Python floats, a numpy call only for the result
         w, x, y, z = q.tolist()
+        # the squares summed in order, as numpy's norm (add.reduce) does: the bits of the stacked case
+        norm = math.sqrt(((w * w + x * x) + y * y) + z * z)
+        w, x, y, z = w / norm, x / norm, y / norm, z / norm
         return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
                          [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
                          [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     w, x, y, z = np.moveaxis(q, -1, 0)
     return np.stack([
         np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),

@@ -442,3 +442,21 @@ def test_bad_keys_are_bad_input(tmp_path, keys, fragment):
     from cli import assert_bad_input, hmpc
 
     assert_bad_input(hmpc("bench", "solvers", TOE_STEP, "--keys", keys, "--out", tmp_path / "out"), "--keys", fragment)
+
+
+# ---------------------------------------------------------------- bench loop
+
+def test_loop_bench_times_its_parts_and_sums_them(robot, choreo):
+    result = bench.bench_loop(robot, choreo, seconds=0.03)
+    assert result["cycles"] == 30 and result["seconds"] == pytest.approx(0.03)
+    assert set(result["parts"]) == set(result["parts_median"]) == set(result["parts_max"]) == set(bench.LOOP_PARTS)
+    assert sum(result["parts"].values()) == pytest.approx(result["cycle_ms"]["mean"], rel=1e-12)  # sums per cycle
+    for name in bench.LOOP_PARTS:
+        assert 0.0 < result["parts_median"][name] <= result["parts_max"][name] <= result["cycle_ms"]["max"]
+    # CPU time within the wall time of the parts but for the bookkeeping around them; the solves' (about 1 ms a
+    # cycle) left out
+    assert 0.0 < result["cpu_ms_per_cycle"] <= result["cycle_ms"]["mean"] + 0.05
+    alone = result["mujoco_alone_ms"]
+    assert 0.0 < alone["median"] <= alone["max"]
+    text = bench.loop_text(result)
+    assert all(name in text for name in bench.LOOP_PARTS) and "MuJoCo's substeps alone" in text

@@ -113,6 +113,19 @@ def test_the_native_cycle_reproduces_the_python_law_on_random_states(robot, cycl
     assert 0 < changed < 24  # wrenches inside and outside their cones were seen
 
 
+def test_one_stage_is_the_stages_of_one_time_bit_for_bit(robot, cycle):
+    """`WBSolution.stage` (float arithmetic, the control cycle's and the log's) against `stages` (numpy arrays), on
+    times before, over and after the horizon, stage boundaries included."""
+    _, layout, _ = cycle
+    rng = np.random.default_rng(9)
+    sol = _random_solution(robot, layout, rng, t0=1.234)
+    times = np.concatenate([rng.uniform(1.2, 1.5, 2000), 1.234 + 0.02 * np.arange(12), [0.0, 9.0]])
+    k, alpha = sol.stages(times)
+    for t, k_t, a_t in zip(times, k, alpha):
+        assert sol.stage(float(t)) == (int(k_t), float(a_t))
+    assert set(k) == set(range(10)) and 0.0 in alpha and 1.0 in alpha
+
+
 def test_the_native_cycle_follows_a_short_dance(robot):
     """On the states a short closed-loop run visits (real WB-MPC solutions applied, the native torques
     driving MuJoCo), the native and the Python law give the same torques."""

@@ -41,3 +41,16 @@ def test_matrix_to_quat_keeps_leading_axes(shape):
     rots = np.broadcast_to(pin.exp3(np.array([0.1, -0.2, 0.3])), shape + (3, 3))
     assert matrix_to_quat(rots).shape == shape + (4,)
     assert np.abs(quat_log(matrix_to_quat(rots)) - np.array([0.1, -0.2, 0.3])).max() < 1e-14
+
+
+def test_one_quaternion_gives_the_bits_of_the_stacked_path_and_pinocchios_rotation():
+    """The control loop's path (one quaternion, normalized in Python floats) against the stacked numpy path, bit for
+    bit, and against pinocchio's matrix of the normalized quaternion; unnormalized inputs of every scale."""
+    rng = np.random.default_rng(7)
+    quats = rng.normal(size=(20000, 4)) * 10.0 ** rng.integers(-3, 4, size=(20000, 1))
+    stacked = quat_to_matrix(quats)
+    one = np.array([quat_to_matrix(q) for q in quats])
+    assert np.array_equal(one, stacked)
+    for q, rot in zip(quats[:200], one):
+        w, x, y, z = q / np.linalg.norm(q)
+        assert np.abs(pin.Quaternion(w, x, y, z).toRotationMatrix() - rot).max() < 1e-14

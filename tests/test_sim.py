@@ -59,6 +59,29 @@ def test_torques_are_clipped_to_the_limits(robot):
     assert np.array_equal(sim.data.ctrl[sim.actuator_index], robot.torque_limit)
 
 
+def test_a_control_cycle_is_mujocos_substeps_one_by_one_bit_for_bit(robot):
+    """`Simulation.step` (one mj_step of nstep = 4, the torques clipped by np.minimum/np.maximum) against the plain
+    way: np.clip, four mj_step calls; the states equal exactly over 200 cycles of torques beyond and within the
+    limits, and the state read back as the feedback shares no memory with MuJoCo's arrays."""
+    import mujoco
+
+    sim = Simulation(robot)
+    sim.reset(robot.nominal_state())
+    m, ref = sim.model, mujoco.MjData(sim.model)
+    mujoco.mj_copyData(ref, m, sim.data)
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        tau = rng.normal(size=robot.n_dof) * 1.5 * robot.torque_limit
+        sim.step(tau)
+        ref.ctrl[sim.actuator_index] = np.clip(tau, -robot.torque_limit, robot.torque_limit)
+        for _ in range(4):
+            mujoco.mj_step(m, ref)
+    assert np.array_equal(sim.data.qpos, ref.qpos) and np.array_equal(sim.data.qvel, ref.qvel)
+    state = sim.state()
+    for part in (state.pos, state.quat, state.theta, state.vel, state.omega, state.dtheta):
+        assert not np.shares_memory(part, sim.data.qpos) and not np.shares_memory(part, sim.data.qvel)
+
+
 def test_a_limp_robot_falls_and_says_why(robot):
     sim = Simulation(robot)
     sim.reset(robot.nominal_state())

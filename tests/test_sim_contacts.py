@@ -118,9 +118,11 @@ def test_the_vectorized_foot_wrenches_are_the_contact_by_contact_ones(robot, con
         if k % 25:
             continue
         now, ref = sim.foot_wrenches(), _loop_wrenches(sim)
+        forces, cops = sim.foot_wrench_arrays()  # the loop's record: the same values, as arrays
         contacts.add(sim.data.ncon)
-        for side in SIDES:
+        for j, side in enumerate(SIDES):
             force, cop = ref[side]
+            assert np.array_equal(forces[j], now[side].force) and np.array_equal(cops[j], now[side].cop, equal_nan=True)
             scale = max(1.0, np.abs(force).max())
             assert np.abs(now[side].force - force).max() <= 1e-12 * scale
             assert np.array_equal(np.isnan(now[side].cop), np.isnan(cop))

@@ -31,8 +31,6 @@ bits (summation order of K (x − x*), the RNEA's operation order): tests/test_c
 
 from __future__ import annotations
 
-import math
-
 import casadi as ca
 import numpy as np
 
@@ -144,15 +142,12 @@ class NativeCycle:
         self._contact = np.ascontiguousarray(sol.contact, dtype=float)
         self._surfaces = np.ascontiguousarray(sol.surface_parameters(), dtype=float)
         self.r_bar[:] = np.asarray(sol.r_bar, dtype=float).ravel()
-        self._t0, self._dt, self._last = float(sol.t0), float(sol.dt), len(sol.us) - 1
         self._base = [a.ctypes.data for a in (self._xs, self._us, self._gains, self._contact, self._surfaces)]
         self._stride = [8 * self.nx, 8 * self.nu, 8 * self.nu * self.nx, 16, 8 * self._surfaces.shape[1]]
 
     def stage(self, t: float) -> tuple[int, float]:
-        """`WBSolution.stage` of the bound solution in float arithmetic (the same operations, bit for bit)."""
-        s = (t - self._t0) / self._dt
-        k = min(max(math.floor(s), 0), self._last)
-        return k, min(max(s - k, 0.0), 1.0)
+        """`WBSolution.stage` of the bound solution: the stage holding t [s] and the fraction of it elapsed."""
+        return self.solution.stage(t)
 
     def evaluate(self, t: float, state: RobotState) -> int:
         """Run the cycle at time t [s] on `state` (outputs in `tau`, `base_acc`, `x`, `u`); the stage k used."""

@@ -187,11 +187,10 @@ def _write(out: Path, log: dict, summary: dict) -> dict[str, Path]:
 
 def record_cycle(rec: RunRecorder, t: float, state, cmd, ctrl: HybridController, sim: Simulation) -> None:
     """One control cycle's raw record: the measured state and contacts, the command, the applied plans."""
-    wrenches = sim.foot_wrenches()
+    forces, cops = sim.foot_wrench_arrays()
     sol = ctrl.applied
-    k, _ = ctrl.cycle.stage(t)  # the stage the command used (WBSolution.stage, in float arithmetic)
-    rec.record(t, state, cmd.tau, cmd.saturated, [wrenches[s].force for s in SIDES],
-               [wrenches[s].cop for s in SIDES], sol.state_at(t), sol.us[k], sol.r_bar, ctrl.plan)
+    k, _ = sol.stage(t)  # the stage the command used
+    rec.record(t, state, cmd.tau, cmd.saturated, forces, cops, sol.state_at(t), sol.us[k], sol.r_bar, ctrl.plan)
 
 
 def _summary(arrays: dict, ctrl: HybridController, robot: Robot, choreo, mode: str, fell: bool, reason: str,

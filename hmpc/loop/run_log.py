@@ -32,27 +32,38 @@ class RunRecorder:
     copied, nothing computed). `capacity`: the rows expected (e.g. the run's control cycles); the arrays
     double when a run records more."""
 
+    # the columns, in `record`'s argument order (the state's six parts for `state`)
+    COLUMNS = ("t", "base_pos", "base_quat", "theta", "base_vel", "base_omega", "dtheta", "tau", "saturated",
+               "foot_force", "foot_cop", "wb_x", "wb_u", "wb_r_bar", "cd_plan")
+
     def __init__(self, capacity: int = 1024):
         self.capacity = max(int(capacity), 1)
         self.columns: dict[str, np.ndarray] = {}
         self.plans: list[CDPlan] = []
         self.n = 0
+        self._rows: tuple[np.ndarray, ...] = ()  # the columns in COLUMNS order
 
     def record(self, t: float, state: RobotState, tau: np.ndarray, saturated: bool, forces: np.ndarray,
                cops: np.ndarray, wb_x: np.ndarray, wb_u: np.ndarray, r_bar: np.ndarray, plan: CDPlan) -> None:
+        """One control cycle's row: time [s], the measured state, torques [N m], whether one saturated, the feet's
+        contact forces (2, 3) [N] and centres of pressure (2, 3) [m], the applied WB-MPC x*(t), u*(t) and R̄ (3, 3),
+        and the CD-MPC plan in force (kept once, recorded by its index)."""
         if not self.plans or self.plans[-1] is not plan:
             self.plans.append(plan)
-        values = (("t", t), ("base_pos", state.pos), ("base_quat", state.quat), ("theta", state.theta),
-                  ("base_vel", state.vel), ("base_omega", state.omega), ("dtheta", state.dtheta), ("tau", tau),
-                  ("saturated", saturated), ("foot_force", forces), ("foot_cop", cops), ("wb_x", wb_x),
-                  ("wb_u", wb_u), ("wb_r_bar", r_bar), ("cd_plan", len(self.plans) - 1))
         if self.n == 0:
-            self.columns = {name: np.empty((self.capacity, *np.shape(value))) for name, value in values}
-        elif self.n == len(self.columns["t"]):
+            values = (t, state.pos, state.quat, state.theta, state.vel, state.omega, state.dtheta, tau, saturated,
+                      forces, cops, wb_x, wb_u, r_bar, 0)
+            self.columns = {name: np.empty((self.capacity, *np.shape(v))) for name, v in zip(self.COLUMNS, values)}
+            self._rows = tuple(self.columns.values())
+        elif self.n == len(self._rows[0]):
             self.columns = {name: np.concatenate([c, np.empty_like(c)]) for name, c in self.columns.items()}
-        row = self.n
-        for name, value in values:
-            self.columns[name][row] = value
+            self._rows = tuple(self.columns.values())
+        i = self.n
+        (c_t, c_pos, c_quat, c_theta, c_vel, c_omega, c_dtheta, c_tau, c_sat, c_force, c_cop, c_x, c_u, c_r,
+         c_plan) = self._rows
+        c_t[i], c_pos[i], c_quat[i], c_theta[i], c_vel[i] = t, state.pos, state.quat, state.theta, state.vel
+        c_omega[i], c_dtheta[i], c_tau[i], c_sat[i], c_force[i] = state.omega, state.dtheta, tau, saturated, forces
+        c_cop[i], c_x[i], c_u[i], c_r[i], c_plan[i] = cops, wb_x, wb_u, r_bar, len(self.plans) - 1
         self.n += 1
 
     def __len__(self) -> int:

@@ -129,15 +129,15 @@ class Simulation:
         ground[[self.floor, *self.terrain_geoms]] = True
         self._pair = contact_pairs(m, ground, [self.foot_bodies[side] for side in SIDES])
         self._contacts = contacts_library()
-        self._sums = np.zeros((len(SIDES), 7))  # hmpc_foot_wrenches' output
+        self._wrench = np.zeros((len(SIDES), 7))  # hmpc_foot_wrenches' output: force, CoP, normal force per foot
         self._wrench_args = (ct.c_void_p(struct_address(m)), ct.c_void_p(struct_address(self.data)),
                              ct.c_void_p(self._pair.ctypes.data), ct.c_int(len(SIDES)),
-                             ct.c_void_p(self._sums.ctypes.data))
+                             ct.c_void_p(self._wrench.ctypes.data))
         self.base_body = m.body(robot.meta.base_link).id
-        # hmpc joint order -> MuJoCo addresses in this (recompiled) model
-        self.qpos_index = np.array([m.jnt_qposadr[m.joint(n).id] for n in robot.joint_names])
-        self.dof_index = np.array([m.jnt_dofadr[m.joint(n).id] for n in robot.joint_names])
-        self.actuator_index = np.array([m.actuator(n).id for n in robot.joint_names])
+        # hmpc joint order -> MuJoCo addresses in this (recompiled) model (intp: numpy's own index type)
+        self.qpos_index = np.array([m.jnt_qposadr[m.joint(n).id] for n in robot.joint_names], dtype=np.intp)
+        self.dof_index = np.array([m.jnt_dofadr[m.joint(n).id] for n in robot.joint_names], dtype=np.intp)
+        self.actuator_index = np.array([m.actuator(n).id for n in robot.joint_names], dtype=np.intp)
         self.torque_limit = robot.torque_limit * torque_scale  # N m (x 1.0: exactly the limits)
         if any(p.time is None for p in pushes):
             raise ValueError("Simulation: a push needs its time (Scenario.resolved draws random ones)")
@@ -183,9 +183,10 @@ class Simulation:
 
     def step(self, torque: np.ndarray) -> None:
         """Advance one control cycle with `torque` [N m] (hmpc order), clipped to the limits."""
-        self.data.ctrl[self.actuator_index] = np.clip(torque, -self.torque_limit, self.torque_limit)
+        limit = self.torque_limit
+        self.data.ctrl[self.actuator_index] = np.minimum(np.maximum(torque, -limit), limit)  # np.clip, cheaper
         t, period = self.time, self.config.control_period
-        if not any(p.time < t + period and t < p.time + p.duration for p in self.pushes):
+        if not self.pushes or not any(p.time < t + period and t < p.time + p.duration for p in self.pushes):
             self.push_force = np.zeros(3)
             mujoco.mj_step(self.model, self.data, nstep=self.substeps)
             return
@@ -206,14 +207,16 @@ class Simulation:
         return self.robot.from_mujoco(self.data.qpos, self.data.qvel)
 
     def foot_wrenches(self) -> dict[str, FootWrench]:
-        """Ground contact force on each foot and its centre of pressure (`FootWrench`): mj_contactForce over the
-        contacts in one native call (`contacts_library`)."""
+        """Ground contact force on each foot and its centre of pressure (`FootWrench`, by side)."""
+        forces, cops = self.foot_wrench_arrays()
+        return {side: FootWrench(forces[j].copy(), cops[j].copy()) for j, side in enumerate(SIDES)}
+
+    def foot_wrench_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """`foot_wrenches` as arrays (left, right), the control loop's record: forces (2, 3) [N, world] and
+        centres of pressure (2, 3) [m, world; nan without load], mj_contactForce over the contacts in one native
+        call (`contacts_library`). Views of one buffer, overwritten by the next call: copy what is kept."""
         self._contacts.hmpc_foot_wrenches(*self._wrench_args)
-        out, sums = {}, self._sums
-        for j, side in enumerate(SIDES):
-            fn = sums[j, 6]
-            out[side] = FootWrench(sums[j, :3].copy(), sums[j, 3:6] / fn if fn > 1e-9 else np.full(3, np.nan))
-        return out
+        return self._wrench[:, :3], self._wrench[:, 3:6]
 
     def fall(self) -> str | None:
         """Why the robot has fallen (DESIGN §10), or None: the base below half its nominal
@@ -232,6 +235,7 @@ class Simulation:
 
 
 CONTACTS_C = r"""
+#include <math.h>
 #include <string.h>
 #include <mujoco/mujoco.h>
 
@@ -243,8 +247,9 @@ static int code(const mjModel* m, const mjContact* con, const signed char* pair)
 }
 
 /* The ground contacts of each foot j: out[7 j .. 7 j + 2] their force on the foot [N, world], out[7 j + 3 ..
-   7 j + 5] their points weighted by their normal forces [N m], out[7 j + 6] their normal forces' sum [N];
-   mj_contactForce for each, in contact order. */
+   7 j + 5] their points weighted by their normal forces, over the normal forces' sum (the centre of pressure [m,
+   world]; NAN where the sum is 1e-9 N or less), out[7 j + 6] that sum [N]; mj_contactForce for each, in contact
+   order. */
 int hmpc_foot_wrenches(const mjModel* m, const mjData* d, const signed char* pair, int nfeet, double* out) {
   mjtNum f6[6];
   memset(out, 0, sizeof(double) * 7 * nfeet);
@@ -260,6 +265,10 @@ int hmpc_foot_wrenches(const mjModel* m, const mjData* d, const signed char* pai
       acc[3 + k] += f6[0] * con->pos[k];
     }
     acc[6] += f6[0];
+  }
+  for (int j = 0; j < nfeet; j++) {
+    double* acc = out + 7 * j;
+    for (int k = 3; k < 6; k++) acc[k] = acc[6] > 1e-9 ? acc[k] / acc[6] : NAN;
   }
   return 0;
 }

@@ -19,6 +19,7 @@ as u = u* + K (x - x*) until a newer solution replaces it.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -110,9 +111,11 @@ class WBSolution:
         return k, np.clip(s - k, 0.0, 1.0)
 
     def stage(self, t: float) -> tuple[int, float]:
-        """The stage holding time t [s] and the fraction of it elapsed (clamped to the horizon)."""
-        k, a = self.stages(np.array([t]))
-        return int(k[0]), float(a[0])
+        """The stage holding time t [s] and the fraction of it elapsed (clamped to the horizon): `stages` of one
+        time in float arithmetic (the same operations, bit for bit; the control cycle's, so no arrays)."""
+        s = (t - self.t0) / self.dt
+        k = min(max(math.floor(s), 0), len(self.us) - 1)
+        return k, float(min(max(s - k, 0.0), 1.0))
 
     def state_at(self, t: float) -> np.ndarray:
         k, a = self.stage(t)

@@ -58,10 +58,10 @@ class Robot:
                 raise InputError(self.mjcf_path, f"joint {pm.names[j]!r} is not a revolute (hinge) joint")
         self.n_dof = len(self.joint_names)
         self.index = {name: i for i, name in enumerate(self.joint_names)}
-        # MuJoCo addresses of each hmpc joint
+        # MuJoCo addresses of each hmpc joint (intp: numpy's own index type, four times cheaper to index with)
         m = self.mj_model
-        self.mj_qpos_index = np.array([m.jnt_qposadr[m.joint(n).id] for n in self.joint_names])
-        self.mj_dof_index = np.array([m.jnt_dofadr[m.joint(n).id] for n in self.joint_names])
+        self.mj_qpos_index = np.array([m.jnt_qposadr[m.joint(n).id] for n in self.joint_names], dtype=np.intp)
+        self.mj_dof_index = np.array([m.jnt_dofadr[m.joint(n).id] for n in self.joint_names], dtype=np.intp)
         self.mj_actuator_index = self._actuator_map()
         self._check_meta()
 
@@ -219,12 +219,11 @@ class Robot:
         return qpos, qvel
 
     def from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> RobotState:
-        quat = np.array(qpos[3:7], dtype=float)
-        rot = quat_to_matrix(quat)
-        return RobotState(
-            np.array(qpos[:3]), quat, np.array(qpos[self.mj_qpos_index]),
-            np.array(qvel[:3]), rot @ qvel[3:6], np.array(qvel[self.mj_dof_index]),
-        )
+        """An hmpc state of MuJoCo's (qpos, qvel) (float64 arrays, as MjData has them), sharing no memory with them
+        (the control loop's feedback: one copy of each part, the joints by one fancy index)."""
+        quat = qpos[3:7].copy()
+        return RobotState(qpos[:3].copy(), quat, qpos[self.mj_qpos_index], qvel[:3].copy(),
+                          quat_to_matrix(quat) @ qvel[3:6], qvel[self.mj_dof_index])
 
 
 def resolve_metadata(spec: str | Path | None) -> Path:

@@ -806,15 +806,18 @@ def bench_reference(robot: Robot, choreo: Choreography, dt: float = 0.001, repea
 
 # ---------------------------------------------------------------- the control loop
 
-LOOP_PARTS = ("mujoco_state", "cycle", "record", "mujoco_step")
+LOOP_PARTS = ("mujoco_state", "cycle", "record", "mujoco_step", "fall_check")
 
 
 def bench_loop(robot: Robot, choreo: Choreography, seconds: float = 2.0) -> dict:
     """Time the 1 kHz control cycle over the first `seconds` of the dance in closed loop (simulation mode, real
-    WB-MPC solutions applied; the solves themselves are not timed). Parts, per cycle [ms]: `mujoco_state`
-    (MuJoCo's qpos/qvel to a RobotState), `cycle` (the one native call: state conversion, feedback law and
-    inverse dynamics), `record` (the log row, with MuJoCo's contact wrenches) and `mujoco_step` (its 4
-    substeps). `cycle_ms`: their sum per cycle."""
+    WB-MPC solutions applied; the solves themselves and the schedule's bookkeeping are not timed). Parts, per cycle
+    [ms]: `mujoco_state` (MuJoCo's qpos/qvel to a RobotState), `cycle` (the one native call: state conversion,
+    feedback law and inverse dynamics), `record` (the log row, with MuJoCo's contact wrenches), `mujoco_step` (the
+    torques clipped and MuJoCo's 4 substeps) and `fall_check` (the fall verdict). `cycle_ms`: their sum per cycle
+    (wall time: on a shared machine it includes the time the process was preempted). `cpu_ms_per_cycle`: the loop's
+    CPU time per cycle (this thread's, the solves' left out; with the benchmark's own bookkeeping, a few µs), which
+    preemption does not inflate."""
     from hmpc.loop.dance import record_cycle
     from hmpc.loop.hybrid import HybridController
     from hmpc.loop.run_log import RunRecorder
@@ -829,13 +832,16 @@ def bench_loop(robot: Robot, choreo: Choreography, seconds: float = 2.0) -> dict
     n = int(round(min(seconds, choreo.times[-1] - choreo.times[0]) / sim.config.control_period))
     rec = RunRecorder(n)
     ms = np.zeros((n, len(LOOP_PARTS)))
-    clock = time.perf_counter
+    clock, cpu = time.perf_counter, time.thread_time
+    cpu_update, cpu_start = 0.0, cpu()
     for i in range(n):
         t = choreo.times[0] + sim.config.control_period * i
         c0 = clock()
         state = sim.state()
         c1 = clock()
+        u0 = cpu()
         ctrl.update(t, state)  # the solves due now (not part of the cycle)
+        cpu_update += cpu() - u0
         c2 = clock()
         cmd = ctrl.command(t, state)
         c3 = clock()
@@ -843,26 +849,52 @@ def bench_loop(robot: Robot, choreo: Choreography, seconds: float = 2.0) -> dict
         c4 = clock()
         sim.step(cmd.tau)
         c5 = clock()
-        ms[i] = 1e3 * np.array([c1 - c0, c3 - c2, c4 - c3, c5 - c4])
-        if sim.fall():
+        fell = sim.fall()
+        c6 = clock()
+        ms[i] = c1 - c0, c3 - c2, c4 - c3, c5 - c4, c6 - c5
+        if fell:
             ms = ms[: i + 1]
             break
+    cpu_cycles = cpu() - cpu_start - cpu_update
+    ms *= 1e3
     total = ms.sum(1)
     return {"seconds": len(ms) * sim.config.control_period, "cycles": len(ms),
             "cycle_ms": {"mean": float(total.mean()), "median": float(np.median(total)), "max": float(total.max())},
+            "cpu_ms_per_cycle": 1e3 * cpu_cycles / len(ms),
             "parts": {name: float(ms[:, j].mean()) for j, name in enumerate(LOOP_PARTS)},
             "parts_median": {name: float(np.median(ms[:, j])) for j, name in enumerate(LOOP_PARTS)},
             "parts_max": {name: float(ms[:, j].max()) for j, name in enumerate(LOOP_PARTS)},
-            "target_ms": 0.2, "machine": machine_info()}
+            "mujoco_alone_ms": mujoco_alone(sim), "target_ms": 0.2, "machine": machine_info()}
+
+
+def mujoco_alone(sim, repeat: int = 200) -> dict:
+    """MuJoCo's substeps of one control cycle alone [ms] (median, max of `repeat`): `mj_step` with nstep = the
+    substeps, from `sim`'s current state each time (MjData copied back, untimed), warm in the caches, as the floor
+    under the loop's `mujoco_step`. `sim` is left as it was."""
+    import mujoco
+
+    m, d = sim.model, sim.data
+    saved = mujoco.MjData(m)
+    mujoco.mj_copyData(saved, m, d)
+    ms = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        mujoco.mj_step(m, d, nstep=sim.substeps)
+        ms.append(1e3 * (time.perf_counter() - start))
+        mujoco.mj_copyData(d, m, saved)
+    return {"median": float(np.median(ms)), "max": float(np.max(ms))}
 
 
 def loop_text(result: dict) -> str:
     """The loop benchmark as a few lines."""
     c = result["cycle_ms"]
     lines = [f"control cycle over {result['seconds']:.3f} s ({result['cycles']} cycles): mean {c['mean']:.3f} ms, "
-             f"median {c['median']:.3f} ms, max {c['max']:.3f} ms (target {result['target_ms']} ms)"]
+             f"median {c['median']:.3f} ms, max {c['max']:.3f} ms (target {result['target_ms']} ms); CPU "
+             f"{result['cpu_ms_per_cycle']:.3f} ms a cycle"]
     lines += [f"  {name:<12} mean {result['parts'][name]:.4f} ms  median {result['parts_median'][name]:.4f} ms  "
               f"max {result['parts_max'][name]:.4f} ms" for name in LOOP_PARTS]
+    alone = result["mujoco_alone_ms"]
+    lines.append(f"  MuJoCo's substeps alone, warm: median {alone['median']:.4f} ms, max {alone['max']:.4f} ms")
     m = result["machine"]
     lines.append(f"machine: {m['cpu']}, {m['usable_cores']} usable cores, load {m['load_average']}")
     return "\n".join(lines)
