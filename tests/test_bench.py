@@ -414,6 +414,27 @@ def test_mpc_iterations_stop_on_the_limits(mpc_result):
     assert expansions == pytest.approx(wb["iterations"] + WBMPCOptions().final_expansion, rel=1e-12)
 
 
+def test_unconverged_solves_are_counted_by_why_they_stopped():
+    its, ok = [20, 20, 7, 3, 12, 20, 5], [False, True, False, False, True, False, True]
+    violation = [0.0, 0.0, 1e-3, 1e-9, 0.5, 2.0, 0.0]
+    assert bench.unconverged(its, ok, violation, limit=20, constraint_tol=1e-8) == {
+        "iteration_limit": 2, "constraints_unmet": 1, "stalled": 1}
+
+
+def test_mpc_says_why_cd_solves_did_not_converge(mpc_result):
+    """The CD-MPC's unconverged solves, counted by reason, are all of them (from the converged fraction), none with
+    constraints unmet where there are none; the text states the share, the target and the reasons."""
+    result, _ = mpc_result
+    for cd in (result["cd"], result["unconstrained"]["cd"]):
+        why = cd["unconverged"]
+        assert sum(why.values()) == round(cd["solves"] * (1.0 - cd["converged_fraction"]))
+    assert result["unconstrained"]["cd"]["unconverged"]["constraints_unmet"] == 0
+    assert result["targets"]["cd_converged_fraction"] == 0.95
+    text, share = bench.mpc_text(result), 100 * result["cd"]["converged_fraction"]
+    assert f"CD-MPC converged in {share:.1f} % of its solves (target >= 95 %)" in text
+    assert f"{result['cd']['unconverged']['iteration_limit']} stopped by the iteration limit (20)" in text
+
+
 def test_mpc_two_thread_speedup_is_physical(mpc_result):
     """Two threads cannot run more than min(2, usable cores) times as fast (0.25 of timing noise allowed), nor use
     more CPU per wall second than there are cores; the speed-up is the ratio of the reported per-solve times."""

@@ -195,16 +195,18 @@ def test_schedule_staggers_and_applies_the_newest(reference):
     assert ctrl.applied.t0 == pytest.approx(0.008)
 
 
-def test_the_sim_driver_and_the_mpc_bench_make_the_same_solves(reference):
+def test_the_sim_driver_and_the_mpc_bench_make_the_same_solves(reference, monkeypatch):
     """`bench mpc`'s run (`run_mpcs`) and `HybridController.update` on the bench's schedule (one WB-MPC thread,
-    here every 100 ms, each solution applied at once) from the same perturbed states make the same solves in the
-    same order from the same inputs: the same records but for the times taken, the same final solution bit for
-    bit."""
+    here every 100 ms, each solution applied at once) from the same perturbed states, the CD-MPC planning from its
+    own plan's soles as the bench's does, make the same solves in the same order from the same inputs: the same
+    records but for the times taken, the same final plan and solution bit for bit."""
     from hmpc.study.bench import SEED, perturbed_state, run_mpcs
 
     period, t0, table = 0.1, float(reference.choreo.times[0]), reference.table()
     bench = run_mpcs(WholeBodyMPC(reference, CentroidalMPC(reference)), table, t0 + 2.3, period)
     ctrl = HybridController(reference, HybridOptions(n_threads=1, update_period=period, delay=0.0))
+    solve = ctrl.cd.solve
+    monkeypatch.setattr(ctrl.cd, "solve", lambda k, feet=None: solve(k))  # the measured soles left out
     rng = np.random.default_rng(SEED)
     for t in t0 + period * np.arange(24):
         ctrl.update(float(t), perturbed_state(table, float(t), rng))

@@ -538,17 +538,22 @@ def run_mpcs(wb: WholeBodyMPC, table: ReferenceTable, end: float, wb_period: flo
              seed: int = SEED) -> MPCRun:
     """The CD-MPC and WB-MPC of `wb` (`wb.cd`) from the dance's start to `end` [s] on the hybrid schedule
     (`HybridSchedule`: the CD-MPC at every key frame switch, one WB-MPC thread every `wb_period`, each solution
-    applied at once and warm-starting the next) without the simulator: each solve starts from the reference state of
-    `table` perturbed (`perturbed_state`, seeded), drawn on the grid start + i wb_period (the CD-MPC reads its
-    soles)."""
+    applied at once and warm-starting the next) without the simulator: each WB-MPC solve starts from the reference
+    state of `table` perturbed (`perturbed_state`, seeded), drawn on the grid start + i wb_period. The CD-MPC plans
+    from its previous plan with the stance feet where that plan put them (`CentroidalMPC.solve` without measured
+    soles), as in the closed loop, where a foot in stance stays put and the soles it measures at a switch are the
+    previous plan's footsteps within about a millimetre (median 1.0 mm, max 5.6 mm over the first 12 s of the
+    built-in dance). Reading the soles of the perturbed state instead (a perturbation drawn anew for every solve)
+    moved the stance soles by about a centimetre at every CD-MPC solve (converged fraction 0.13), and those of the
+    unperturbed reference state by up to 7 cm where the plans' footsteps leave the reference's (0.58)."""
     cd = wb.cd
     t_start = float(cd.key_times[0])
     run = MPCRun(HybridSchedule(cd, n_threads=1, update_period=wb_period, delay=0.0))
     schedule, rng = run.schedule, np.random.default_rng(seed)
 
-    def solve_cd(state: RobotState, k: int) -> CDPlan:
+    def solve_cd(k: int) -> CDPlan:
         t0 = time.perf_counter()
-        plan = cd.solve(k, wb.reference.robot.sole_positions(state))  # the support measured, as in the loop
+        plan = cd.solve(k)  # the stance soles where the previous plan put them
         run.cd_wall_ms.append(1e3 * (time.perf_counter() - t0))
         run.cd_tau_min.append(float(np.min(np.diff(plan.times))))
         run.contact_sequences.add(tuple(map(tuple, plan.contact)))
@@ -565,7 +570,7 @@ def run_mpcs(wb: WholeBodyMPC, table: ReferenceTable, end: float, wb_period: flo
 
     for t in t_start + wb_period * np.arange(int(np.floor((end - t_start) / wb_period + 1e-9)) + 1):
         state = perturbed_state(table, float(t), rng)
-        schedule.advance(float(t), partial(solve_cd, state), partial(solve_wb, state))
+        schedule.advance(float(t), solve_cd, partial(solve_wb, state))
     return run
 
 
@@ -574,6 +579,19 @@ def _solves(records: list[SolveRecord], kind: str) -> tuple[list[float], list[in
     in order."""
     rs = [r for r in records if r.kind == kind]
     return [r.solve_ms for r in rs], [r.iterations for r in rs], [r.ok for r in rs], [r.violation for r in rs]
+
+
+def unconverged(iterations: list[int], ok: list[bool], violation: list[float], limit: int,
+                constraint_tol: float) -> dict:
+    """Why the solves that did not converge stopped, as counts: `iteration_limit` (they ran `limit` iterations),
+    `constraints_unmet` (stopped before it with a constraint violation above `constraint_tol`, in the normalized
+    rows: the inner solve converged, the multipliers were not), `stalled` (stopped before it otherwise: the line
+    search or the regularization gave up)."""
+    out = {"iteration_limit": 0, "constraints_unmet": 0, "stalled": 0}
+    for it, good, v in zip(iterations, ok, violation):
+        if not good:
+            out["iteration_limit" if it >= limit else "constraints_unmet" if v > constraint_tol else "stalled"] += 1
+    return out
 
 
 def mpc_options(constrained: bool = True) -> tuple[CDMPCOptions, WBMPCOptions]:
@@ -587,7 +605,8 @@ def run_figures(run: MPCRun, cd_opt: CDMPCOptions, wb_opt: WBMPCOptions, wb_peri
     """The CD-MPC's and the WB-MPC's figures of `run` (`run_mpcs`): solves, iterations, times [ms] (mean, max,
     median), the CD-MPC's converged fraction, the WB-MPC's first solve (which builds its solver, apart) and
     problem building (`build_ms`, mean), and the violation of their constraints at the solutions (normalized rows:
-    median, 95th percentile, max; 0 without constraints)."""
+    median, 95th percentile, max; 0 without constraints); why the CD-MPC's unconverged solves stopped
+    (`unconverged`)."""
     (cd_ms, cd_its, cd_ok, cd_v), (wb_ms, wb_its, wb_ok, wb_v) = (_solves(run.schedule.records, kind)
                                                                   for kind in ("cd", "wb"))
     if len(wb_ms) < 2:
@@ -599,7 +618,9 @@ def run_figures(run: MPCRun, cd_opt: CDMPCOptions, wb_opt: WBMPCOptions, wb_peri
 
     cd = {"horizon": cd_opt.horizon, "iterations": cd_opt.iterations, "constrained": cd_opt.cmp_constraints,
           "outer_iterations": cd_opt.outer_iterations, "solves": len(cd_ms),
-          "iterations_mean": float(np.mean(cd_its)), "converged_fraction": float(np.mean(cd_ok)), **_stats(cd_ms),
+          "iterations_mean": float(np.mean(cd_its)), "converged_fraction": float(np.mean(cd_ok)),
+          "unconverged": unconverged(cd_its, cd_ok, cd_v, cd_opt.iterations, DDPOptions().constraint_tol),
+          **_stats(cd_ms),
           "tau_min": float(np.min(run.cd_tau_min)), **violation(cd_v)}
     wb = {"horizon": wb_opt.horizon, "iterations": wb_opt.iterations, "constrained": wb_opt.wrench_constraints,
           "outer_iterations": wb_opt.outer_iterations, "solves": len(wb_ms) - 1, "period_s": wb_period,
@@ -698,7 +719,7 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
         "constraints": {"cd": constraint_cost(cd_fig, free_cd_fig), "wb": constraint_cost(wb_fig, free_wb_fig)},
         "threads_speedup": speed["speedup"],
         "threads": {"wb_cddp": speed, "wb_mpc_solve": speed_mpc},
-        "targets": {"cd_mean_ms": 12.0, "wb_mean_ms": 7.0, "threads_speedup": 1.6},
+        "targets": {"cd_mean_ms": 12.0, "wb_mean_ms": 7.0, "threads_speedup": 1.6, "cd_converged_fraction": 0.95},
         "seconds": float(end - times[0]),
         "breakdown": breakdown,
         "machine": machine_info(),
@@ -756,12 +777,22 @@ def constraint_line(name: str, on: dict, off: dict, ratio: dict) -> str:
             f"rows)")
 
 
+def converged_line(cd: dict, target: float) -> str:
+    """One line of `mpc_text`: the CD-MPC's converged share and why the others stopped."""
+    why = cd["unconverged"]
+    return (f"CD-MPC converged in {100 * cd['converged_fraction']:.1f} % of its solves (target >= {100 * target:g} "
+            f"%), {cd['iterations_mean']:.1f} iterations on average; the others: {why['iteration_limit']} stopped by "
+            f"the iteration limit ({cd['iterations']}), {why['stalled']} stalled, {why['constraints_unmet']} with "
+            f"their constraints unmet")
+
+
 def mpc_text(result: dict) -> str:
     """Readable summary of `bench_mpc`."""
     cd, wb, tg = result["cd"], result["wb"], result["targets"]
     lines = [
         f"CD-MPC ({cd['horizon']} intervals, {cd['iterations']} iterations): mean {cd['mean_ms']:.1f} ms, max "
         f"{cd['max_ms']:.1f} ms over {cd['solves']} solves (target mean <= {tg['cd_mean_ms']:g} ms)",
+        converged_line(cd, tg["cd_converged_fraction"]),
         f"WB-MPC ({wb['horizon']} steps, {wb['iterations']} iterations): mean {wb['mean_ms']:.1f} ms, max "
         f"{wb['max_ms']:.1f} ms over {wb['solves']} solves (target mean <= {tg['wb_mean_ms']:g} ms)",
         f"two threads: {result['threads_speedup']:.2f}x (C DDP), {result['threads']['wb_mpc_solve']['speedup']:.2f}x "
