@@ -37,7 +37,8 @@ reference, 0), so where no other bound is active the optima agree; every record 
 violation and the number of active (not pinned) bounds.
 
 `bench_mpc` runs the MPCs on the hybrid controller's schedule (`run_mpcs`, `HybridSchedule`), without
-the simulator: the CD-MPC at every key frame switch (warm-started from its previous plan) and the WB-MPC
+the simulator: the CD-MPC at every key frame switch (warm-started from its previous plan, its stance feet where
+that plan put them) and the WB-MPC
 every 20 ms (its step, the delay of the staggered threads) from the perturbed reference state,
 warm-started from the previous solution. It reports the solve times, where the time goes, and the two-thread speed-up of
 the C DDP; all of it for the MPCs with their constraints (the defaults, their real-time augmented Lagrangian:
