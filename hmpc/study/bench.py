@@ -37,7 +37,8 @@ reference, 0), so where no other bound is active the optima agree; every record 
 violation and the number of active (not pinned) bounds.
 
 `bench_mpc` runs the MPCs on the hybrid controller's schedule (`run_mpcs`, `HybridSchedule`), without
-the simulator: the CD-MPC at every key frame switch (warm-started from its previous plan) and the WB-MPC
+the simulator: the CD-MPC at every key frame switch (warm-started from its previous plan, its stance feet where
+that plan put them) and the WB-MPC
 every 20 ms (its step, the delay of the staggered threads) from the perturbed reference state,
 warm-started from the previous solution. It reports the solve times, where the time goes, and the two-thread speed-up of
 the C DDP; all of it for the MPCs with their constraints (the defaults, their real-time augmented Lagrangian:
@@ -538,17 +539,22 @@ def run_mpcs(wb: WholeBodyMPC, table: ReferenceTable, end: float, wb_period: flo
              seed: int = SEED) -> MPCRun:
     """The CD-MPC and WB-MPC of `wb` (`wb.cd`) from the dance's start to `end` [s] on the hybrid schedule
     (`HybridSchedule`: the CD-MPC at every key frame switch, one WB-MPC thread every `wb_period`, each solution
-    applied at once and warm-starting the next) without the simulator: each solve starts from the reference state of
-    `table` perturbed (`perturbed_state`, seeded), drawn on the grid start + i wb_period (the CD-MPC reads its
-    soles)."""
+    applied at once and warm-starting the next) without the simulator: each WB-MPC solve starts from the reference
+    state of `table` perturbed (`perturbed_state`, seeded), drawn on the grid start + i wb_period. The CD-MPC plans
+    from its previous plan with the stance feet where that plan put them (`CentroidalMPC.solve` without measured
+    soles), as in the closed loop, where a foot in stance stays put and the soles it measures at a switch are the
+    previous plan's footsteps within about a millimetre (median 1.0 mm, max 5.6 mm over the first 12 s of the
+    built-in dance). Reading the soles of the perturbed state instead (a perturbation drawn anew for every solve)
+    moved the stance soles by about a centimetre at every CD-MPC solve (converged fraction 0.13), and those of the
+    unperturbed reference state by up to 7 cm where the plans' footsteps leave the reference's (0.58)."""
     cd = wb.cd
     t_start = float(cd.key_times[0])
     run = MPCRun(HybridSchedule(cd, n_threads=1, update_period=wb_period, delay=0.0))
     schedule, rng = run.schedule, np.random.default_rng(seed)
 
-    def solve_cd(state: RobotState, k: int) -> CDPlan:
+    def solve_cd(k: int) -> CDPlan:
         t0 = time.perf_counter()
-        plan = cd.solve(k, wb.reference.robot.sole_positions(state))  # the support measured, as in the loop
+        plan = cd.solve(k)  # the stance soles where the previous plan put them
         run.cd_wall_ms.append(1e3 * (time.perf_counter() - t0))
         run.cd_tau_min.append(float(np.min(np.diff(plan.times))))
         run.contact_sequences.add(tuple(map(tuple, plan.contact)))
@@ -565,7 +571,7 @@ def run_mpcs(wb: WholeBodyMPC, table: ReferenceTable, end: float, wb_period: flo
 
     for t in t_start + wb_period * np.arange(int(np.floor((end - t_start) / wb_period + 1e-9)) + 1):
         state = perturbed_state(table, float(t), rng)
-        schedule.advance(float(t), partial(solve_cd, state), partial(solve_wb, state))
+        schedule.advance(float(t), solve_cd, partial(solve_wb, state))
     return run
 
 
@@ -574,6 +580,19 @@ def _solves(records: list[SolveRecord], kind: str) -> tuple[list[float], list[in
     in order."""
     rs = [r for r in records if r.kind == kind]
     return [r.solve_ms for r in rs], [r.iterations for r in rs], [r.ok for r in rs], [r.violation for r in rs]
+
+
+def unconverged(iterations: list[int], ok: list[bool], violation: list[float], limit: int,
+                constraint_tol: float) -> dict:
+    """Why the solves that did not converge stopped, as counts: `iteration_limit` (they ran `limit` iterations),
+    `constraints_unmet` (stopped before it with a constraint violation above `constraint_tol`, in the normalized
+    rows: the inner solve converged, the multipliers were not), `stalled` (stopped before it otherwise: the line
+    search or the regularization gave up)."""
+    out = {"iteration_limit": 0, "constraints_unmet": 0, "stalled": 0}
+    for it, good, v in zip(iterations, ok, violation):
+        if not good:
+            out["iteration_limit" if it >= limit else "constraints_unmet" if v > constraint_tol else "stalled"] += 1
+    return out
 
 
 def mpc_options(constrained: bool = True) -> tuple[CDMPCOptions, WBMPCOptions]:
@@ -587,7 +606,8 @@ def run_figures(run: MPCRun, cd_opt: CDMPCOptions, wb_opt: WBMPCOptions, wb_peri
     """The CD-MPC's and the WB-MPC's figures of `run` (`run_mpcs`): solves, iterations, times [ms] (mean, max,
     median), the CD-MPC's converged fraction, the WB-MPC's first solve (which builds its solver, apart) and
     problem building (`build_ms`, mean), and the violation of their constraints at the solutions (normalized rows:
-    median, 95th percentile, max; 0 without constraints)."""
+    median, 95th percentile, max; 0 without constraints); why the CD-MPC's unconverged solves stopped
+    (`unconverged`)."""
     (cd_ms, cd_its, cd_ok, cd_v), (wb_ms, wb_its, wb_ok, wb_v) = (_solves(run.schedule.records, kind)
                                                                   for kind in ("cd", "wb"))
     if len(wb_ms) < 2:
@@ -599,7 +619,9 @@ def run_figures(run: MPCRun, cd_opt: CDMPCOptions, wb_opt: WBMPCOptions, wb_peri
 
     cd = {"horizon": cd_opt.horizon, "iterations": cd_opt.iterations, "constrained": cd_opt.cmp_constraints,
           "outer_iterations": cd_opt.outer_iterations, "solves": len(cd_ms),
-          "iterations_mean": float(np.mean(cd_its)), "converged_fraction": float(np.mean(cd_ok)), **_stats(cd_ms),
+          "iterations_mean": float(np.mean(cd_its)), "converged_fraction": float(np.mean(cd_ok)),
+          "unconverged": unconverged(cd_its, cd_ok, cd_v, cd_opt.iterations, DDPOptions().constraint_tol),
+          **_stats(cd_ms),
           "tau_min": float(np.min(run.cd_tau_min)), **violation(cd_v)}
     wb = {"horizon": wb_opt.horizon, "iterations": wb_opt.iterations, "constrained": wb_opt.wrench_constraints,
           "outer_iterations": wb_opt.outer_iterations, "solves": len(wb_ms) - 1, "period_s": wb_period,
@@ -698,7 +720,7 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
         "constraints": {"cd": constraint_cost(cd_fig, free_cd_fig), "wb": constraint_cost(wb_fig, free_wb_fig)},
         "threads_speedup": speed["speedup"],
         "threads": {"wb_cddp": speed, "wb_mpc_solve": speed_mpc},
-        "targets": {"cd_mean_ms": 12.0, "wb_mean_ms": 7.0, "threads_speedup": 1.6},
+        "targets": {"cd_mean_ms": 12.0, "wb_mean_ms": 7.0, "threads_speedup": 1.6, "cd_converged_fraction": 0.95},
         "seconds": float(end - times[0]),
         "breakdown": breakdown,
         "machine": machine_info(),
@@ -756,12 +778,22 @@ def constraint_line(name: str, on: dict, off: dict, ratio: dict) -> str:
             f"rows)")
 
 
+def converged_line(cd: dict, target: float) -> str:
+    """One line of `mpc_text`: the CD-MPC's converged share and why the others stopped."""
+    why = cd["unconverged"]
+    return (f"CD-MPC converged in {100 * cd['converged_fraction']:.1f} % of its solves (target >= {100 * target:g} "
+            f"%), {cd['iterations_mean']:.1f} iterations on average; the others: {why['iteration_limit']} stopped by "
+            f"the iteration limit ({cd['iterations']}), {why['stalled']} stalled, {why['constraints_unmet']} with "
+            f"their constraints unmet")
+
+
 def mpc_text(result: dict) -> str:
     """Readable summary of `bench_mpc`."""
     cd, wb, tg = result["cd"], result["wb"], result["targets"]
     lines = [
         f"CD-MPC ({cd['horizon']} intervals, {cd['iterations']} iterations): mean {cd['mean_ms']:.1f} ms, max "
         f"{cd['max_ms']:.1f} ms over {cd['solves']} solves (target mean <= {tg['cd_mean_ms']:g} ms)",
+        converged_line(cd, tg["cd_converged_fraction"]),
         f"WB-MPC ({wb['horizon']} steps, {wb['iterations']} iterations): mean {wb['mean_ms']:.1f} ms, max "
         f"{wb['max_ms']:.1f} ms over {wb['solves']} solves (target mean <= {tg['wb_mean_ms']:g} ms)",
         f"two threads: {result['threads_speedup']:.2f}x (C DDP), {result['threads']['wb_mpc_solve']['speedup']:.2f}x "
@@ -806,15 +838,18 @@ def bench_reference(robot: Robot, choreo: Choreography, dt: float = 0.001, repea
 
 # ---------------------------------------------------------------- the control loop
 
-LOOP_PARTS = ("mujoco_state", "cycle", "record", "mujoco_step")
+LOOP_PARTS = ("mujoco_state", "cycle", "record", "mujoco_step", "fall_check")
 
 
 def bench_loop(robot: Robot, choreo: Choreography, seconds: float = 2.0) -> dict:
     """Time the 1 kHz control cycle over the first `seconds` of the dance in closed loop (simulation mode, real
-    WB-MPC solutions applied; the solves themselves are not timed). Parts, per cycle [ms]: `mujoco_state`
-    (MuJoCo's qpos/qvel to a RobotState), `cycle` (the one native call: state conversion, feedback law and
-    inverse dynamics), `record` (the log row, with MuJoCo's contact wrenches) and `mujoco_step` (its 4
-    substeps). `cycle_ms`: their sum per cycle."""
+    WB-MPC solutions applied; the solves themselves and the schedule's bookkeeping are not timed). Parts, per cycle
+    [ms]: `mujoco_state` (MuJoCo's qpos/qvel to a RobotState), `cycle` (the one native call: state conversion,
+    feedback law and inverse dynamics), `record` (the log row, with MuJoCo's contact wrenches), `mujoco_step` (the
+    torques clipped and MuJoCo's 4 substeps) and `fall_check` (the fall verdict). `cycle_ms`: their sum per cycle
+    (wall time: on a shared machine it includes the time the process was preempted). `cpu_ms_per_cycle`: the loop's
+    CPU time per cycle (this thread's, the solves' left out; with the benchmark's own bookkeeping, a few µs), which
+    preemption does not inflate."""
     from hmpc.loop.dance import record_cycle
     from hmpc.loop.hybrid import HybridController
     from hmpc.loop.run_log import RunRecorder
@@ -829,13 +864,16 @@ def bench_loop(robot: Robot, choreo: Choreography, seconds: float = 2.0) -> dict
     n = int(round(min(seconds, choreo.times[-1] - choreo.times[0]) / sim.config.control_period))
     rec = RunRecorder(n)
     ms = np.zeros((n, len(LOOP_PARTS)))
-    clock = time.perf_counter
+    clock, cpu = time.perf_counter, time.thread_time
+    cpu_update, cpu_start = 0.0, cpu()
     for i in range(n):
         t = choreo.times[0] + sim.config.control_period * i
         c0 = clock()
         state = sim.state()
         c1 = clock()
+        u0 = cpu()
         ctrl.update(t, state)  # the solves due now (not part of the cycle)
+        cpu_update += cpu() - u0
         c2 = clock()
         cmd = ctrl.command(t, state)
         c3 = clock()
@@ -843,26 +881,52 @@ def bench_loop(robot: Robot, choreo: Choreography, seconds: float = 2.0) -> dict
         c4 = clock()
         sim.step(cmd.tau)
         c5 = clock()
-        ms[i] = 1e3 * np.array([c1 - c0, c3 - c2, c4 - c3, c5 - c4])
-        if sim.fall():
+        fell = sim.fall()
+        c6 = clock()
+        ms[i] = c1 - c0, c3 - c2, c4 - c3, c5 - c4, c6 - c5
+        if fell:
             ms = ms[: i + 1]
             break
+    cpu_cycles = cpu() - cpu_start - cpu_update
+    ms *= 1e3
     total = ms.sum(1)
     return {"seconds": len(ms) * sim.config.control_period, "cycles": len(ms),
             "cycle_ms": {"mean": float(total.mean()), "median": float(np.median(total)), "max": float(total.max())},
+            "cpu_ms_per_cycle": 1e3 * cpu_cycles / len(ms),
             "parts": {name: float(ms[:, j].mean()) for j, name in enumerate(LOOP_PARTS)},
             "parts_median": {name: float(np.median(ms[:, j])) for j, name in enumerate(LOOP_PARTS)},
             "parts_max": {name: float(ms[:, j].max()) for j, name in enumerate(LOOP_PARTS)},
-            "target_ms": 0.2, "machine": machine_info()}
+            "mujoco_alone_ms": mujoco_alone(sim), "target_ms": 0.2, "machine": machine_info()}
+
+
+def mujoco_alone(sim, repeat: int = 200) -> dict:
+    """MuJoCo's substeps of one control cycle alone [ms] (median, max of `repeat`): `mj_step` with nstep = the
+    substeps, from `sim`'s current state each time (MjData copied back, untimed), warm in the caches, as the floor
+    under the loop's `mujoco_step`. `sim` is left as it was."""
+    import mujoco
+
+    m, d = sim.model, sim.data
+    saved = mujoco.MjData(m)
+    mujoco.mj_copyData(saved, m, d)
+    ms = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        mujoco.mj_step(m, d, nstep=sim.substeps)
+        ms.append(1e3 * (time.perf_counter() - start))
+        mujoco.mj_copyData(d, m, saved)
+    return {"median": float(np.median(ms)), "max": float(np.max(ms))}
 
 
 def loop_text(result: dict) -> str:
     """The loop benchmark as a few lines."""
     c = result["cycle_ms"]
     lines = [f"control cycle over {result['seconds']:.3f} s ({result['cycles']} cycles): mean {c['mean']:.3f} ms, "
-             f"median {c['median']:.3f} ms, max {c['max']:.3f} ms (target {result['target_ms']} ms)"]
+             f"median {c['median']:.3f} ms, max {c['max']:.3f} ms (target {result['target_ms']} ms); CPU "
+             f"{result['cpu_ms_per_cycle']:.3f} ms a cycle"]
     lines += [f"  {name:<12} mean {result['parts'][name]:.4f} ms  median {result['parts_median'][name]:.4f} ms  "
               f"max {result['parts_max'][name]:.4f} ms" for name in LOOP_PARTS]
+    alone = result["mujoco_alone_ms"]
+    lines.append(f"  MuJoCo's substeps alone, warm: median {alone['median']:.4f} ms, max {alone['max']:.4f} ms")
     m = result["machine"]
     lines.append(f"machine: {m['cpu']}, {m['usable_cores']} usable cores, load {m['load_average']}")
     return "\n".join(lines)
