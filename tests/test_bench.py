@@ -415,10 +415,11 @@ def test_mpc_iterations_stop_on_the_limits(mpc_result):
 
 
 def test_unconverged_solves_are_counted_by_why_they_stopped():
-    its, ok = [20, 20, 7, 3, 12, 20, 5], [False, True, False, False, True, False, True]
-    violation = [0.0, 0.0, 1e-3, 1e-9, 0.5, 2.0, 0.0]
-    assert bench.unconverged(its, ok, violation, limit=20, constraint_tol=1e-8) == {
-        "iteration_limit": 2, "constraints_unmet": 1, "stalled": 1}
+    its, ok = [57, 20, 20, 7, 3, 12, 20, 5], [False, False, True, False, False, True, False, True]
+    violation = [0.0, 0.0, 0.0, 1e-3, 1e-9, 0.5, 2.0, 0.0]
+    limits = [200] + [20] * 7  # the first solve's limit is first_iterations: 57 of them is a stall
+    assert bench.unconverged(its, ok, violation, limits, constraint_tol=1e-8) == {
+        "iteration_limit": 2, "constraints_unmet": 1, "stalled": 2}
 
 
 def test_mpc_says_why_cd_solves_did_not_converge(mpc_result):

@@ -582,14 +582,15 @@ def _solves(records: list[SolveRecord], kind: str) -> tuple[list[float], list[in
     return [r.solve_ms for r in rs], [r.iterations for r in rs], [r.ok for r in rs], [r.violation for r in rs]
 
 
-def unconverged(iterations: list[int], ok: list[bool], violation: list[float], limit: int,
+def unconverged(iterations: list[int], ok: list[bool], violation: list[float], limits: list[int],
                 constraint_tol: float) -> dict:
-    """Why the solves that did not converge stopped, as counts: `iteration_limit` (they ran `limit` iterations),
+    """Why the solves that did not converge stopped, as counts: `iteration_limit` (they ran their limit, `limits`
+    per solve: the CD-MPC's first solve has `first_iterations`),
     `constraints_unmet` (stopped before it with a constraint violation above `constraint_tol`, in the normalized
     rows: the inner solve converged, the multipliers were not), `stalled` (stopped before it otherwise: the line
     search or the regularization gave up)."""
     out = {"iteration_limit": 0, "constraints_unmet": 0, "stalled": 0}
-    for it, good, v in zip(iterations, ok, violation):
+    for it, good, v, limit in zip(iterations, ok, violation, limits):
         if not good:
             out["iteration_limit" if it >= limit else "constraints_unmet" if v > constraint_tol else "stalled"] += 1
     return out
@@ -620,7 +621,8 @@ def run_figures(run: MPCRun, cd_opt: CDMPCOptions, wb_opt: WBMPCOptions, wb_peri
     cd = {"horizon": cd_opt.horizon, "iterations": cd_opt.iterations, "constrained": cd_opt.cmp_constraints,
           "outer_iterations": cd_opt.outer_iterations, "solves": len(cd_ms),
           "iterations_mean": float(np.mean(cd_its)), "converged_fraction": float(np.mean(cd_ok)),
-          "unconverged": unconverged(cd_its, cd_ok, cd_v, cd_opt.iterations, DDPOptions().constraint_tol),
+          "unconverged": unconverged(cd_its, cd_ok, cd_v, [max(cd_opt.iterations, cd_opt.first_iterations)] +
+                                     [cd_opt.iterations] * (len(cd_its) - 1), DDPOptions().constraint_tol),
           **_stats(cd_ms),
           "tau_min": float(np.min(run.cd_tau_min)), **violation(cd_v)}
     wb = {"horizon": wb_opt.horizon, "iterations": wb_opt.iterations, "constrained": wb_opt.wrench_constraints,
