@@ -396,17 +396,26 @@ def test_mpc_times_are_consistent(mpc_result):
 
 
 def test_mpc_iterations_stop_on_the_limits(mpc_result):
-    """A solve of the plain DDP that does not converge runs to the iteration limit: the unconstrained CD-MPC's mean
-    lies between (1 - converged fraction) x 20 and 20; with its constraints at most 20 an outer iteration; the
+    """A solve of the plain DDP that does not converge runs to the iteration limit (the first CD-MPC solve's:
+    first_iterations): the unconstrained CD-MPC's mean lies between what its unconverged solves ran and what the
+    limits allow; with its constraints at most 20 an outer iteration (the first: first_iterations); the
     WB-MPC (2 iterations, tolerance 1e-10, one outer iteration) always runs both, so its breakdown counts 2
     linearizations a solve (final_expansion is off)."""
+    from hmpc.mpc.cd import CDMPCOptions
     from hmpc.mpc.wb import WBMPCOptions
 
     result, _ = mpc_result
     cd, wb, b = result["cd"], result["wb"], result["breakdown"]
     free = result["unconstrained"]["cd"]
-    assert (1.0 - free["converged_fraction"]) * free["iterations"] <= free["iterations_mean"] <= free["iterations"]
-    assert cd["iterations_mean"] <= cd["iterations"] * cd["outer_iterations"]
+    first = CDMPCOptions().first_iterations  # the first window's limit (from the reference, before the dance)
+
+    def most(r: dict, per: int) -> float:  # the largest mean the limits allow
+        return (max(first, r["iterations"]) * per + r["iterations"] * per * (r["solves"] - 1)) / r["solves"]
+
+    # every unconverged solve but perhaps the first ran 20 iterations
+    unconverged = (1.0 - free["converged_fraction"]) * free["solves"]
+    assert max(unconverged - 1, 0) * free["iterations"] / free["solves"] <= free["iterations_mean"] <= most(free, 1)
+    assert cd["iterations_mean"] <= most(cd, cd["outer_iterations"])
     assert b["cd"]["iterations_mean"] == cd["iterations_mean"]
     assert b["cd"]["ms_per_iteration"] == pytest.approx(cd["mean_ms"] / cd["iterations_mean"], rel=1e-12)
     assert wb["ok_share"] == 1.0
