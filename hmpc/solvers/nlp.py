@@ -46,6 +46,10 @@ from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
 from hmpc.solvers.base import Solver
 from hmpc.solvers.callbacks import Reporter
 
+# CasADi's nlpsol construction is not thread-safe: two for_thread twins building theirs at once segfaulted in a fresh
+# process (tests/test_solver_protocol.py). Building is serialized; solves, each on its own instance, run in parallel.
+_BUILD_LOCK = threading.Lock()
+
 BACKENDS = ("ipopt", "fatrop")
 FATROP_TABLE_LEVEL = 5  # the lowest FATROP print_level that prints its iteration table
 
@@ -334,7 +338,8 @@ class NLPSolver(Solver):
             elif observed:
                 plugin = opts[self.backend]
                 plugin["print_level"] = max(plugin["print_level"], FATROP_TABLE_LEVEL)
-            self._solvers[key] = ca.nlpsol(f"hmpc_{self.backend}", self.backend, self._t.nlp, opts)
+            with _BUILD_LOCK:
+                self._solvers[key] = ca.nlpsol(f"hmpc_{self.backend}", self.backend, self._t.nlp, opts)
             if key in self._observers:
                 self._observers[key].solver = self._solvers[key]
             self.builds += 1
