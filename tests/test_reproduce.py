@@ -14,8 +14,9 @@ def test_reproduce_rewrites_the_study_folder(tmp_path, robot):
     out = tmp_path / "results"
     (out / "part1").mkdir(parents=True)
     (out / "part1" / "summary.json").write_text("{}")  # an older study: rewritten
-    study = reproduce(out, ReproduceOptions(parts=("part1",), seconds=0.03, instances=1, strip=False),
-                      robot=robot, progress=False)
+    # the CD-MPC problems only in the solver comparison: the WB-MPC's are tests/test_bench.py's
+    study = reproduce(out, ReproduceOptions(parts=("part1",), seconds=0.03, instances=1, strip=False,
+                                            problems=("cd",)), robot=robot, progress=False)
     for name in ("README.md", "study.json", "part1/summary.json", "part1/log.npz", "part1/timing.md",
                  "part1/footsteps.png", "part1/angular_momentum.png", "bench/solvers.md", "bench/solvers.png",
                  "bench/mpc.json"):

@@ -43,6 +43,7 @@ class ReproduceOptions:
     parts: tuple[str, ...] = PARTS
     seconds: float | None = None  # per dance and for the MPC timing (None: all)
     instances: int = 5  # per problem in the solver comparison
+    problems: tuple[str, ...] = ("cd", "wb")  # the solver comparison's problems (bench.bench_solvers)
     strip: bool = True  # a strip of stills per part (needs offscreen rendering)
     video: bool = False  # an MP4 per part
     robots: bool = False  # the table of every robot and sequence (hmpc.study.robots_table)
@@ -66,7 +67,8 @@ def reproduce(out: Path, options: ReproduceOptions | None = None, robot: Robot |
         runs[part] = {"summary": result.summary, "timing": log_rows, **media}
     dance_choreo = choreography.load(None, robot)
     _say(progress, "comparing the solvers")
-    solvers = bench.bench_solvers(robot, dance_choreo, instances=opt.instances, out=out / "bench")
+    solvers = bench.bench_solvers(robot, dance_choreo, problems=opt.problems, instances=opt.instances,
+                                  out=out / "bench")
     _say(progress, "timing the MPCs along the dance")
     mpc = bench.bench_mpc(robot, dance_choreo, seconds=opt.seconds, out=out / "bench")
     table = None
