@@ -67,6 +67,10 @@ class CDMPCOptions:
     # ill-conditioned. 5 T is 1.5 s on humanoid32 (l = 0.9 m), the longest interval its dances have.
     max_interval: float = 5.0
 
+    def iteration_limit(self, first: bool) -> int:
+        """A solve's iteration limit: `iterations`, or for the first solve of a dance `first_iterations` (if more)."""
+        return max(self.iterations, self.first_iterations) if first else self.iterations
+
 
 def split_intervals(times: np.ndarray, max_interval: float) -> tuple[np.ndarray, np.ndarray]:
     """Key times [s] (K,) with every interval longer than `max_interval` [s] split into the fewest equal ones
@@ -169,16 +173,21 @@ class CentroidalMPC:
         times, parent = split_intervals(c.times, opt.max_interval * self.models.scales.time)
         pad = c.times[-1] + PAD_INTERVAL * np.arange(1, opt.horizon + 1)
         self.key_times = np.concatenate([times, pad])
+
+        def per_stage(per_interval: np.ndarray, hold: np.ndarray) -> np.ndarray:
+            """Per-key-interval values (K-1, ...) on the CD-MPC's stages, then `hold` (...) over the padding."""
+            return np.concatenate([per_interval[parent], np.repeat(hold[None], opt.horizon, 0)])
+
         # each foot's contact over each interval (free, flat, toe, heel) and its surface's normal; the hold after
         # the last key frame: feet in contact there stay so
-        kinds = c.interval_kinds()[parent]
-        self.kinds = np.concatenate([kinds, np.repeat(c.kind[-1:], opt.horizon, 0)])
-        self.normals = np.concatenate([c.surface_normal[:-1][parent], np.repeat(c.surface_normal[-1:], opt.horizon, 0)])
-        self.frictions = np.concatenate([c.friction[:-1][parent], np.repeat(c.friction[-1:], opt.horizon, 0)])
+        kinds = c.interval_kinds()
+        self.kinds = per_stage(kinds, c.kind[-1])
+        self.normals = per_stage(c.surface_normal[:-1], c.surface_normal[-1])
+        self.frictions = per_stage(c.friction[:-1], c.friction[-1])
         self.stance = self.kinds != "free"
         # a foot in contact whose pose changes over the interval (`Choreography.stance` is false) rolls about its
         # toe or heel line (`interval_kinds` admits no other moving contact)
-        self.rolling = np.concatenate([(kinds != "free") & ~c.stance()[parent], np.zeros((opt.horizon, 2), dtype=bool)])
+        self.rolling = per_stage((kinds != "free") & ~c.stance(), np.zeros(2, dtype=bool))
         self._plan: CDPlan | None = None
         self._solver: Solver | None = None
 
@@ -258,8 +267,7 @@ class CentroidalMPC:
             shift = k0 - prev.k0
             lam = list(prev.multipliers[shift:-1]) + [np.zeros_like(prev.multipliers[0])] * shift + [None]
             start_al = {"multipliers": lam, "rho": prev.rho}
-        iterations = opt.iterations if prev is not None else max(opt.iterations, opt.first_iterations)
-        sol = solver.solve(xs_init, us_init, max_iter=iterations, tol=opt.tol, **start_al)
+        sol = solver.solve(xs_init, us_init, max_iter=opt.iteration_limit(prev is None), tol=opt.tol, **start_al)
         elapsed = 1e3 * (time.perf_counter() - start)
         plan = CDPlan(k0, sol.xs, sol.us, np.array(ref.contacts, dtype=bool), sol.iterations, elapsed, sol.converged,
                       sol.cost, self.evaluate, self.kinds[k0:k0 + opt.horizon], self.normals[k0:k0 + opt.horizon],

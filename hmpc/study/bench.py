@@ -621,8 +621,8 @@ def run_figures(run: MPCRun, cd_opt: CDMPCOptions, wb_opt: WBMPCOptions, wb_peri
     cd = {"horizon": cd_opt.horizon, "iterations": cd_opt.iterations, "constrained": cd_opt.cmp_constraints,
           "outer_iterations": cd_opt.outer_iterations, "solves": len(cd_ms),
           "iterations_mean": float(np.mean(cd_its)), "converged_fraction": float(np.mean(cd_ok)),
-          "unconverged": unconverged(cd_its, cd_ok, cd_v, [max(cd_opt.iterations, cd_opt.first_iterations)] +
-                                     [cd_opt.iterations] * (len(cd_its) - 1), DDPOptions().constraint_tol),
+          "unconverged": unconverged(cd_its, cd_ok, cd_v, [cd_opt.iteration_limit(i == 0) for i in range(len(cd_its))],
+                                     DDPOptions().constraint_tol),
           **_stats(cd_ms),
           "tau_min": float(np.min(run.cd_tau_min)), **violation(cd_v)}
     wb = {"horizon": wb_opt.horizon, "iterations": wb_opt.iterations, "constrained": wb_opt.wrench_constraints,
