@@ -94,3 +94,23 @@ def test_lengths_scale_by_the_legs_reach(sr1):
     assert rel == pytest.approx(np.array([[0.05 + 0.1 * s, 0.09], [0.05, -0.09]]), abs=1e-12)
     assert out["foot_pos"][1, :, 2] == pytest.approx([0, 0.05 * s], abs=1e-15)
     assert note.startswith("lengths scaled from humanoid32 to SR1 by 0.806")
+
+
+def test_a_standing_foot_stays_while_the_base_turns_over_it(sr1):
+    """The base turns by 0.5 rad over both feet, which stand still, then the right foot steps: both stay where
+    they stood (exactly, so the retargeted choreography keeps its stance), and the step lands where the turned base
+    puts it, as if the key frame stood alone (its swing absorbs the turn)."""
+    human = Robot.load(None)
+    yaw = np.array([0.0, 0.25, 0.5, 0.5])
+    quat = np.column_stack([np.cos(yaw / 2), np.zeros((4, 2)), np.sin(yaw / 2)])
+    base = np.tile([0.0, 0.0, 0.85], (4, 1))
+    feet = np.tile(np.array([[0.0, 0.08, 0.0], [0.0, -0.08, 0.0]]), (4, 1, 1))
+    feet[3, 1, 0] = 0.1
+    out, _ = retarget_positions({"base_pos": base, "base_quat": quat, "foot_pos": feet, "surface_point": feet},
+                                human, sr1)
+    assert np.all(out["foot_pos"][1:, 0] == out["foot_pos"][0, 0])
+    assert np.all(out["foot_pos"][1:3, 1] == out["foot_pos"][0, 1])
+    alone, _ = retarget_positions({"base_pos": base[3:], "base_quat": quat[3:], "foot_pos": feet[3:],
+                                   "surface_point": feet[3:]}, human, sr1)
+    assert out["foot_pos"][3, 1] == pytest.approx(alone["foot_pos"][0, 1], abs=1e-15)
+    assert np.linalg.norm(out["foot_pos"][3, 0] - alone["foot_pos"][0, 0]) > 0.01  # held, not where it would be

@@ -7,7 +7,8 @@
   angles beyond its joint limits (clipped) and joints the choreography never keys are noted.
 * **Lengths.** Where the choreography's robot is another, its positions scale by s = the ratio of the legs'
   reaches: the base's travel and its height above the hips, and each foot's offset from the base (in the base's
-  heading frame) from its nominal one (`retarget_positions`). A foot on the floor stays on it.
+  heading frame) from its nominal one (`retarget_positions`). A foot on the floor stays on it, and a foot that
+  stands still stands still.
 """
 
 from __future__ import annotations
@@ -134,13 +135,19 @@ class Proportions:
         return cls(reach, base_over_hip, feet)
 
 
+STILL = 1e-9  # m: a foot whose key positions differ by no more stands still (as `Choreography.stance` reads them)
+
+
 def retarget_positions(arrays: dict[str, np.ndarray], source, robot) -> tuple[dict[str, np.ndarray], str]:
     """The key frames' base and foot positions (and the surface points under the feet) of a choreography of
     `source` scaled to `robot`, and a note saying by how much. With s the ratio of the legs' reaches
     (`Proportions`): the base's horizontal travel scales by s and its hip height (the base height less its height
     over the hip) by s; each foot's horizontal offset from the base, in the base's heading frame, keeps the robot's
     nominal offset plus s times the source's deviation from its own; foot heights scale by s (a foot on the floor
-    stays on it). `arrays`: base_pos (K, 3), base_quat (K, 4), foot_pos (K, 2, 3), surface_point (K, 2, 3)."""
+    stays on it). A foot that stands still from one key frame to the next in the source stands still in the result
+    (where it was at the first of them): the nominal offset turns with the base, so a base that turns over a
+    standing foot would otherwise slide it by (1 - s) times the turn, and a sliding foot is no stance.
+    `arrays`: base_pos (K, 3), base_quat (K, 4), foot_pos (K, 2, 3), surface_point (K, 2, 3)."""
     src, dst = Proportions.of(source), Proportions.of(robot)
     s = dst.reach / src.reach
     base = np.asarray(arrays["base_pos"], dtype=float)
@@ -153,6 +160,8 @@ def retarget_positions(arrays: dict[str, np.ndarray], source, robot) -> tuple[di
         new_rel = dst.feet[i] + s * (rel - src.feet[i])
         new_feet[:, i, :2] = new_base[:, :2] + np.einsum("kij,kj->ki", yaw, new_rel)
         new_feet[:, i, 2] = s * feet[:, i, 2]
+        for k in np.flatnonzero(np.abs(np.diff(feet[:, i], axis=0)).max(-1) <= STILL):
+            new_feet[k + 1, i] = new_feet[k, i]
     out = dict(arrays, base_pos=new_base, foot_pos=new_feet,
                surface_point=new_feet + s * (np.asarray(arrays["surface_point"], dtype=float) - feet))
     return out, (f"lengths scaled from {source.name} to {robot.name} by {s:.4g}, the ratio of their legs' reach "
