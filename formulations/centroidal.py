@@ -279,7 +279,7 @@ NX, NU = X["right_rpy"].stop, U["right_omega"].stop
 PAR_CONTACT = slice(0, 2)  # stage parameters: contact flags (left, right) ∈ {0, 1}, then per sub-step j
 PAR_PER_SUBSTEP = 12  # I_j (9, row-major) [kg m²], L̂_j (3) [kg m²/s]; then PAR_CHARTS, then PAR_TAIL
 PAR_CHARTS = 18  # the base rotation's charts C_k, C_k+1 at the interval's start and end (9 each, row-major)
-PAR_TAIL = 12  # the last parameters: the feet's CMP regions (2 x (4 + heading)), then the rolling flags (2)
+PAR_TAIL = 13  # the last parameters: the feet's CMP regions (2 x (4 + heading)), the rolling flags (2), τ_min [s]
 DEFAULT_SOLE = (-0.10, 0.15, -0.05, 0.05)  # m, the reference controller's flat CoP region (x_min, x_max, y_min, y_max)
 DEFAULT_REGION = np.array([(*DEFAULT_SOLE, 0.0)] * 2)  # per foot (region, heading): a level foot heading along x
 
@@ -321,7 +321,7 @@ def cd_mpc_dynamics(x: Expr, u: Expr, par: Expr, mass: float, n_substeps: int, g
     """
     tau = u[U["tau"]]
     flags = par[PAR_CONTACT]
-    rolling = par[par.numel() - 2:]
+    _, rolling, _ = stage_tail(par)
     first = par.numel() - PAR_TAIL - PAR_CHARTS
     start_chart, end_chart = (row_major_matrix(par[first + 9 * i:first + 9 * (i + 1)]) for i in range(2))
     feet = []
@@ -339,33 +339,50 @@ def cd_mpc_dynamics(x: Expr, u: Expr, par: Expr, mass: float, n_substeps: int, g
     return ca.vertcat(end.p, end.v, end.L, x[X["t"]] + tau, rotation_log(ca.mtimes(rots[-1], end_chart.T)), *feet)
 
 
+def stage_tail(par: Expr) -> tuple[Expr, Expr, Expr]:
+    """The last PAR_TAIL stage parameters (`stage_parameters`): the feet's CMP regions with their headings (10),
+    the rolling flags (2) and the interval's least duration τ_min [s] (1). CasADi column or NumPy vector."""
+    start = par.shape[0] - PAR_TAIL
+    return par[start:start + 10], par[start + 10:start + 12], par[start + 12]
+
+
 def stage_parameters(contact: Sequence[bool], inertias: np.ndarray, local_momenta: np.ndarray,
                      regions: np.ndarray | None = None, rolling: Sequence[bool] = (False, False),
-                     charts: np.ndarray | None = None) -> np.ndarray:
+                     charts: np.ndarray | None = None, min_duration: float = 0.0) -> np.ndarray:
     """Stage parameter vector: contact flags (left, right), then per sub-step I_j (row-major 9), L̂_j (3), then the
     base rotation's charts C_k, C_k+1 (2, 3, 3; row-major 9 each; default the identity: θ is the principal rotation
     vector; `base_charts`) of the interval's start and end, then per foot the region (x_lo, x_hi, y_lo, y_hi) [m] of
     its CMP offset in the frame of its heading ψ [rad], and ψ (`formulations.contact.cop_region`; default
     `DEFAULT_REGION`, a flat contact of the reference controller's sole heading along x), then the rolling flags
-    (left, right: 1 for a stance foot rolling about its toe or heel line, which may move)."""
+    (left, right: 1 for a stance foot rolling about its toe or heel line, which may move), then the least duration
+    τ_min [s] of the interval (`duration_row`)."""
     inertias = np.asarray(inertias, dtype=float).reshape(-1, 9)
     local_momenta = np.asarray(local_momenta, dtype=float).reshape(-1, 3)
     regions = np.broadcast_to(DEFAULT_REGION if regions is None else np.asarray(regions, dtype=float), (2, 5))
     charts = np.broadcast_to(np.eye(3) if charts is None else np.asarray(charts, dtype=float), (2, 3, 3))
     return np.concatenate([np.asarray(contact, dtype=float), np.hstack([inertias, local_momenta]).ravel(),
-                           charts.ravel(), regions.ravel(), np.asarray(rolling, dtype=float)])
+                           charts.ravel(), regions.ravel(), np.asarray(rolling, dtype=float), [min_duration]])
 
 
 def cmp_constraint(x: Expr, u: Expr, par: Expr) -> tuple[Expr, np.ndarray, np.ndarray]:
-    """The CD-MPC's stage constraint: h(x, u, p) with its bounds, each stance foot's CMP offset r inside its region
-    (the 10 parameters before the rolling flags, `stage_parameters`) in the frame of its heading there (a parameter,
-    the reference's, not the state's yaw: the rows stay linear, so Gauss-Newton steps on the penalty are exact),
-    normalized by `formulations.contact.MOMENT_LENGTH`; a swing foot's rows are 0."""
-    start = par.numel() - PAR_TAIL
-    rows = [cmp_rows(u[U[f"{side}_r"]], par[start + 5 * i + 4], par[PAR_CONTACT][i],
-                     par[start + 5 * i:start + 5 * i + 4], MOMENT_LENGTH) for i, side in enumerate(FEET)]
+    """CD-MPC stage constraint rows (8) with their bounds: each stance foot's CMP offset r inside its region
+    (`stage_tail`) in the frame of its heading there (a parameter, the reference's, not the state's yaw: the rows
+    stay linear, so Gauss-Newton steps on the penalty are exact), normalized by `formulations.contact.MOMENT_LENGTH`;
+    a swing foot's rows are 0."""
+    regions, _, _ = stage_tail(par)
+    rows = [cmp_rows(u[U[f"{side}_r"]], regions[5 * i + 4], par[PAR_CONTACT][i], regions[5 * i:5 * i + 4],
+                     MOMENT_LENGTH) for i, side in enumerate(FEET)]
     return (ca.vertcat(*(r[0] for r in rows)), np.concatenate([r[1] for r in rows]),
             np.concatenate([r[2] for r in rows]))
+
+
+def duration_row(u: Expr, par: Expr, time_scale: float) -> tuple[Expr, np.ndarray, np.ndarray]:
+    """CD-MPC stage constraint row (1): the interval lasts at least τ_min (`stage_tail`), (τ − τ_min)/T ≥ 0, T [s]
+    the model's time unit. It bounds timing adaptation: a solve that could shorten an interval without limit
+    trades the choreography's timing for its cost, down to intervals too short to step in (the DDPs ignore the
+    input bound τ ≥ min_duration; this row they honour)."""
+    _, _, tau_min = stage_tail(par)
+    return (u[U["tau"]] - tau_min) / time_scale, np.zeros(1), np.full(1, np.inf)
 
 
 @dataclass(frozen=True, eq=False)
@@ -374,8 +391,9 @@ class CDMPCModels:
 
     dynamics: ca.Function  # (x 25, u 25, p 2+12n+30) -> x+ 25
     output: ca.Function  # (x, u, p) -> y 50 = [x / x_scale, u / u_scale]
-    cmp_constraint: ca.Function  # (x, u, p) -> h 8 (`cmp_constraint`), bounds cmp_bounds
-    cmp_bounds: tuple[np.ndarray, np.ndarray]
+    constraint: ca.Function | None  # (x, u, p) -> h: the rows of `cmp_constraint`, then `duration_row` (either
+    # absent if off; None if both are), bounds constraint_bounds
+    constraint_bounds: tuple[np.ndarray, np.ndarray]
     terminal: TerminalModel  # (x, p 0) -> x / x_scale
     stages: dict[tuple[bool, bool, bool, bool], StageModel]  # by (left, right) contact, then (left, right) rolling
     scales: Scales
@@ -383,6 +401,7 @@ class CDMPCModels:
     gravity: np.ndarray
     x_scale: np.ndarray
     u_scale: np.ndarray
+    min_duration: float  # s, the least interval (the input bound of τ, and the least τ_min of `duration_row`)
 
     def stage(self, contact: Sequence[bool], rolling: Sequence[bool] = (False, False)) -> StageModel:
         """The stage model of a contact mode: each foot in contact or not, and rolling or not (if in contact)."""
@@ -410,16 +429,18 @@ def _input_bounds(contact: tuple[bool, bool], min_duration: float,
 
 def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float] | None = None,
                   scales: Scales | None = None, gravity: Sequence[float] = GRAVITY,
-                  min_duration: float = 0.02, length: float = 0.9, cmp_constraints: bool = True) -> CDMPCModels:
+                  min_duration: float = 0.02, length: float = 0.9, cmp_constraints: bool = True,
+                  duration_constraints: bool = True) -> CDMPCModels:
     """The CD-MPC stage and terminal models of paper §IV-B.
 
     State x (25): p [m], v [m/s], L [kg m²/s] (about the CoM), t [s] (start of the interval),
     base rotation vector θ [rad] (world, in the key frame's chart C_k: R = Exp(θ) C_k, `base_charts`), then per
     foot (left, right) position [m] and roll-pitch-yaw [rad] (R = Rz Ry Rx). Input u (25): τ [s], then per foot
     λ [1/s], r (x, y) [m], η [N m], v [m/s], rpy rate [rad/s] (= the world angular velocity for a level foot).
-    Stage parameters (2 + 12 n_substeps + 18 + 12): contact flags, the I_j / L̂_j samples, the charts of the
-    interval's start and end, the feet's CMP regions and rolling flags (`stage_parameters`), which the stage
-    constraint `cmp_constraint` reads (every stage model's, unless `cmp_constraints` is off).
+    Stage parameters (2 + 12 n_substeps + 18 + 13): contact flags, the I_j / L̂_j samples, the charts of the
+    interval's start and end, the feet's CMP regions, rolling flags and the least duration (`stage_parameters`),
+    which the stage constraint reads: the rows of `cmp_constraint` (unless `cmp_constraints` is off), then
+    `duration_row` (unless `duration_constraints` is off).
     Output y = [x / x_scale, u / u_scale] weighted by `weights`: every key of TABLE_1B_WEIGHTS and no other
     (`formulations.common.complete_weights`; default the table itself, the paper's values);
     scales default to `Scales(mass, length)` (l [m]: the robot's, `Robot.cd_length_scale`; 0.9 m by default,
@@ -442,19 +463,22 @@ def cd_mpc_models(mass: float, n_substeps: int = 10, weights: Mapping[str, float
     dynamics = ca.Function("cd_dynamics", [x, u, par], [cd_mpc_dynamics(x, u, par, mass, n_substeps, gravity)],
                            ["x", "u", "p"], ["x_next"])
     output = ca.Function("cd_output", [x, u, par], [ca.vertcat(y_x, u / ca.DM(u_scale))], ["x", "u", "p"], ["y"])
-    h, lower, upper = cmp_constraint(x, u, par)
-    cmp = ca.Function("cd_cmp_constraint", [x, u, par], [h], ["x", "u", "p"], ["h"])
+    rows = ([cmp_constraint(x, u, par)] if cmp_constraints else []) + \
+        ([duration_row(u, par, scales.time)] if duration_constraints else [])
+    h, lower, upper = (ca.vertcat(*(r[0] for r in rows)), np.concatenate([r[1] for r in rows]),
+                       np.concatenate([r[2] for r in rows])) if rows else (ca.SX(0, 1), np.zeros(0), np.zeros(0))
+    stage_constraint = ca.Function("cd_stage_constraint", [x, u, par], [h], ["x", "u", "p"], ["h"]) if rows else None
     w_x, w_u = _weight_vector(_X_FIELDS, w), _weight_vector(_U_FIELDS, w)
     terminal_par = ca.SX.sym("p", 0)
     terminal = TerminalModel(ca.Function("cd_terminal", [x, terminal_par], [y_x], ["x", "p"], ["y"]), w_x.copy())
-    constraint = Constraint(cmp, lower, upper) if cmp_constraints else None
+    constraint = Constraint(stage_constraint, lower, upper) if rows else None
     modes = [(cl, cr, rl, rr) for cl in (True, False) for cr in (True, False) for rl in (False, cl)
              for rr in (False, cr)]
     stages = {m: StageModel(dynamics, output, np.concatenate([w_x, w_u]),
                             u_bounds=_input_bounds(m[:2], min_duration, m[2:]), constraint=constraint)
               for m in dict.fromkeys(modes)}
-    return CDMPCModels(dynamics, output, cmp, (lower, upper), terminal, stages, scales, n_substeps,
-                       np.array(gravity, dtype=float), x_scale, u_scale)
+    return CDMPCModels(dynamics, output, stage_constraint, (lower, upper), terminal, stages, scales, n_substeps,
+                       np.array(gravity, dtype=float), x_scale, u_scale, float(min_duration))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -492,7 +516,7 @@ def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray
                      foot_pos: np.ndarray, foot_rpy: np.ndarray, contact: np.ndarray, inertias: np.ndarray,
                      local_momenta: np.ndarray, com_vel: np.ndarray | None = None, kinds: np.ndarray | None = None,
                      soles: Sequence[Sequence[float]] | None = None, rolling: np.ndarray | None = None,
-                     charts: np.ndarray | None = None) -> CDMPCReference:
+                     charts: np.ndarray | None = None, min_duration_ratio: float = 0.0) -> CDMPCReference:
     """References and parameters of the intervals [t_k, t_{k+1}] of a key-frame schedule, k = 0 .. N-1.
 
     key_times (N+1,) [s]; com, com_vel (N+1, 3) [m, m/s] (com_vel default 0); base_rot the base rotations, (N+1,
@@ -506,6 +530,8 @@ def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray
     contact) and soles (left, right) its sole rectangle (default `DEFAULT_SOLE`) give the CMP regions: the region of
     the kind at the foot's key pose at t_k (`formulations.contact.cop_region`). rolling (N, 2) (default none): a
     stance foot that rolls about its toe or heel line over interval k, whose pose then moves as a swing foot's.
+    Each interval's least duration (`duration_row`) is min_duration_ratio of its key interval, and no less than
+    the models' min_duration.
     """
     key_times, com = np.asarray(key_times, dtype=float), np.asarray(com, dtype=float)
     foot_pos, foot_rpy = np.asarray(foot_pos, dtype=float), np.asarray(foot_rpy, dtype=float)
@@ -543,8 +569,9 @@ def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray
     soles = [DEFAULT_SOLE] * 2 if soles is None else soles
     regions = [[(*cop_region(str(kinds[k, i]), np.array(rpy_matrix(foot_rpy[k, i])), soles[i]), foot_rpy[k, i, 2])
                 for i in range(2)] for k in range(n)]
+    tau_min = np.maximum(min_duration_ratio * tau, models.min_duration)
     params = [stage_parameters(contact[k], inertias[k], local_momenta[k], np.array(regions[k]), rolling[k],
-                               charts[k:k + 2]) for k in range(n)]
+                               charts[k:k + 2], tau_min[k]) for k in range(n)]
     params.append(np.zeros(0))
     refs = [models.normalize(x_ref[k], u_ref[k]) for k in range(n)] + [models.normalize(x_ref[n])]
     return CDMPCReference(x_ref, u_ref, contacts, [tuple(bool(r) for r in row) for row in rolling], params, refs,

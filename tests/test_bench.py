@@ -100,7 +100,8 @@ def test_the_constraints_change_the_optimum(robot, toe_step, cd_result):
     cd = CentroidalMPC(reference, CDMPCOptions())
     chain = bench.cd_chain(cd, [TOE_KEY])
     (on,) = bench.cd_instances(cd, [TOE_KEY], chain)
-    (off,) = bench.cd_instances(CentroidalMPC(reference, CDMPCOptions(cmp_constraints=False)), [TOE_KEY], chain)
+    unconstrained = CDMPCOptions(cmp_constraints=False, duration_constraints=False)
+    (off,) = bench.cd_instances(CentroidalMPC(reference, unconstrained), [TOE_KEY], chain)
     assert off.problem == "cd-unconstrained" and not off.ocp.has_constraints and np.array_equal(on.ocp.x0, off.ocp.x0)
     free = make_solver(off.ocp, "cddp").solve(off.xs, off.us, max_iter=bench.MAX_ITER, tol=bench.SOLVE_TOL)
     assert free.converged and on.ocp.constraint_violation(free.xs, free.us) > 0.1  # 1 cm off the toe line

@@ -412,7 +412,7 @@ MODES = [(True, True), (True, False), (False, True), (False, False)]
 def test_model_sizes(models):
     for mode in MODES:
         s = models.stage(mode)
-        assert (s.nx, s.nu, s.npar, s.ny) == (25, 25, 2 + 12 * N_SUB + 18 + 12, 50)
+        assert (s.nx, s.nu, s.npar, s.ny) == (25, 25, 2 + 12 * N_SUB + 18 + 13, 50)
         assert s.weights.shape == (50,) and s.u_bounds[0].shape == (25,)
     assert (models.terminal.nx, models.terminal.npar, models.terminal.ny) == (25, 0, 25)
     w = models.stage(MODES[0]).weights
@@ -540,7 +540,7 @@ def test_static_stiffness():
 def test_reference_of_standing_is_an_equilibrium(models):
     ref = cd.cd_mpc_reference(models, *standing_schedule())
     ocp = cd.cd_mpc_ocp(models, ref)
-    assert ocp.N == 4 and len(ref.params[0]) == 2 + 12 * N_SUB + 18 + 12 and ref.refs[0].shape == (50,)
+    assert ocp.N == 4 and len(ref.params[0]) == 2 + 12 * N_SUB + 18 + 13 and ref.refs[0].shape == (50,)
     assert np.abs(ocp.defects(ref.x_ref, ref.u_ref)).max() < 1e-12
     assert ocp.cost(ref.x_ref, ref.u_ref) < 1e-20
     assert ref.u_ref[0, cd.U["left_lambda"]][0] == pytest.approx(math.sqrt(9.80665 / (2 * 0.9)))
@@ -607,3 +607,29 @@ def test_reference_of_a_step(models):
     xs = ocp.rollout(ref.u_ref)
     assert np.allclose(xs[:, cd.X["left_pos"]], ref.x_ref[:, cd.X["left_pos"]], atol=1e-14)
     assert ocp.stages[1] is models.stage((False, True))
+
+
+def test_timing_adaptation_keeps_the_least_duration():
+    """A reference whose key times ask interval 1 to last a fifth of its 0.4 s, weighted 100x: unbounded, the
+    optimum shortens it below half; with the duration row (τ_min = half of it) the augmented-Lagrangian DDP and
+    Ipopt (the row as a constraint) both stop at τ_min, on the same optimum."""
+    from hmpc.solvers import make_solver
+
+    weights = {**cd.TABLE_1B_WEIGHTS, "time": 100.0}
+    schedule = standing_schedule()
+    solutions = {}
+    for rows in (False, True):
+        models = cd.cd_mpc_models(MASS, n_substeps=N_SUB, weights=weights, duration_constraints=rows)
+        ref = cd.cd_mpc_reference(models, *schedule, min_duration_ratio=0.5)
+        for k in range(2, len(ref.refs)):  # key frames 2.. wanted 0.32 s earlier
+            ref.refs[k][cd.X["t"]] -= 0.32 / models.x_scale[cd.X["t"]]
+        ocp = cd.cd_mpc_ocp(models, ref)
+        for name in ("cddp", "ipopt") if rows else ("cddp",):
+            sol = make_solver(ocp, name).solve(ref.x_ref, ref.u_ref, max_iter=200, tol=1e-10)
+            assert sol.converged, (rows, name)
+            solutions[rows, name] = sol
+    assert solutions[False, "cddp"].us[1, cd.U["tau"]][0] < 0.45 * 0.4
+    for name in ("cddp", "ipopt"):
+        assert solutions[True, name].us[1, cd.U["tau"]][0] == pytest.approx(0.2, abs=1e-6)
+        assert np.all(solutions[True, name].us[:, cd.U["tau"]] >= 0.2 - 1e-6)
+    assert solutions[True, "cddp"].cost == pytest.approx(solutions[True, "ipopt"].cost, rel=1e-6)

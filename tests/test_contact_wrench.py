@@ -156,14 +156,14 @@ def test_cd_mpc_cmp_rows_bound_the_offset_in_the_heading_frame():
     inside = np.array([np.cos(yaw), np.sin(yaw)]) * 0.14  # 0.14 m ahead along the left foot's heading
     u[cd.U["left_r"]] = inside
     u[cd.U["right_r"]] = [SOLE[1], 0.0]  # on the right foot's toe line
-    h = np.array(models.cmp_constraint(x, u, p)).ravel()
+    h = np.array(models.constraint(x, u, p)).ravel()
     np.testing.assert_allclose(h[:4], np.array([0.14 - SOLE[0], SOLE[1] - 0.14, 0.05, 0.05]) / wc.MOMENT_LENGTH,
                                atol=1e-12)
     np.testing.assert_allclose(h[4:6], wc.LINE_HALF_WIDTH / wc.MOMENT_LENGTH, atol=1e-12)  # the strip's middle
     u[cd.U["left_r"]] = inside * 0.16 / 0.14  # past the toe edge
-    assert np.array(models.cmp_constraint(x, u, p)).ravel()[1] < 0
+    assert np.array(models.constraint(x, u, p)).ravel()[1] < 0
     p_swing = cd.stage_parameters([False, True], np.tile(np.eye(3), (2, 1, 1)), np.zeros((2, 3)), region)
-    assert np.all(np.array(models.cmp_constraint(x, u, p_swing)).ravel()[:4] == 0)
+    assert np.all(np.array(models.constraint(x, u, p_swing)).ravel()[:4] == 0)
 
 
 def test_saturated_wrench_satisfies_every_row_and_keeps_admissible_ones():

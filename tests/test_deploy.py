@@ -71,7 +71,7 @@ def test_tree_layout(cd_tree):
         api = f"int {f}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);"
         assert api in header
         assert f"const casadi_int* {f}_sparsity_in(casadi_int i);" in header and f"#define {f}_SZ_W" in header
-    assert "/* cd_linearization(x[25], u[25], p[152], ref[50], w[50]) -> (F[25], F_z[25x50 sparse 223], r[50], " \
+    assert "/* cd_linearization(x[25], u[25], p[153], ref[50], w[50]) -> (F[25], F_z[25x50 sparse 223], r[50], " \
         "r_zT[50x50 sparse 50])" in header
     assert "#define HMPC_CD_NX 25" in header and "#define casadi_int long long int" in header
     assert (out / "ddp.c").read_text() == (Path(__file__).parents[1] / "codegen" / "ddp.c").read_text()

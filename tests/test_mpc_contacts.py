@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from formulations import contact as wc
-from formulations.centroidal import U, X
+from formulations.centroidal import U, X, stage_tail
 from hmpc import choreography
 from hmpc.choreography.reference import ReferenceMotion
 from hmpc.mpc.cd import CentroidalMPC
@@ -48,7 +48,7 @@ def test_cd_mpc_rolls_the_foot_and_keeps_its_cmp_on_the_toe_line(robot, toe_step
     x_max = robot.meta.feet[side].sole[1]
     r = plan.us[s, U[f"{side}_r"]]
     ref = cd.window_reference(plan.k0)
-    tail = ref.params[s][-12:-2].reshape(2, 5)[i]  # this stage's region and heading for the foot
+    tail = np.asarray(stage_tail(ref.params[s])[0]).reshape(2, 5)[i]  # this stage's region and heading for the foot
     pitch = ref.x_ref[s, X[f"{side}_rpy"]][1]
     w = wc.LINE_HALF_WIDTH
     np.testing.assert_allclose(tail[:2], [(x_max - w) * np.cos(pitch), (x_max + w) * np.cos(pitch)], atol=1e-12)

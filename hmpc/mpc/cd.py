@@ -59,6 +59,11 @@ class CDMPCOptions:
     # the DDPs by an augmented Lagrangian of at most `outer_iterations` multiplier updates a solve (of `iterations`
     # each), warm-started from the previous plan's multipliers (1: one update a key frame, as the WB-MPC's).
     cmp_constraints: bool = True
+    # Timing adaptation within bounds: every interval lasts at least min_duration_ratio of its key interval
+    # (formulations.centroidal.duration_row). Unbounded, a solve shortened the quick steps of a dance retargeted on
+    # another robot to 10-26 ms, left its plans unconverged and the robot fell.
+    duration_constraints: bool = True
+    min_duration_ratio: float = 0.5
     outer_iterations: int = 1
     penalty: float = 1e4  # the augmented Lagrangian's first ρ (DDPOptions.rho0)
     # The longest CD-MPC interval, in the model's time unit T = √(l/g) (`formulations.common.Scales`): a longer key
@@ -167,7 +172,8 @@ class CentroidalMPC:
         self.options = opt = options or CDMPCOptions()
         self.mass = reference.robot.mass
         self.models = cdm.cd_mpc_models(self.mass, n_substeps=opt.n_substeps, weights=dict(opt.weights),
-                                        length=reference.robot.cd_length_scale, cmp_constraints=opt.cmp_constraints)
+                                        length=reference.robot.cd_length_scale, cmp_constraints=opt.cmp_constraints,
+                                        duration_constraints=opt.duration_constraints)
         c = reference.choreo
         # the CD-MPC's key frames: the choreography's, long intervals split (`max_interval`), then the hold
         times, parent = split_intervals(c.times, opt.max_interval * self.models.scales.time)
@@ -229,6 +235,7 @@ class CentroidalMPC:
             self.stance[k0:k0 + n], cen.inertia[sub].reshape(n, n_sub, 3, 3), cen.L_hat[sub].reshape(n, n_sub, 3),
             com_vel=cen.com_vel[keys], kinds=self.kinds[k0:k0 + n], rolling=self.rolling[k0:k0 + n],
             soles=[self.reference.robot.meta.feet[side].sole for side in SIDES],
+            min_duration_ratio=self.options.min_duration_ratio,
         )
 
     @cached_property

@@ -43,7 +43,8 @@ every 20 ms (its step, the delay of the staggered threads) from the perturbed re
 warm-started from the previous solution. It reports the solve times, where the time goes, and the two-thread speed-up of
 the C DDP; all of it for the MPCs with their constraints (the defaults, their real-time augmented Lagrangian:
 `CDMPCOptions.outer_iterations`, `WBMPCOptions.outer_iterations`) and, along the same schedule and states, the solve
-times without them (`cmp_constraints=False`, `wrench_constraints=False`), the ratio constrained / unconstrained
+times without them (`cmp_constraints=False`, `duration_constraints=False`, `wrench_constraints=False`), the ratio
+constrained / unconstrained
 (issue 12's target: at most 1.5) and the violations of the constrained solves.
 """
 
@@ -370,7 +371,7 @@ def bench_solvers(robot: Robot, choreo: Choreography, problems: tuple[str, ...] 
     todo: list[Instance] = []
     for variant in variants:
         on = variant == "constrained"
-        cd_v = cd if on else CentroidalMPC(reference, CDMPCOptions(cmp_constraints=False))
+        cd_v = cd if on else CentroidalMPC(reference, CDMPCOptions(cmp_constraints=False, duration_constraints=False))
         if "cd" in problems:
             todo += cd_instances(cd_v, keys, chain if cd_start == "mpc" else None)
         if "wb" in problems:
@@ -599,7 +600,8 @@ def unconverged(iterations: list[int], ok: list[bool], violation: list[float], l
 def mpc_options(constrained: bool = True) -> tuple[CDMPCOptions, WBMPCOptions]:
     """The MPCs `bench_mpc` times: CD-MPC of 15 intervals and 20 iterations, WB-MPC of 10 steps and 2 iterations,
     with their constraints (the defaults: CMP offsets, contact wrenches) or without."""
-    return (CDMPCOptions(horizon=15, iterations=20, cmp_constraints=constrained),
+    return (CDMPCOptions(horizon=15, iterations=20, cmp_constraints=constrained,
+                         duration_constraints=constrained),
             WBMPCOptions(horizon=10, iterations=2, wrench_constraints=constrained))
 
 
