@@ -88,6 +88,16 @@ def test_g1_dances_part1_of_the_builtin_dance(g1, tmp_path):
     assert summary["com_rms_err"] < 0.02 and summary["zmp_in_support"] > 0.99
 
 
+def test_the_builtin_dance_keeps_its_contacts_on_g1(g1, robot):
+    """Retargeted, the built-in dance has humanoid32's contact schedule: each foot free, flat, toe or heel over the
+    same intervals, and standing still over the same ones (a stance foot the retargeting slid would be a swing foot,
+    and a double stance a flight)."""
+    ours, theirs = choreography.load("dance", robot), choreography.load("dance", g1)
+    assert np.array_equal(ours.times, theirs.times)
+    assert np.array_equal(ours.interval_kinds(), theirs.interval_kinds())
+    assert np.array_equal(ours.stance(), theirs.stance())
+
+
 def test_a_foot_is_its_link_and_the_ankle_links_at_its_origin(robot):
     """humanoid32's ankle turns roll then pitch about one point: the foot is the pitch link and the roll link
     between; the shank (0.4 m above) is not."""

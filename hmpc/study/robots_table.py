@@ -43,7 +43,7 @@ def cases() -> list[Case]:
     out += [Case("humanoid32", str(OURS / f"{n}.yaml"))
             for n in ("toe_step", "heel_touch", "moonwalk", "inclined_step", "spin")]
     out += [Case("SR1", str(SHARED / "SR1" / "SR1WalkPattern2.pseq")), Case("SR1", "part1"),
-            Case("SR1", "dance", 0.5), Case("G1", "part1"), Case("G1", "dance", 0.5)]
+            Case("SR1", "dance"), Case("G1", "part1"), Case("G1", "dance")]
     return out
 
 
