@@ -11,6 +11,10 @@
   (`SOLE_BOX`, or spanning its other collision shapes, whose meshes then stop colliding);
 * the limb groups: legs from the feet's common ancestor down to each foot, arms and head from the
   other leaves up to their branching link, the torso the rest;
+* toes: a leg that ends in its toe joint (the role, a pitch joint beyond the ankle) has its foot where the toe
+  hangs: the foot link is the toe joint's parent, the toe joint leaves the leg (its inverse kinematics is the six
+  joints to the ankle) for the torso group, and the links hanging from a foot keep visual shapes only, the
+  foot's sole box spanning their collision shapes and its own (a foot touches the ground with one flat sole);
 * the joint roles (`hmpc.robot.roles`) and the Choreonoid joint ids (where the file has them);
 * the nominal posture: the file's initial angles, else 0, clamped into the joint ranges; with a
   `knee_bend`, each knee bent by it, the hip and ankle pitch keeping the sole flat with the ankle
@@ -76,6 +80,7 @@ def robot_meta(parsed: ParsedRobot, out_xml: Path, feet: tuple[str, str] | None 
     left, right = _foot_links(parsed, feet, unbent)
     torso, head, arms, legs = _limb_groups(spec, left, right, unbent, parsed.notes)
     roles, role_notes = infer_roles(spec, torso, head, arms, legs)
+    left, right = (_off_the_toe(parsed, side, link, legs, torso, roles) for side, link in zip(SIDES, (left, right)))
     if knee_bend:
         nominal = _bend_knees(parsed, nominal, roles, knee_bend)
     poses = link_poses(spec, nominal)
@@ -166,6 +171,22 @@ def _detect_feet(parsed: ParsedRobot, poses: dict[str, Pose]) -> list[str]:
     return lows[:2]
 
 
+def _off_the_toe(parsed: ParsedRobot, side: str, foot: str, legs: dict[str, list[str]], torso: list[str],
+                 roles: dict[str, str]) -> str:
+    """The foot link of a leg that ends in its toe joint (role ``l_toe`` / ``r_toe``): the link the toe hangs from,
+    the toe joint moved from the leg to the torso group (with a note); else `foot`."""
+    toe = roles.get(("l_" if side == "left" else "r_") + "toe")
+    if toe is None or not legs[side] or legs[side][-1] != toe:
+        return foot
+    spec = parsed.spec
+    toe_link = next(link for link in spec.links if link.joint is not None and link.joint.name == toe)
+    legs[side].pop()
+    torso.append(toe)
+    parsed.note(f"{side} foot: {toe_link.parent}, the link its toe joint {toe} hangs from (the leg's inverse "
+                f"kinematics ends at the ankle; the toe joint is listed under torso)")
+    return toe_link.parent
+
+
 def _add_sole(parsed: ParsedRobot, link_name: str, poses: dict[str, Pose]) -> Foot:
     """Put the sole-centre site on a foot link and return the foot.
 
@@ -173,13 +194,16 @@ def _add_sole(parsed: ParsedRobot, link_name: str, poses: dict[str, Pose]) -> Fo
     file's sole centre, else the bottom centre of the lowest Box collision geometry, else the
     ForceSensor, else the link origin. A foot without a collision box gets one: `SOLE_BOX`, its
     bottom face centred on the site, where it has no collision geometry at all, else a box under
-    its collision shapes (their footprint, the site at its bottom centre; meshes stop colliding).
+    its collision shapes (their footprint, the site at its bottom centre; meshes stop colliding). Links hanging
+    from the foot (toes) with collision shapes: one box under theirs and the foot's, which all stop colliding.
     """
-    link = parsed.spec.link(link_name)
+    spec = parsed.spec
+    link = spec.link(link_name)
     r_world = poses[link_name][1]
     r_site = tidy(r_world.T)
-    if not any(g.collide and g.type == "box" for g in link.geoms) and any(g.collide for g in link.geoms):
-        _box_under_shapes(parsed, link_name, r_world, r_site)
+    toes = [name for name in subtree(children(spec), link_name)[1:] if any(g.collide for g in spec.link(name).geoms)]
+    if toes or not any(g.collide and g.type == "box" for g in link.geoms) and any(g.collide for g in link.geoms):
+        _box_under_shapes(parsed, link_name, poses, r_site, toes)
     boxes = [_corners(g, r_world) for g in link.geoms if g.collide and g.type == "box"]
     lowest = min(boxes, key=lambda c: c[:, 2].min()) if boxes else None
     centre = parsed.sole_centres.get(link_name)
@@ -242,25 +266,37 @@ def _visual_ankle(parsed: ParsedRobot, foot: str) -> None:
                     "with its sole)")
 
 
-def _box_under_shapes(parsed: ParsedRobot, link_name: str, r_world: np.ndarray, r_site: np.ndarray) -> None:
-    """A sole box under a foot's collision shapes (none of them a box): their footprint in the
-    world-aligned axes, `SOLE_BOX`'s thickness (at most theirs), its bottom at their lowest point.
-    The foot's collision meshes become visual only."""
-    link = parsed.spec.link(link_name)
-    points = np.vstack([_extent_points(parsed.spec, g) @ r_world.T for g in link.geoms if g.collide])
+def _box_under_shapes(parsed: ParsedRobot, link_name: str, poses: dict[str, Pose], r_site: np.ndarray,
+                      toes: list[str]) -> None:
+    """A sole box under the collision shapes of a foot (none of them a box) and of the links `toes` hanging from
+    it, at the posture of `poses`: their footprint in the world-aligned axes, `SOLE_BOX`'s thickness (at most
+    theirs), its bottom at their lowest point. The foot's collision meshes become visual only; with toes, every
+    collision shape of the foot and the toes does."""
+    spec = parsed.spec
+    link = spec.link(link_name)
+    origin, r_world = poses[link_name]
+    points = np.vstack([_extent_points(spec, g) @ poses[name][1].T + (poses[name][0] - origin)
+                        for name in (link_name, *toes) for g in spec.link(name).geoms if g.collide])
     lo, hi = points.min(axis=0), points.max(axis=0)
     thickness = min(SOLE_BOX[2], float(hi[2] - lo[2])) or SOLE_BOX[2]
     half = ((hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0, thickness / 2.0)
     if min(half[:2]) <= 0.0:
         return  # a line or a point: the SOLE_BOX rule applies
     centre = r_world.T @ np.array([(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0, lo[2] + thickness / 2.0])
-    for geom in link.geoms:
-        if geom.type == "mesh":
-            geom.collide = False
+    for name in (link_name, *toes):
+        for geom in spec.link(name).geoms:
+            if geom.type == "mesh" or toes:
+                geom.collide = False
     link.geoms.append(Geom("box", tuple(float(h) for h in half), pos=tidy(centre), rot=r_site, rgba=SOLE_RGBA,
                            name=f"{link_name}_sole_box"))
-    parsed.notes.append(f"foot link {link_name} has no Box collision geometry: added a {2 * half[0]:.4g} x "
-                        f"{2 * half[1]:.4g} x {thickness:.4g} m sole box under its collision shapes (soles are boxes)")
+    size = f"{2 * half[0]:.4g} x {2 * half[1]:.4g} x {thickness:.4g} m sole box"
+    if toes:
+        parsed.notes.append(f"foot link {link_name} has links hanging from it ({', '.join(toes)}): added a {size} "
+                            "under their collision shapes and its own, which are visual only (a foot touches the "
+                            "ground with its sole)")
+    else:
+        parsed.notes.append(f"foot link {link_name} has no Box collision geometry: added a {size} under its "
+                            "collision shapes (soles are boxes)")
 
 
 def _extent_points(spec: RobotSpec, geom: Geom) -> np.ndarray:
