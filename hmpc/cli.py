@@ -26,6 +26,7 @@ EXAMPLES = {
     "bench solvers": "hmpc bench solvers --json\n  hmpc bench solvers --problem cd --instances 2 --out runs/bench",
     "bench reference": "hmpc bench reference --json\n  hmpc bench reference choreography/part1.yaml --repeat 10",
     "bench loop": "hmpc bench loop --json\n  hmpc bench loop --seconds 1",
+    "bench peers": "pip install -e '.[peers]'\n  hmpc bench peers --json\n  hmpc bench peers --repeat 50",
     "bench mpc": "hmpc bench mpc --json\n  hmpc bench mpc --seconds 5 --out runs/bench",
     "codegen": "hmpc codegen --out build/c_tree --json\n  cd build/c_tree && make -j2 test",
     "dance": "hmpc dance --duration 5 --out runs/first\n"
@@ -490,6 +491,16 @@ def _bench_loop(args: argparse.Namespace) -> tuple[dict, str]:
     return result, bench.loop_text(result)
 
 
+def _bench_peers(args: argparse.Namespace) -> tuple[dict, str]:
+    from hmpc.study import bench, peers
+
+    if args.repeat < 1:
+        raise InputError(None, "--repeat must be at least 1")
+    result = peers.bench_peers(repeat=args.repeat)
+    result["machine"] = bench.machine_info()
+    return result, peers.peers_text(result)
+
+
 def _bench_reference(args: argparse.Namespace) -> tuple[dict, str]:
     from hmpc import choreography
     from hmpc.robot.model import Robot
@@ -699,6 +710,13 @@ def build_parser() -> argparse.ArgumentParser:
                 "in closed loop over the first seconds of the dance, real WB-MPC solutions applied.")
     _add_choreo_args(p)
     p.add_argument("--seconds", type=float, default=2.0, metavar="S", help="seconds of the dance (default 2)")
+    p = command(bsub, "peers", "bench peers", _bench_peers,
+                "hmpc's C DDP against Crocoddyl's SolverDDP and SolverFDDP (the optional extra peers) on problems "
+                "both state: Crocoddyl's unicycle (N = 20, 100, 1000) and a dense LQ of the WB-MPC's size (nx 76, "
+                "nu 44, N 10); medians and maxima over the repeats, the same optimum checked, the ratios, and the "
+                "dense LQ against its flop bound at numpy's GEMM rate.")
+    p.add_argument("--repeat", type=int, default=20, metavar="N",
+                   help="timed solves per problem and solver (default 20; a tenth, at least 3, for N = 1000)")
     p = command(bsub, "reference", "bench reference", _bench_reference,
                 "Time sampling the reference motion of a choreography at 1 kHz (interpolation, leg IK and joint "
                 "rates, then the centroidal references), warm; median and max of --repeat runs.")
