@@ -219,12 +219,16 @@ def test_schedule_staggers_and_applies_the_newest(reference):
     state = ctrl.initial_state()
     for i in range(30):
         ctrl.update(i * 0.001, state)
+    # at 29 ms the solves released are those started at least 20 ms before: the newest started at 8 ms; the
+    # solves run on a worker meanwhile, and are recorded when they are due (the start-up one at once)
+    assert ctrl.applied.t0 == pytest.approx(0.008)
+    assert [r.start for r in ctrl.records if r.kind == "wb"] == pytest.approx([0.0, 0.004, 0.008])
+    for i in range(30, 60):
+        ctrl.update(i * 0.001, state)
     starts = [r.start for r in ctrl.records if r.kind == "wb"]
     assert starts[:4] == pytest.approx([0.0, 0.004, 0.008, 0.012])  # start-up solve, then every 4 ms
     threads = [r.thread for r in ctrl.records if r.kind == "wb"][1:]
     assert threads[:6] == [1, 2, 3, 4, 0, 1]  # five threads in turn
-    # at 29 ms the solves released are those started at least 20 ms before: the newest started at 8 ms
-    assert ctrl.applied.t0 == pytest.approx(0.008)
 
 
 def test_the_sim_driver_and_the_mpc_bench_make_the_same_solves(reference, monkeypatch):

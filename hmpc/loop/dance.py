@@ -149,8 +149,7 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        if driver is not ctrl:
-            driver.close()
+        driver.close()
         bar.close()
         end = time.perf_counter()
         loop_start = end if loop0 is None else loop0

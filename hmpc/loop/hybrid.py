@@ -7,8 +7,10 @@ state measured when it starts and taking up to `delay` to finish; the newest fin
 applied, with its feedback gains, until a newer one finishes.
 
 `HybridController` holds the MPCs, their schedule and the torque law. Its `update` is the
-simulation-time driver: a solve started at t is computed at once and released at t + delay
-(simulation time), so a run reproduces bit for bit whatever the machine's load. The
+simulation-time driver: a solve started at t is released at t + delay (simulation time), so a run
+reproduces bit for bit whatever the machine's load; its problem is built at t and its solve runs on a
+worker thread until then (`HybridOptions.solve_on_worker`: the C DDP releases the GIL, so a second core
+takes the solves; the results are those of solving at once). The
 single-thread zero-latency mode (`HybridOptions.debug()`) releases every solve at once. Made
 with a `speed`, its schedule runs on the wall clock instead, driven by
 `hmpc.loop.realtime.RealtimeController`.
@@ -16,6 +18,8 @@ with a `speed`, its schedule runs on the wall clock instead, driven by
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,7 +29,7 @@ from hmpc.loop.control import InverseDynamics, TorqueCommand, Wrench
 from hmpc.loop.cycle import NativeCycle
 from hmpc.loop.estimate import EstimatorOptions
 from hmpc.mpc.cd import CDMPCOptions, CDPlan, CentroidalMPC
-from hmpc.mpc.schedule import FaultSource, HybridSchedule, SolveRecord
+from hmpc.mpc.schedule import FaultSource, HybridSchedule, SolveRecord, WBStart
 from hmpc.mpc.wb import WBMPCOptions, WBSolution, WholeBodyMPC
 from hmpc.robot.meta import SIDES
 from hmpc.robot.state import RobotState
@@ -41,6 +45,9 @@ class HybridOptions:
     # the state estimator between the sensors and the controller (hmpc.loop.estimate.make_estimator): "auto" filters
     # where the run's sensors are noisy, with their noise levels; None: none; or EstimatorOptions
     estimator: EstimatorOptions | str | None = "auto"
+    # simulation mode: each WB-MPC solve runs on a worker thread between its start and its release (the same
+    # solves and results; a second core busy); False: at its start, on the calling thread
+    solve_on_worker: bool = True
 
     @classmethod
     def debug(cls, **kw) -> HybridOptions:
@@ -66,6 +73,7 @@ class HybridController:
         reference.table()  # the reference grid every WB-MPC problem reads: built before any solve is timed
         self.key_times = reference.choreo.times
         self.schedule = HybridSchedule(self.cd, opt.n_threads, opt.update_period, opt.delay, speed, faults)
+        self._worker: ThreadPoolExecutor | None = None  # simulation mode: where the WB-MPC solves run
 
     # ---- the schedule's state -----------------------------------------------------------
     @property
@@ -100,10 +108,32 @@ class HybridController:
         return RobotState(wb.base_pos[0], wb.base_quat[0], wb.theta[0])
 
     def update(self, t: float, state: RobotState) -> None:
-        """Run the solves due at time t [s] at once (simulation mode) and release the finished ones."""
+        """Run the solves due at time t [s] (simulation mode) and release the finished ones. A WB-MPC problem is
+        built at its start; its solve, released `delay` later, runs meanwhile on a worker thread (the C DDP
+        releases the GIL), each of the `n_threads` threads' problems on its own solver: the solves and their
+        results are those of solving at once, on a second core."""
         schedule = self.schedule
-        schedule.advance(t, lambda k: self.cd.solve(k, self.robot.sole_positions(state)),
-                         lambda job: self.wb.solve(job.start, state, schedule.plan, schedule.applied))
+        schedule.advance(t, lambda k: self.cd.solve(k, self.robot.sole_positions(state)), lambda job: self._start_wb(
+            job, state), deferred=True)
+
+    def _start_wb(self, job: WBStart, state: RobotState) -> Callable[[], WBSolution]:
+        """Build `job`'s problem now and start its solve on the worker (the start-up one: solved at once)."""
+        finish = self.wb.start(job.start, state, self.schedule.plan, self.schedule.applied, thread=job.thread)
+        if job.first or self.options.delay == 0.0 or not self.options.solve_on_worker:
+            solution = finish()
+            return lambda: solution
+        if self._worker is None:
+            self.wb.prepare_threads(range(self.options.n_threads), self.wb.problem(job.start, state, self.plan).ocp)
+            self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hmpc-wb-sim")
+        return self._worker.submit(finish).result
+
+    def close(self) -> None:
+        """End of a run: the WB-MPC solves still running are finished and recorded (not applied), the worker
+        stopped."""
+        self.schedule.drain()
+        if self._worker is not None:
+            self._worker.shutdown()
+            self._worker = None
 
     def switch_time(self, k: int) -> float:
         """When the CD-MPC is triggered for key frame k [s] (`CentroidalMPC.switch_time` of the latest plan)."""

@@ -139,6 +139,7 @@ class HybridSchedule:
         self._turn = 0  # WB-MPC starts handed out (the start-up one included)
         self._next_wb = 0.0
         self._pending: list[_Pending] = []
+        self._running: list[tuple[WBStart, Callable[[], WBResult]]] = []  # deferred solves not yet finished
         self._applied_start = 0.0
 
     # ---- key frames -----------------------------------------------------------------------
@@ -197,6 +198,12 @@ class HybridSchedule:
                 release += self.faults.extra_delay() + (self.delay if fate == "late" else 0.0)
             self._pending.append(_Pending(release, job.start, solution, ok))
 
+    def drain(self) -> None:
+        """Finish the deferred solves still running (`advance`): recorded, not released (the run has ended)."""
+        running, self._running = self._running, []
+        for job, result in running:
+            self.wb_finished(job, result())
+
     def wb_skipped(self, job: WBStart) -> None:
         """`job`'s thread was still busy: its turn is lost, a deadline miss."""
         self.skipped_turns += 1
@@ -217,11 +224,22 @@ class HybridSchedule:
         return solve_ms * self.speed > 1e3 * self.delay
 
     # ---- the simulation-time driver -------------------------------------------------------
-    def advance(self, t: float, solve_cd: Callable[[int], CDResult], solve_wb: Callable[[WBStart], WBResult]) -> None:
+    def advance(self, t: float, solve_cd: Callable[[int], CDResult], solve_wb: Callable[[WBStart], WBResult],
+                deferred: bool = False) -> None:
         """Time t [s]: compute at once every solve due (`solve_cd(k)` for key frame k, `solve_wb(job)`), then
-        release what is due. `solve_wb` reads `plan` and `applied` as they are when it is called."""
+        release what is due. `solve_wb` reads `plan` and `applied` as they are when it is called. `deferred`:
+        `solve_wb(job)` starts the solve and returns a call that gives its result (`WholeBodyMPC.start`, the
+        solve running meanwhile on another thread); the schedule calls it when the result is due, at once for the
+        start-up solve and `delay` after the start for the others, in the order of their starts. The solves,
+        their results and when they are released are the same either way."""
         while (k := self.next_switch(t)) is not None:
             self.cd_finished(t, solve_cd(k))
         for job in self.wb_starts(t):
-            self.wb_finished(job, solve_wb(job))
+            if deferred:
+                self._running.append((job, solve_wb(job)))
+            else:
+                self.wb_finished(job, solve_wb(job))
+        while self._running and (self._running[0][0].first or self._running[0][0].start + self.delay <= t + SLACK):
+            job, result = self._running.pop(0)
+            self.wb_finished(job, result())
         self.release(t)

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -312,6 +312,13 @@ class WholeBodyMPC:
     def solve(self, t0: float, state: RobotState, plan: CDPlan, warm: WBSolution | None = None,
               thread: int = 0) -> WBSolution:
         """Solve the problem starting at t0 [s] from `state`; solves on different `thread`s may overlap."""
+        return self.start(t0, state, plan, warm, thread)()
+
+    def start(self, t0: float, state: RobotState, plan: CDPlan, warm: WBSolution | None = None,
+              thread: int = 0) -> Callable[[], WBSolution]:
+        """`solve` in two steps: the problem starting at t0 [s] from `state` is built now, and the call returned
+        solves it (on any Python thread: it reads only what was built here and `thread`'s solver, so solves of
+        different threads may run at the same time). Its solve_ms counts both steps' time."""
         opt = self.options
         if thread not in self._solvers:  # built outside the timed solve
             self.prepare_threads([thread], self.problem(t0, state, plan).ocp)
@@ -321,18 +328,25 @@ class WholeBodyMPC:
         xs, us = self.initial_guess(problem, t0, warm)
         solver.set_problem(problem.ocp)
         start_al = self._multipliers(t0, warm) if opt.solver in ("ddp", "cddp") else {}
-        sol = solver.solve(xs, us, max_iter=opt.iterations, tol=opt.tol, **start_al)
-        elapsed = 1e3 * (time.perf_counter() - start)
-        ok = bool(np.all(np.isfinite(sol.xs)) and np.all(np.isfinite(sol.us)))
-        gains = sol.gains if sol.gains is not None else np.zeros((opt.horizon, self.layout.nu, self.layout.nx))
-        lay = self.layout
-        surfaces = np.array([[problem.ocp.params[k][lay.p[f"surface_{side}"]] for side in SIDES]
-                             for k in range(opt.horizon)])
-        lam = sol.info.get("multipliers")
-        multipliers = None if lam is None or lam[0] is None else np.array(lam[:-1], dtype=float)
-        return WBSolution(t0, opt.dt, sol.xs, sol.us, gains, state.rot.copy(), problem.contact[:-1].copy(),
-                          sol.iterations, elapsed, ok, surfaces, multipliers, sol.info.get("rho"),
-                          float(sol.info.get("constraint_violation", 0.0)))
+        r_bar = state.rot.copy()
+        build_ms = 1e3 * (time.perf_counter() - start)
+
+        def finish() -> WBSolution:
+            begin = time.perf_counter()
+            sol = solver.solve(xs, us, max_iter=opt.iterations, tol=opt.tol, **start_al)
+            elapsed = build_ms + 1e3 * (time.perf_counter() - begin)
+            ok = bool(np.all(np.isfinite(sol.xs)) and np.all(np.isfinite(sol.us)))
+            lay = self.layout
+            gains = sol.gains if sol.gains is not None else np.zeros((opt.horizon, lay.nu, lay.nx))
+            surfaces = np.array([[problem.ocp.params[k][lay.p[f"surface_{side}"]] for side in SIDES]
+                                 for k in range(opt.horizon)])
+            lam = sol.info.get("multipliers")
+            multipliers = None if lam is None or lam[0] is None else np.array(lam[:-1], dtype=float)
+            return WBSolution(t0, opt.dt, sol.xs, sol.us, gains, r_bar, problem.contact[:-1].copy(),
+                              sol.iterations, elapsed, ok, surfaces, multipliers, sol.info.get("rho"),
+                              float(sol.info.get("constraint_violation", 0.0)))
+
+        return finish
 
     def _multipliers(self, t0: float, warm: WBSolution | None) -> dict:
         """The augmented Lagrangian's start of a solve at t0 [s]: the warm solution's multipliers resampled at the

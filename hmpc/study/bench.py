@@ -855,14 +855,14 @@ def bench_loop(robot: Robot, choreo: Choreography, seconds: float = 2.0) -> dict
     CPU time per cycle (this thread's, the solves' left out; with the benchmark's own bookkeeping, a few µs), which
     preemption does not inflate."""
     from hmpc.loop.dance import record_cycle
-    from hmpc.loop.hybrid import HybridController
+    from hmpc.loop.hybrid import HybridController, HybridOptions
     from hmpc.loop.run_log import RunRecorder
     from hmpc.loop.sim import Simulation
     from hmpc.loop.terrain import choreography_surfaces
 
     if not seconds > 0:
         raise ValueError("bench_loop: seconds must be positive")
-    ctrl = HybridController(ReferenceMotion(choreo, robot))
+    ctrl = HybridController(ReferenceMotion(choreo, robot), HybridOptions(solve_on_worker=False))  # the cycle alone
     sim = Simulation(robot, terrain=choreography_surfaces(choreo))
     sim.reset(ctrl.initial_state())
     n = int(round(min(seconds, choreo.times[-1] - choreo.times[0]) / sim.config.control_period))
