@@ -367,7 +367,7 @@ def _reproduce(args: argparse.Namespace) -> tuple[dict, str]:
         raise InputError(None, "--instances must be at least 1")
     out = output_folder(args.out)
     options = ReproduceOptions(seconds=args.seconds, instances=args.instances, strip=not args.no_strip,
-                               video=args.video, robots=args.robots)
+                               video=args.video, robots=args.robots, robustness=args.robustness)
     study = reproduce(out, options, progress=not args.quiet)
     lines = [f"rewrote {out}: {', '.join(study['runs'])}, the solver comparison and the MPC timing "
              f"({study['wall_s'] / 60:.1f} min); see {out / 'README.md'}"]
@@ -640,6 +640,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robots", action="store_true",
                    help="also dance every robot and sequence (humanoid32, SR1 from ../shared, G1 from "
                         "example-robot-data, where present) into OUT/robots/ and a table of OUT/README.md")
+    p.add_argument("--robustness", action="store_true",
+                   help="also the robustness grid (hmpc/study/robustness.yaml: 411 whole dances, hours on 2 cores; "
+                        "the study extra) into OUT/robustness/ and a section of OUT/README.md; a rerun skips the "
+                        "finished runs")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = command(sub, "study", "study", _study,

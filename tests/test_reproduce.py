@@ -45,3 +45,28 @@ def test_the_robots_table(tmp_path, monkeypatch, robot):
     text = (tmp_path / "robots" / "README.md").read_text()
     assert "| humanoid32 | part1 | 0.5 | to the end (0.1 s) |" in text
     assert json.loads((tmp_path / "robots" / "table.json").read_text()) == rows
+
+
+def test_the_robustness_section(tmp_path, monkeypatch):
+    """`--robustness`: the grid's study runs into OUT/robustness (here a stand-in for `run_study` writing two pushed
+    runs and one unpushed), and the README section counts the pushes survived per impulse and direction."""
+    from hmpc.study import reproduce as rp
+    from hmpc.study import study as st
+
+    header = "run_id,index,scenario,status,push_impulse,push_direction,push_time,fell,fall_time,com_rms_err"
+    lines = ["a,0,none,ok,0.0,,,False,,0.036", "b,1,p1,ok,5.0,90.0,3.0,False,,0.04",
+             "c,2,p2,ok,5.0,90.0,6.0,True,7.25,0.2", "d,3,p3,error,10.0,0.0,3.0,,,"]
+
+    def fake_run_study(study, out, progress=True):
+        assert len(study.runs) == 411 and out == tmp_path / "robustness"
+        out.mkdir(parents=True)
+        (out / "table.csv").write_text("\n".join([header, *lines]) + "\n")
+        return {"runs": 411, "finished": 4, "failed": 1, "table": str(out / "table.csv"),
+                "figures": [str(out / "fall_rate.png")]}
+
+    monkeypatch.setattr(st, "run_study", fake_run_study)
+    grid = rp.reproduce_robustness(tmp_path / "robustness", progress=False)
+    text = rp.robustness_markdown(grid)
+    assert "4 of 411 runs finished (1 failed to run)" in text and "`robustness/fall_rate.png`" in text
+    assert "| impulse | 90 |" in text and "| 5 | 1/2 |" in text  # the failed run at 10 N s is no row
+    assert "| none | to the end | 0.036 |" in text

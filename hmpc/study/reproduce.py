@@ -10,6 +10,10 @@ What it runs, in order, and where it writes (all under OUT, default results/):
 * the MPC timing along the dance (`hmpc bench mpc`): OUT/bench/mpc.json;
 * with `robots` (``--robots``): every robot and sequence danced, one table (`hmpc.study.robots_table`:
   OUT/robots/, and a section of OUT/README.md);
+* with `robustness` (``--robustness``): the robustness grid `ROBUSTNESS_STUDY` (hmpc/study/robustness.yaml: 411
+  whole dances under pushes, model error, noise, latency and failed solves) as an `hmpc study` on Ray into
+  OUT/robustness/ (table.csv, the figures), and a section of OUT/README.md; a rerun skips the finished runs, so
+  an interrupted grid resumes;
 * OUT/README.md: the machine, the command, and our figures beside the paper's.
 
 `seconds` limits every dance and the MPC timing (for a quick look; the committed results
@@ -33,6 +37,7 @@ from hmpc.study import bench
 from hmpc.study.report import draw_run, timing_table
 
 PARTS = ("part1", "part2")
+ROBUSTNESS_STUDY = Path(__file__).with_name("robustness.yaml")
 # the paper's figures (Table II; §V: the dance is completed without a fall)
 PAPER_TABLE_II = {"cd": {"mean_ms": 12.0, "max_ms": 14.0, "iterations": 20},
                   "wb": {"mean_ms": 14.0, "max_ms": 16.0, "iterations": 2}}
@@ -47,6 +52,8 @@ class ReproduceOptions:
     strip: bool = True  # a strip of stills per part (needs offscreen rendering)
     video: bool = False  # an MP4 per part
     robots: bool = False  # the table of every robot and sequence (hmpc.study.robots_table)
+    robustness: bool = False  # the robustness grid (`robustness_study`) into OUT/robustness
+    robustness_study: Path = ROBUSTNESS_STUDY
 
 
 def reproduce(out: Path, options: ReproduceOptions | None = None, robot: Robot | None = None,
@@ -77,12 +84,55 @@ def reproduce(out: Path, options: ReproduceOptions | None = None, robot: Robot |
 
         _say(progress, "dancing every robot and sequence")
         table = robots_table(out / "robots", progress, opt.seconds)
+    grid = reproduce_robustness(out / "robustness", opt.robustness_study, progress) if opt.robustness else None
     study = {"command": _command(), "machine": bench.machine_info(), "wall_s": time.perf_counter() - wall0,
              "runs": runs, "solvers": solvers["rows"], "solvers_agree": solvers["passed"], "mpc": _mpc_figures(mpc),
-             "robots": table}
+             "robots": table, "robustness": grid}
     (out / "study.json").write_text(json.dumps(study, indent=2, default=str))
     (out / "README.md").write_text(readme(study))
     return study
+
+
+def reproduce_robustness(out: Path, study_file: Path = ROBUSTNESS_STUDY, progress: bool = True) -> dict:
+    """The robustness grid of `study_file` as an `hmpc study` into `out` (the runs not yet in its table); its
+    result (`run_study`) and the rows of its table."""
+    from hmpc.study.study import load_study, read_table, run_study
+
+    study = load_study(study_file)
+    _say(progress, f"the robustness grid: {len(study.runs)} runs into {out} (a rerun skips the finished ones)")
+    result = run_study(study, out, progress=progress)
+    return {"study": str(study_file), "result": result, "rows": read_table(result["table"])}
+
+
+def robustness_markdown(grid: dict) -> str:
+    """The README section's tables of a robustness grid (`reproduce_robustness`): the pushes survived per impulse
+    and direction (of the push times), then every run without a push: fell or not, CoM RMS."""
+    rows = [r for r in grid["rows"] if r["status"] == "ok"]
+    res = grid["result"]
+    lines = [f"{res['finished']} of {res['runs']} runs finished ({res['failed']} failed to run), from "
+             f"`{Path(grid['study']).name}`; figures: " + ", ".join(f"`robustness/{Path(f).name}`"
+                                                                  for f in res["figures"]), ""]
+    pushed = [r for r in rows if r.get("push_impulse")]
+    if pushed:
+        impulses = sorted({r["push_impulse"] for r in pushed})
+        directions = sorted({r["push_direction"] for r in pushed})
+        lines += ["Pushes survived, of the push times (impulse [N s] down, direction [deg] across; 90: to the left):",
+                  "", "| impulse | " + " | ".join(f"{d:g}" for d in directions) + " |",
+                  "|---|" + "---|" * len(directions)]
+        for j in impulses:
+            cells = []
+            for d in directions:
+                these = [r for r in pushed if r["push_impulse"] == j and r["push_direction"] == d]
+                cells.append(f"{sum(not r['fell'] for r in these)}/{len(these)}" if these else "")
+            lines.append(f"| {j:g} | " + " | ".join(cells) + " |")
+        lines.append("")
+    others = [r for r in rows if not r.get("push_impulse")]
+    if others:
+        lines += ["| scenario | danced | CoM RMS [m] |", "|---|---|---|"]
+        for r in others:
+            danced = f"fell at {r['fall_time']:.1f} s" if r["fell"] else "to the end"
+            lines.append(f"| {r['scenario']} | {danced} | {number(r['com_rms_err'], 3)} |")
+    return "\n".join(lines)
 
 
 def _say(enabled: bool, text: str) -> None:
@@ -181,6 +231,11 @@ def readme(study: dict) -> str:
         lines += ["", "## Every robot and sequence", "",
                   "`hmpc reproduce --robots` (robots/README.md: the robots and how they are imported); simulation "
                   "mode, defaults:", "", table_markdown(study["robots"])]
+    if study.get("robustness"):
+        lines += ["", "## Robustness", "",
+                  "`hmpc reproduce --robustness`: the whole built-in dance under the grid of "
+                  "hmpc/study/robustness.yaml, each run an `hmpc study` task in simulation mode (docs/studies.md). ",
+                  robustness_markdown(study["robustness"])]
     lines += ["", "## Solver comparison", "",
               "`bench/solvers.md` and `bench/solvers.png`: the same CD-MPC and WB-MPC instances solved to "
               "tolerance by our DDP (Python and C), Ipopt and FATROP; "
