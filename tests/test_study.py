@@ -104,7 +104,7 @@ def test_table_cells_round_trip(tmp_path):
         RunTable(tmp_path / "x.csv", ["run_id"]).load()
 
 
-@pytest.mark.parametrize("name, runs", [("examples/study_pushes.yaml", 16), ("results/robustness/study.yaml", 42),
+@pytest.mark.parametrize("name, runs", [("examples/study_pushes.yaml", 16), ("results/part1_pushes/study.yaml", 42),
                                         ("results/survival/study.yaml", 58), ("hmpc/study/robustness.yaml", 411)])
 def test_committed_study_files_are_valid(name, runs):
     study = load_study(Path(__file__).resolve().parents[1] / name)

@@ -1,7 +1,7 @@
-# The robustness study behind results/robustness/ (docs/studies.md): part 1 of the built-in dance, 6 s, under
+# The robustness study behind results/part1_pushes/ (docs/studies.md): part 1 of the built-in dance, 6 s, under
 # pushes on the pelvis (0.1 s each) across impulse, direction and time, mass errors with and without a CoM
 # offset, the issue's sensor noise, 50 ms of extra latency and 10 % failed WB-MPC solves. 42 runs.
-#   hmpc study results/robustness/study.yaml      (writes this folder: `out` below)
+#   hmpc study results/part1_pushes/study.yaml      (writes this folder: `out` below)
 choreographies: [part1]
 duration: 6.0
 scenarios:
