@@ -298,14 +298,18 @@ def test_full_solver_benchmark(robot, choreo, tmp_path):
 
 
 @pytest.mark.slow
-def test_reference_start_squeezes_intervals_to_the_duration_bound(robot, choreo):
-    """From the reference state x_ref[0] (key frame 53) the bounded optimum has intervals at tau = 0.02 s;
-    the DDP, without bounds, goes below: the documented gap of cd_start="reference"."""
+def test_reference_start_squeezes_intervals_to_the_least_duration(robot, choreo):
+    """From the reference state x_ref[0] (key frame 53) the optimum squeezes the first intervals: Ipopt stops on
+    the least-duration rows (tau >= min_duration_ratio of the key interval, tighter than the bound tau >= 0.02 s,
+    which stays inactive); the DDP, whose augmented Lagrangian has no bounds, does not converge there and ends
+    below the bound with a lower cost: the documented gap of cd_start="reference"."""
     result = bench.bench_solvers(robot, choreo, problems=("cd",), solvers=("cddp", "ipopt"), keys=[53],
                                  cd_start="reference", variants=("constrained",))
     by = {r["solver"]: r for r in result["instances"]}
-    assert by["ipopt"]["converged"] and by["ipopt"]["active_bounds"] > 0
-    assert by["cddp"]["bound_violation"] > 1e-3 and by["cddp"]["cost"] < by["ipopt"]["cost"]
+    ipopt, cddp = by["ipopt"], by["cddp"]
+    assert ipopt["converged"] and ipopt["active_rows"] > 0 and ipopt["active_bounds"] == 0
+    assert ipopt["bound_violation"] == 0.0 and ipopt["constraint_violation"] <= bench.VIOLATION_TOL
+    assert not cddp["converged"] and cddp["bound_violation"] > 1e-3 and cddp["cost"] < ipopt["cost"]
 
 
 # ---------------------------------------------------------------- bench mpc

@@ -51,7 +51,11 @@ class CDMPCOptions:
     first_iterations: int = 200
     n_substeps: int = 10  # base-rotation sub-steps per interval
     solver: str = "cddp"
-    tol: float = 1e-8
+    # on |Q_u|∞ (normalized units, cost ~5) and the defects: plans solved to 1e-6 differ from plans solved to 1e-10
+    # from the same start by at most 0.3 µm of CoM, 3.4 µs of key time and 4e-5 kg m²/s of L along the built-in
+    # dance (median 1.4 nm); 1e-8 left 14 % of the solves at their 20 iterations with |Q_u| of 1e-7 .. 1e-6
+    tol: float = 1e-6
+    constraint_tol: float = 1e-6  # on the constraint rows' violation (normalized: 1e-6 of MOMENT_LENGTH, of T)
     # The weights by name, complete (every key of formulations.centroidal.TABLE_1B_WEIGHTS): by default the
     # effective ones, hmpc.mpc.weights.CD_WEIGHTS (with the paper's and why ours differ).
     weights: Mapping[str, float] = field(default_factory=lambda: default_weights("cd"))
@@ -296,7 +300,7 @@ class CentroidalMPC:
         their bounds, which every back-end reads as data (the DDPs ignore them): a dance builds one solver."""
         if self._solver is None:
             opt = self.options
-            options = (DDPOptions(max_outer=opt.outer_iterations, rho0=opt.penalty)
+            options = (DDPOptions(max_outer=opt.outer_iterations, rho0=opt.penalty, constraint_tol=opt.constraint_tol)
                        if opt.solver in ("ddp", "cddp") else None)
             self._solver = make_solver(ocp, opt.solver, options)
         else:

@@ -7,10 +7,11 @@
   the one the CD-MPC meets in the dance: the state its previous plan predicted for the key frame (the
   CD-MPC is run along the dance up to the last instance). `cd_start="reference"` starts from the
   reference state x_ref[0] instead; that state does not follow the closed-form centroidal dynamics
-  (L = 0, the interpolated CoM velocity), and in about one window in five the optimum then squeezes the
-  first intervals to the bound tau >= min_duration (0.02 s): Ipopt and FATROP stop there while the
-  DDP, which has no bounds, goes on to tau < 0 (time running backwards) and a lower cost: a gap that
-  is a property of those instances, not of the solvers (see `active_bounds` in the records).
+  (L = 0, the interpolated CoM velocity), and in some windows the optimum then squeezes the first
+  intervals to the least-duration rows (tau >= `CDMPCOptions.min_duration_ratio` of the key interval):
+  Ipopt and FATROP stop there, while the DDP, whose augmented Lagrangian has no bounds, can fail to
+  converge and go on to tau < 0 (time running backwards) and a lower cost: a gap that is a property of
+  those instances (tests/test_bench.py, key frame 53), not of the MPC's own starts (`cd_start="mpc"`).
 * WB: WB-MPC problems (`WholeBodyMPC.problem`) in the middle of the same key-frame intervals, from
   the CD-MPC's plan of that window and the reference state at that time, perturbed by a seeded random
   offset so that the problems are not solved by the guess; the guess is the state held with the
@@ -624,7 +625,7 @@ def run_figures(run: MPCRun, cd_opt: CDMPCOptions, wb_opt: WBMPCOptions, wb_peri
           "outer_iterations": cd_opt.outer_iterations, "solves": len(cd_ms),
           "iterations_mean": float(np.mean(cd_its)), "converged_fraction": float(np.mean(cd_ok)),
           "unconverged": unconverged(cd_its, cd_ok, cd_v, [cd_opt.iteration_limit(i == 0) for i in range(len(cd_its))],
-                                     DDPOptions().constraint_tol),
+                                     cd_opt.constraint_tol),
           **_stats(cd_ms),
           "tau_min": float(np.min(run.cd_tau_min)), **violation(cd_v)}
     wb = {"horizon": wb_opt.horizon, "iterations": wb_opt.iterations, "constrained": wb_opt.wrench_constraints,
