@@ -29,13 +29,13 @@ normalized: forces by the weight W = m g [N], moments by W `MOMENT_LENGTH` [N m]
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
 from formulations.common import Expr, Field, layout_slices, row_major_matrix
-from hmpc.rotations import cross
 
 KINDS = ("free", "flat", "toe", "heel")
 FRICTION = 2.0  # μ of the reference controller, every kind
@@ -101,41 +101,77 @@ def wrench_rows(force: Expr, moment: Expr, flag: Expr, par: Expr, weight: float)
     return WrenchRows(h, lower, upper)
 
 
-def contact_frame(normal: np.ndarray, foot_rotation: np.ndarray) -> np.ndarray:
-    """C (..., 3, 3) with columns t_x, t_y, n: n the unit surface normal (..., 3), t_x the foot's x axis (of
-    foot_rotation (..., 3, 3)) projected on the surface (the world x or y axis projected, where that is along n)."""
-    n = np.asarray(normal, dtype=float)
-    n = n / np.linalg.norm(n, axis=-1, keepdims=True)
-    x = np.asarray(foot_rotation, dtype=float)[..., :, 0]
-    fallback = np.where(np.abs(n[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-    x = np.where(np.linalg.norm(cross(x, n), axis=-1, keepdims=True) < 1e-9, fallback, x)
-    tx = x - np.sum(x * n, -1, keepdims=True) * n
-    tx = tx / np.linalg.norm(tx, axis=-1, keepdims=True)
-    return np.stack([tx, cross(n, tx), n], -1)
+def contact_parameter_function() -> ca.Function:
+    """The `PARAM` vector of one foot's contact, the one definition `contact_parameters` evaluates:
+    (kind: its index in KINDS, normal (3, world, any length), rotation (9: the sole frame's, row-major), sole (4:
+    x_min, x_max, y_min, y_max [m], sole frame), min_force [N], friction μ) -> PARAM (N_PARAM).
+
+    The frame C has the columns t_x, t_y, n: n the unit normal, t_x the foot's x axis projected on the surface (the
+    world x or y axis projected, where the foot's is along n). The offset d and the CoP region are those of the
+    module docstring; a free foot gets a valid frame and a zero region (its rows are masked)."""
+    kind, normal, rot9 = ca.SX.sym("kind"), ca.SX.sym("normal", 3), ca.SX.sym("rotation", 9)
+    sole, min_force, friction = ca.SX.sym("sole", 4), ca.SX.sym("min_force"), ca.SX.sym("friction")
+    is_free, is_toe, is_heel = (kind == KINDS.index(k) for k in ("free", "toe", "heel"))
+    axis = row_major_matrix(rot9)[:, 0]
+    n = normal / ca.norm_2(normal)
+    fallback = ca.if_else(ca.fabs(n[0]) < 0.9, ca.DM([1.0, 0.0, 0.0]), ca.DM([0.0, 1.0, 0.0]))
+    x = ca.if_else(ca.norm_2(ca.cross(axis, n)) < 1e-9, fallback, axis)
+    tx = x - ca.dot(x, n) * n
+    tx = tx / ca.norm_2(tx)
+    frame = ca.horzcat(tx, ca.cross(n, tx), n)
+    edge = ca.if_else(is_toe, sole[1], ca.if_else(is_heel, sole[0], 0.0))
+    strip = ca.vertcat(-LINE_HALF_WIDTH, LINE_HALF_WIDTH, sole[2], sole[3])
+    cop = ca.if_else(is_free, ca.DM.zeros(4), ca.if_else(ca.logic_or(is_toe, is_heel), strip, sole))
+    par = ca.vertcat(ca.reshape(frame.T, 9, 1), axis * edge, cop, friction, min_force)
+    return ca.Function("contact_parameters", [kind, normal, rot9, sole, min_force, friction], [par],
+                       ["kind", "normal", "rotation", "sole", "min_force", "friction"], ["par"], {"cse": True})
+
+
+def contact_parameter_inputs(kind, normal: np.ndarray, foot_rotation: np.ndarray, sole, min_force: float,
+                             friction: float | np.ndarray = FRICTION) -> list[np.ndarray]:
+    """The inputs of `contact_parameter_function` for feet's contacts (the arguments of `contact_parameters`), one
+    row a foot: (m, 1), (m, 3), (m, 9), (m, 4), (m, 1), (m, 1) for m = kind.size; ValueError for an unknown kind."""
+    kind = np.asarray(kind)
+    codes = {k: i for i, k in enumerate(KINDS)}
+    try:
+        code = np.array([codes[k] for k in kind.ravel().tolist()], dtype=float)
+    except KeyError as e:
+        raise ValueError(f"unknown contact kind {e.args[0]!r} (one of {', '.join(KINDS)})") from None
+    lead, m = kind.shape, kind.size
+
+    def rows(value, *shape: int) -> np.ndarray:
+        return np.broadcast_to(np.asarray(value, dtype=float), lead + shape).reshape(m, -1)
+
+    return [code[:, None], rows(normal, 3), rows(foot_rotation, 3, 3), rows(sole, 4), rows(min_force),
+            rows(friction)]
 
 
 def contact_parameters(kind, normal: np.ndarray, foot_rotation: np.ndarray, sole, min_force: float,
                        friction: float | np.ndarray = FRICTION) -> np.ndarray:
-    """The `PARAM` vectors (..., N_PARAM) of feet's contacts: `kind` (...) of KINDS, the surface normals (..., 3,
-    world), the feet's (sole frames') rotations (..., 3, 3), the sole rectangles (x_min, x_max, y_min, y_max) [m]
-    in the sole frame ((4,), or (..., 4) per foot), the least normal force [N] and μ (a number, or (...) per foot).
-    A free foot gets a valid frame and a zero region (its rows are masked)."""
-    kind = np.asarray(kind)
-    if unknown := set(np.unique(kind).tolist()) - set(KINDS):
-        raise ValueError(f"unknown contact kind {sorted(unknown)[0]!r} (one of {', '.join(KINDS)})")
+    """The `PARAM` vectors (..., N_PARAM) of feet's contacts (`contact_parameter_function`, evaluated by CasADi):
+    `kind` (...) of KINDS, the surface normals (..., 3, world), the feet's (sole frames') rotations (..., 3, 3), the
+    sole rectangles (x_min, x_max, y_min, y_max) [m] in the sole frame ((4,), or (..., 4) per foot), the least
+    normal force [N] and μ (a number, or (...) per foot)."""
+    inputs = contact_parameter_inputs(kind, normal, foot_rotation, sole, min_force, friction)
+    m = len(inputs[0])
+    if m == 0:
+        return np.zeros(np.shape(kind) + (N_PARAM,))
+    out = np.asarray(_parameter_map(m)(*(a.T for a in inputs)))
+    return out.T.reshape(np.shape(kind) + (N_PARAM,))
+
+
+def contact_frame(normal: np.ndarray, foot_rotation: np.ndarray) -> np.ndarray:
+    """C (..., 3, 3), columns t_x, t_y, n, of surfaces of normals (..., 3) under feet of rotations (..., 3, 3): the
+    frame of `contact_parameter_function`."""
     rot = np.asarray(foot_rotation, dtype=float)
-    sole = np.broadcast_to(np.asarray(sole, dtype=float), kind.shape + (4,))
-    x_min, x_max, y_min, y_max = (sole[..., j] for j in range(4))
-    edge = np.where(kind == "toe", x_max, np.where(kind == "heel", x_min, 0.0))
-    offset = rot[..., :, 0] * edge[..., None]
-    line = np.isin(kind, ("toe", "heel"))[..., None]
-    strip = np.stack([np.full_like(y_min, -LINE_HALF_WIDTH), np.full_like(y_min, LINE_HALF_WIDTH), y_min, y_max], -1)
-    cop = np.where(line, strip, sole)
-    cop = np.where((kind == "free")[..., None], 0.0, cop)
-    frame = contact_frame(normal, rot)
-    lead = kind.shape
-    mu = np.broadcast_to(np.asarray(friction, dtype=float), lead)[..., None]
-    return np.concatenate([frame.reshape(lead + (9,)), offset, cop, mu, np.full(lead + (1,), float(min_force))], -1)
+    lead = np.broadcast_shapes(np.shape(normal)[:-1], rot.shape[:-2])
+    par = contact_parameters(np.full(lead, "flat"), normal, rot, np.zeros(4), 0.0)
+    return par[..., PARAM["frame"]].reshape(lead + (3, 3))
+
+
+@lru_cache(maxsize=16)
+def _parameter_map(m: int) -> ca.Function:
+    return contact_parameter_function().map(m)
 
 
 def cop_region(kind: str, foot_rotation: np.ndarray, sole: tuple[float, float, float, float]) -> np.ndarray:

@@ -82,6 +82,7 @@ from formulations.common import (
     complete_weights,
     field_vector,
     layout_slices,
+    rotation_log,
     row_major_matrix,
     skew,
     skew_part,
@@ -90,8 +91,8 @@ from formulations.common import (
 from formulations.common import rotation_exp as so3_exp
 from hmpc import rotations
 from hmpc.ocp import Constraint, StageModel, TerminalModel
-from hmpc.robot.kinematics import SymbolicKinematics
-from hmpc.robot.state import RobotState
+from hmpc.robot.kinematics import SymbolicKinematics, quat_to_matrix
+from hmpc.robot.state import RobotState, state_vector_size
 
 if TYPE_CHECKING:  # a type only: importing the model would import MuJoCo
     from hmpc.robot.model import Robot
@@ -384,13 +385,17 @@ class Layout:
         return np.concatenate([r.reshape(lead + (9,)) for r in mats] + [flags, surfaces.reshape(lead + (-1,))], -1)
 
     def surface_parameters(self, kinds: np.ndarray, normals: np.ndarray, foot_rotations: np.ndarray,
-                           friction: float | np.ndarray = wrench_cone.FRICTION) -> np.ndarray:
+                           friction: float | np.ndarray = wrench_cone.FRICTION, evaluate=None) -> np.ndarray:
         """(..., 2, N_PARAM): the contact parameters of each foot (`formulations.contact.contact_parameters`) from
         its kind (..., 2) (contact.KINDS), its surface's unit normal (..., 2, 3), its sole rotation (..., 2, 3, 3)
         and μ (a number or (..., 2)), with this robot's soles and the least normal force MIN_FORCE_FRACTION of the
-        weight."""
-        return wrench_cone.contact_parameters(kinds, normals, foot_rotations, [self.soles[side] for side in FEET],
-                                              wrench_cone.MIN_FORCE_FRACTION * self.weight, friction)
+        weight. `evaluate`: a compiled batch of `contact.contact_parameter_function` (`hmpc.native.build.
+        BatchFunction`, the WB-MPC's), else CasADi evaluates it."""
+        args = (kinds, normals, foot_rotations, [self.soles[side] for side in FEET],
+                wrench_cone.MIN_FORCE_FRACTION * self.weight, friction)
+        if evaluate is None:
+            return wrench_cone.contact_parameters(*args)
+        return evaluate(*wrench_cone.contact_parameter_inputs(*args))[0].reshape(np.shape(kinds) + (-1,))
 
     def reference(self, values: Mapping[str, np.ndarray], terminal: bool = False) -> np.ndarray:
         """Normalized y_ref from physical values by y name (SI; base_rotation as q = `tangent`(R_ref, R̄)); others 0.
@@ -415,6 +420,22 @@ class Layout:
         arm = rot @ c_b
         return np.concatenate([s.pos + arm, s.vel + rotations.cross3(s.omega, arm) + rot @ dc_b,
                                self.tangent(rot, r_bar), s.omega, s.theta, s.dtheta])
+
+    def state_function(self) -> ca.Function:
+        """`pack_state` as a CasADi Function (state, r_bar) -> x: `state` the `RobotState.vector` (13 + 2n; the
+        quaternion normalized here), `r_bar` R̄ᵀ (3x3: R̄ row-major read column-major); q = Log(R R̄ᵀ) by
+        `rotation_log`, which agrees with `tangent` to rounding. Generated to C for the WB-MPC's initial state
+        and inlined in the control cycle (`hmpc.loop.cycle`)."""
+        n = self.n_dof
+        state, r_bar_t = ca.SX.sym("state", state_vector_size(n)), ca.SX.sym("r_bar", 3, 3)
+        pos, quat, theta = state[0:3], state[3:7], state[7:7 + n]
+        vel, omega, dtheta = state[7 + n:10 + n], state[10 + n:13 + n], state[13 + n:]
+        rot = quat_to_matrix(quat / ca.norm_2(quat))
+        c_b, dc_b = self.base_com(theta, dtheta)
+        arm = ca.mtimes(rot, c_b)
+        x = ca.vertcat(pos + arm, vel + ca.cross(omega, arm) + ca.mtimes(rot, dc_b),
+                       rotation_log(ca.mtimes(rot, r_bar_t)), omega, theta, dtheta)
+        return ca.Function("pack_state", [state, r_bar_t], [x], ["state", "r_bar"], ["x"], _CSE)
 
     def unpack_state(self, x: np.ndarray, r_bar: np.ndarray) -> RobotState:
         """The RobotState of x (base position p − R c_b(θ), base velocity v − ω × R c_b − R ċ_b)."""

@@ -201,3 +201,30 @@ def test_cd_mpc_rolling_stance_foot_moves_and_pinned_one_stays():
     np.testing.assert_allclose(nxt[cd.X["right_pos"]], 0.0, atol=0)
     assert models.stage((True, True), (True, False)).u_bounds[0][cd.U["left_vel"]][0] == -np.inf
     assert models.stage((True, True)).u_bounds[0][cd.U["left_vel"]][0] == 0.0
+
+
+def test_compiled_contact_parameters_equal_casadi_s():
+    """The WB-MPC's generated C of the contact parameters (a batch of both feet over its stages) gives what
+    CasADi's virtual machine gives to rounding (the same operations; on the floor's normal bit for bit), every
+    kind, random normals and feet, and feet along the normal (the fallback axis), so the frames the constraint
+    tests above check."""
+    from hmpc.native.build import BatchFunction
+    from hmpc.rotations import quat_to_matrix
+
+    rng = np.random.default_rng(5)
+    batch = BatchFunction(wc.contact_parameter_function(), batch=22, release_gil=False)
+    kinds = rng.choice(wc.KINDS, size=(11, 2))
+    q = rng.normal(size=(11, 2, 4))
+    rot = quat_to_matrix(q / np.linalg.norm(q, axis=-1, keepdims=True))
+    normals = rng.normal(size=(11, 2, 3))
+    normals[::3] = 2.0 * rot[::3, :, :, 0]  # along the foot's x axis
+    args = (kinds, normals, rot, SOLE, F_MIN, rng.uniform(0.3, 1.5, (11, 2)))
+    expected = wc.contact_parameters(*args)
+    got = batch(*wc.contact_parameter_inputs(*args))[0].reshape(11, 2, wc.N_PARAM)
+    assert np.max(np.abs(got - expected)) < 1e-15
+    frames = expected[..., wc.PARAM["frame"]].reshape(11, 2, 3, 3)
+    assert np.allclose(frames @ np.swapaxes(frames, -1, -2), np.eye(3), atol=1e-14)
+    n = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    assert np.allclose(frames[..., :, 2], n, atol=1e-15)
+    with pytest.raises(ValueError, match="unknown contact kind 'toes'"):
+        wc.contact_parameter_inputs(np.array(["flat", "toes"]), normals[0], rot[0], SOLE, F_MIN)

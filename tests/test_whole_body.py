@@ -157,6 +157,15 @@ def test_pack_unpack_round_trip(model, samples):
             assert np.allclose(a, b, atol=1e-12)
 
 
+def test_state_function_is_pack_state(model, samples):
+    """The CasADi state conversion (generated to C for the WB-MPC and the control cycle) gives pack_state's x:
+    the same formulas but q by the matrix log instead of the quaternion's, so equal to rounding."""
+    fn = model.layout.state_function()
+    for s in samples:
+        x = np.asarray(fn(s.state.vector(), s.r_bar.T)).ravel()
+        assert np.max(np.abs(x - s.x)) < 1e-13
+
+
 def test_angular_momentum_and_base_quantities_match_pinocchio(robot, fns, samples):
     """(1) L = I ω + R L̂ and CoM, I, and at rest I_b, L̂ against pinocchio."""
     for s in samples:

@@ -4,7 +4,7 @@
 command, as the readable Python of `HybridController` does it in three steps:
 
 1. the state conversion `Layout.pack_state`: x of the measured state relative to the solution's R̄
-   (CoM position and velocity from the base CoM offset c_b(θ), q = Log(R R̄ᵀ) by `rotation_log`);
+   (`Layout.state_function`: CoM position and velocity from the base CoM offset c_b(θ), q = Log(R R̄ᵀ));
 2. the feedback law `WBSolution.control`: u = u*_k + K_k (x − x*(t)), x*(t) = (1 − α) x*_k + α x*_k+1 at the
    stage k holding t and the fraction α of it elapsed; the wrenches masked by the stage's contact flags and
    saturated into the stage's contact wrench cones (`formulations.contact.saturate_wrench`: the WB-MPC's
@@ -35,23 +35,17 @@ import casadi as ca
 import numpy as np
 
 from formulations import contact as wrench_cone
-from formulations.common import rotation_log
 from formulations.whole_body import Layout
 from hmpc.loop.control import InverseDynamics, TorqueCommand
 from hmpc.native.build import BoundCall, compile_functions
 from hmpc.robot.dynamics import SymbolicDynamics
 from hmpc.robot.kinematics import quat_to_matrix
 from hmpc.robot.meta import SIDES
-from hmpc.robot.state import RobotState
+from hmpc.robot.state import RobotState, state_vector_size
 
 # the cycle function's inputs, in order (the measured state as one vector: pos, quat, theta, vel, omega, dtheta)
 INPUTS = ("state", "x_k", "x_next", "u_k", "gain_t", "contact", "surface", "r_bar", "alpha")
 OUTPUTS = ("tau", "base_acc", "n_saturated", "x", "u")
-
-
-def state_vector_size(n_dof: int) -> int:
-    """Length of the packed measured state (3 + 4 + n + 3 + 3 + n)."""
-    return 13 + 2 * n_dof
 
 
 def cycle_function(ctrl: InverseDynamics, layout: Layout, name: str = "control_cycle") -> ca.Function:
@@ -74,10 +68,7 @@ def cycle_function(ctrl: InverseDynamics, layout: Layout, name: str = "control_c
     vel, omega, dtheta = state[7 + n:10 + n], state[10 + n:13 + n], state[13 + n:]
     rot = quat_to_matrix(quat / ca.norm_2(quat))
     # 1. the state conversion (Layout.pack_state)
-    c_b, dc_b = layout.base_com(theta, dtheta)
-    arm = ca.mtimes(rot, c_b)
-    x = ca.vertcat(pos + arm, vel + ca.cross(omega, arm) + ca.mtimes(rot, dc_b),
-                   rotation_log(ca.mtimes(rot, r_bar_t)), omega, theta, dtheta)
+    x = layout.state_function()(state, r_bar_t)
     # 2. the feedback law (WBSolution.control), the wrenches masked by contact
     u = u_k + ca.mtimes(gain_t.T, x - ((1.0 - alpha) * x_k + alpha * x_next))
     ddtheta = u[layout.u["ddtheta"]]

@@ -40,7 +40,7 @@ from formulations.whole_body import wb_mpc_models
 from hmpc.choreography.reference import ReferenceMotion
 from hmpc.mpc.cd import CDPlan, CentroidalMPC
 from hmpc.mpc.weights import default_weights
-from hmpc.native.build import BatchFunction
+from hmpc.native.build import BatchFunction, CFunction, compile_functions
 from hmpc.ocp import OCP
 from hmpc.robot.meta import SIDES
 from hmpc.robot.state import RobotState
@@ -214,6 +214,20 @@ class WholeBodyMPC:
         return BatchFunction(stage_targets(self.cd.evaluate, self.mass), batch=self.options.horizon + 1,
                              release_gil=False)
 
+    @cached_property
+    def _pack_state(self) -> CFunction:
+        """`Layout.pack_state` as generated C (`Layout.state_function`; cached): (`RobotState.vector`, R̄) -> x,
+        a ninth of numpy's time. It keeps the GIL, as `_targets`."""
+        fn = self.layout.state_function()
+        return CFunction(compile_functions([fn], f"{self.robot.name}_pack_state").library, fn, release_gil=False)
+
+    @cached_property
+    def _surfaces(self) -> BatchFunction:
+        """`formulations.contact.contact_parameter_function` on both feet at the horizon's stage times, as generated
+        C (cached): `Layout.surface_parameters` a sixth of CasADi's virtual machine's time. It keeps the GIL."""
+        return BatchFunction(wrench_cone.contact_parameter_function(), batch=2 * (self.options.horizon + 1),
+                             release_gil=False)
+
     def problem(self, t0: float, state: RobotState, plan: CDPlan) -> WBProblem:
         """The OCP of the solve starting at t0 [s] from `state`, tracking `plan` (see the module docstring)."""
         lay, n = self.layout, self.options.horizon
@@ -233,11 +247,11 @@ class WholeBodyMPC:
         kinds, normals = plan.kinds[k], plan.normals[k]
         self._roll_feet(plan, k, kinds, wb, rate, values, feet)
         surfaces = lay.surface_parameters(kinds, normals, np.stack([feet[side] for side in SIDES], 1),
-                                          np.minimum(plan.frictions[k], self.options.max_friction))
+                                          np.minimum(plan.frictions[k], self.options.max_friction), self._surfaces)
         params = list(lay.parameters(r_bar, feet, contact, surfaces))
         stage_refs = lay.reference(values)  # every stage time; the terminal keeps the prefix it has
         refs = [*stage_refs[:n], stage_refs[n, :lay.ny_terminal].copy()]
-        x0 = lay.pack_state(state, r_bar)
+        x0 = self._pack_state(state.vector(), r_bar)[0].ravel()  # R̄ C-ordered, read column-major: R̄ᵀ
         ocp = OCP([self.stage_model] * n, self.terminal_model, x0, params, refs)
         force = np.stack([out[:n, TARGET_OUT[f"foot_force_{side}"]] for side in SIDES], 1)
         moment = np.stack([out[:n, TARGET_OUT[f"foot_moment_{side}"]] for side in SIDES], 1)

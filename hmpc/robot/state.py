@@ -38,3 +38,12 @@ class RobotState:
     @property
     def rot(self) -> np.ndarray:
         return quat_to_matrix(self.quat)
+
+    def vector(self) -> np.ndarray:
+        """The state as one vector (13 + 2n): p, quaternion (w, x, y, z), θ, v, ω, θ̇ (`state_vector_size`)."""
+        return np.concatenate([self.pos, self.quat, self.theta, self.vel, self.omega, self.dtheta])
+
+
+def state_vector_size(n_dof: int) -> int:
+    """Length of `RobotState.vector` (3 + 4 + n + 3 + 3 + n)."""
+    return 13 + 2 * n_dof
