@@ -127,16 +127,25 @@ def contact_parameter_function() -> ca.Function:
                        ["kind", "normal", "rotation", "sole", "min_force", "friction"], ["par"], {"cse": True})
 
 
+def kind_codes(kind) -> np.ndarray:
+    """The indices in KINDS (as floats, the `kind` input of `contact_parameter_function`) of contact kinds (...);
+    ValueError for an unknown kind."""
+    kind = np.asarray(kind)
+    try:
+        return np.array([_CODES[k] for k in kind.ravel().tolist()], dtype=float).reshape(kind.shape)
+    except KeyError as e:
+        raise ValueError(f"unknown contact kind {e.args[0]!r} (one of {', '.join(KINDS)})") from None
+
+
+_CODES = {k: i for i, k in enumerate(KINDS)}
+
+
 def contact_parameter_inputs(kind, normal: np.ndarray, foot_rotation: np.ndarray, sole, min_force: float,
                              friction: float | np.ndarray = FRICTION) -> list[np.ndarray]:
     """The inputs of `contact_parameter_function` for feet's contacts (the arguments of `contact_parameters`), one
     row a foot: (m, 1), (m, 3), (m, 9), (m, 4), (m, 1), (m, 1) for m = kind.size; ValueError for an unknown kind."""
     kind = np.asarray(kind)
-    codes = {k: i for i, k in enumerate(KINDS)}
-    try:
-        code = np.array([codes[k] for k in kind.ravel().tolist()], dtype=float)
-    except KeyError as e:
-        raise ValueError(f"unknown contact kind {e.args[0]!r} (one of {', '.join(KINDS)})") from None
+    code = kind_codes(kind).ravel()
     lead, m = kind.shape, kind.size
 
     def rows(value, *shape: int) -> np.ndarray:

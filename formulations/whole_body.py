@@ -399,8 +399,14 @@ class Layout:
 
     def reference(self, values: Mapping[str, np.ndarray], terminal: bool = False) -> np.ndarray:
         """Normalized y_ref from physical values by y name (SI; base_rotation as q = `tangent`(R_ref, R̄)); others 0.
-        Values may carry leading axes (e.g. one row per stage): y_ref then has them too."""
+        Values may carry leading axes (e.g. one row per stage): y_ref then has them too; CasADi SX values give an SX
+        column."""
         slices = self.y_terminal if terminal else self.y
+        if any(isinstance(v, ca.SX) for v in values.values()):  # one stage's, symbolic (a column)
+            ref = ca.SX.zeros(self.ny_terminal if terminal else self.ny)
+            for name, value in values.items():
+                ref[slices[name]] = value / self.y_scale[slices[name]]
+            return ref
         arrays = {name: np.asarray(value, dtype=float) for name, value in values.items()}
         lead = next(iter(arrays.values())).shape[:-1] if arrays else ()
         ref = np.zeros(lead + ((self.ny_terminal if terminal else self.ny),))

@@ -172,11 +172,12 @@ def _targets_by_numpy(wb: WholeBodyMPC, plan, t: np.ndarray, r_bar: np.ndarray) 
     q = quat_multiply(quat_exp(plan.xs[:, X["base_rot"]]), matrix_to_quat(plan.charts))  # R = Exp(θ) C
     base = quat_to_matrix(slerp(q[k], q[k + 1], s)[0])
     t_ref, rate = cd.reference_time(plan, t)
-    _, cen = wb.reference.table().at(t_ref)
+    joints, cen = wb.reference.table().at(t_ref)
     omega = np.linalg.solve(cen.inertia, (L - np.einsum("nij,nj->ni", base, rate[:, None] * cen.L_hat))[..., None])
     tangent = quat_log(quat_multiply(matrix_to_quat(base), matrix_to_quat(r_bar.T)))
     out = {"com_position": p, "com_velocity": v, "angular_momentum": L, "base_rotation": tangent,
-           "base_angular_velocity": omega[..., 0]}
+           "base_angular_velocity": omega[..., 0], "joint_angle": joints.theta,
+           "joint_velocity": rate[:, None] * joints.dtheta}
     arc, darc = s - np.sin(2 * np.pi * s) / (2 * np.pi), (1.0 - np.cos(2 * np.pi * s)) / tau
     pos, rpy = plan.footsteps()
     for i, side in enumerate(SIDES):
@@ -212,6 +213,13 @@ def test_wb_mpc_targets_match_a_numpy_evaluation(reference):
         else:
             got = refs[:, lay.y[name]] * lay.y_scale[lay.y[name]]
             assert got == pytest.approx(value[:n], rel=1e-10, abs=1e-10), name
+    params = np.array(problem.ocp.params)
+    assert np.array_equal(params[:, lay.p["R_bar"]], np.broadcast_to(state.rot.ravel(), (n + 1, 9)))
+    assert np.array_equal(params[:, lay.p["contact"]], plan.contact[plan.interval(t)])
+    unset = np.ones(lay.ny, bool)  # the outputs without a target: zero
+    for name in expected:
+        unset[lay.y[name.replace("foot_rotation", "foot_position")]] = False
+    assert not refs[:, unset].any() and unset.any()
 
 
 def test_schedule_staggers_and_applies_the_newest(reference):

@@ -14,6 +14,9 @@ Each solve starts from the measured robot state and tracks:
   (`CentroidalMPC.reference_time`: a key interval that the CD-MPC stretched is danced slower),
   and zero joint accelerations.
 
+A problem is built by one generated C call over the horizon's stage times (`stage_problem`: the targets, the
+stage parameters with the contact surfaces, y_ref), after the reference and the plan are looked up in numpy.
+
 The result is a `WBSolution`: the planned trajectory with its feedback gains, applied
 as u = u* + K (x - x*) until a newer solution replaces it.
 """
@@ -42,9 +45,10 @@ from hmpc.mpc.cd import CDPlan, CentroidalMPC
 from hmpc.mpc.weights import default_weights
 from hmpc.native.build import BatchFunction, CFunction, compile_functions
 from hmpc.ocp import OCP
+from hmpc.robot.kinematics import quat_to_matrix
 from hmpc.robot.meta import SIDES
 from hmpc.robot.state import RobotState
-from hmpc.rotations import matrix_to_quat, quat_exp, quat_log, quat_multiply, quat_to_matrix
+from hmpc.rotations import matrix_to_quat, quat_exp, quat_log, quat_multiply
 from hmpc.solvers import DDPOptions, Solver, make_solver
 
 
@@ -190,6 +194,67 @@ def stage_targets(evaluate: ca.Function, mass: float) -> ca.Function:
     return ca.Function("wb_stage_targets", [col], [ca.vertcat(*(out[k] for k in TARGET_OUT))])
 
 
+def problem_inputs(n_dof: int) -> dict[str, slice]:
+    """One stage time's column of `stage_problem`: `TARGET_IN`, then the reference at the stage's reference time
+    (joint angles and rates, sole poses, quaternions (w, x, y, z) and twists, world), the contact kinds (indices in
+    `formulations.contact.KINDS`), surface normals and friction of the CD-MPC's interval, and the reference's sole
+    poses at the interval's first key frame; per foot, left then right."""
+    return layout_slices([Field(n, k, "") for n, k in (
+        ("targets", TARGET_IN["r_bar"].stop), ("theta", n_dof), ("dtheta", n_dof), ("kind", 2), ("normal", 6),
+        ("friction", 2), ("foot_pos", 6), ("foot_quat", 8), ("foot_vel", 6), ("foot_omega", 6), ("key_foot_pos", 6),
+        ("key_foot_quat", 8))])
+
+
+def stage_problem(targets: ca.Function, layout, max_friction: float) -> ca.Function:
+    """One stage of the WB-MPC's problem from its column (`problem_inputs`): (`TARGET_OUT` of `stage_targets`, the
+    stage parameters p (`layout.p`), y_ref (`layout.y`, normalized)).
+
+    The targets are `stage_targets`' and the joint references the reference's, their rates scaled by the CD-MPC's
+    schedule. Feet on a toe or heel line follow the reference motion's roll about it: the CD-MPC holds a stance
+    foot's pose (that of the interval's first key frame), so the pose targets become the reference pose at the
+    stage's time moved rigidly by D = T_cd T_key⁻¹ (T_cd the CD-MPC's pose of the foot, T_key the reference's at the
+    key frame): R = R_cd R_keyᵀ R_ref(t), p = R_cd R_keyᵀ (p_ref(t) − p_key) + p_cd, velocities turned by R_cd R_keyᵀ
+    and scaled by the schedule's rate. At the key frame that is T_cd; the line, still in the reference, stays still.
+    The contact parameters are `formulations.contact.contact_parameter_function`'s, μ at most `max_friction`."""
+    slots = problem_inputs(layout.n_dof)
+    col = ca.SX.sym("in", slots["key_foot_quat"].stop)
+    out = targets(col[slots["targets"]])
+    target = {name: out[TARGET_OUT[name]] for name in TARGET_OUT}
+    rate = col[TARGET_IN["rate"]]
+    values = {name: v for name, v in target.items() if not name.startswith("foot_rotation")}
+    values |= {"joint_angle": col[slots["theta"]], "joint_velocity": rate * col[slots["dtheta"]]}
+    par = ca.SX.zeros(layout.npar)
+    par[layout.p["R_bar"]] = col[TARGET_IN["r_bar"]]
+    par[layout.p["contact"]] = col[TARGET_IN["contact"]]
+    contact_parameters = wrench_cone.contact_parameter_function()
+    min_force = wrench_cone.MIN_FORCE_FRACTION * layout.weight
+    kind = col[slots["kind"]]
+    toe, heel = (wrench_cone.KINDS.index(k) for k in ("toe", "heel"))
+    for i, side in enumerate(SIDES):
+        def part(name: str, size: int, i: int = i) -> ca.SX:
+            return col[slots[name]][size * i:size * (i + 1)]
+
+        rolling = ca.logic_or(kind[i] == toe, kind[i] == heel)
+        r_cd = row_major_matrix(target[f"foot_rotation_{side}"])
+        turn = ca.mtimes(r_cd, _unit_quat_matrix(part("key_foot_quat", 4)).T)  # R_cd R_keyᵀ
+        moved = ca.mtimes(turn, part("foot_pos", 3) - part("key_foot_pos", 3)) + target[f"foot_position_{side}"]
+        values[f"foot_position_{side}"] = ca.if_else(rolling, moved, target[f"foot_position_{side}"])
+        for name, twist in (("foot_velocity", "foot_vel"), ("foot_angular_velocity", "foot_omega")):
+            values[f"{name}_{side}"] = ca.if_else(rolling, rate * ca.mtimes(turn, part(twist, 3)),
+                                                  target[f"{name}_{side}"])
+        rot = ca.if_else(rolling, ca.mtimes(turn, _unit_quat_matrix(part("foot_quat", 4))), r_cd)
+        rot9 = ca.reshape(rot.T, 9, 1)  # row-major
+        par[layout.p[f"R_ref_{side}"]] = rot9
+        par[layout.p[f"surface_{side}"]] = contact_parameters(kind[i], part("normal", 3), rot9,
+                                                              ca.DM(layout.soles[side]), min_force,
+                                                              ca.fmin(col[slots["friction"]][i], max_friction))
+    return ca.Function("wb_stage_problem", [col], [out, par, layout.reference(values)], {"cse": True})
+
+
+def _unit_quat_matrix(quat: ca.SX) -> ca.SX:
+    return quat_to_matrix(quat / ca.norm_2(quat))
+
+
 class WholeBodyMPC:
     """The WB-MPC of a robot tracking a reference motion and CD-MPC plans."""
 
@@ -207,80 +272,50 @@ class WholeBodyMPC:
         return t0 + self.options.dt * np.arange(self.options.horizon + 1)
 
     @cached_property
-    def _targets(self) -> BatchFunction:
-        """`stage_targets` at the horizon's stage times, as generated C (cached; a tenth of the time CasADi's
-        virtual machine takes): a row of `TARGET_IN` per stage time -> one of `TARGET_OUT`. It keeps the GIL:
-        released for its 20 us, a realtime WB-MPC thread could wait a switch interval to take it back."""
-        return BatchFunction(stage_targets(self.cd.evaluate, self.mass), batch=self.options.horizon + 1,
+    def _stage_problem(self) -> BatchFunction:
+        """`stage_problem` at the horizon's stage times, as generated C (cached): a row of `problem_inputs` per stage
+        time -> its targets, p and y_ref. It keeps the GIL: released for its tens of microseconds, a realtime WB-MPC
+        thread could wait a switch interval to take it back."""
+        fn = stage_problem(stage_targets(self.cd.evaluate, self.mass), self.layout, self.options.max_friction)
+        return BatchFunction(fn, batch=self.options.horizon + 1, name=f"{self.robot.name}_wb_stage_problem",
                              release_gil=False)
 
     @cached_property
     def _pack_state(self) -> CFunction:
         """`Layout.pack_state` as generated C (`Layout.state_function`; cached): (`RobotState.vector`, R̄) -> x,
-        a ninth of numpy's time. It keeps the GIL, as `_targets`."""
+        a ninth of numpy's time. It keeps the GIL, as `_stage_problem`."""
         fn = self.layout.state_function()
         return CFunction(compile_functions([fn], f"{self.robot.name}_pack_state").library, fn, release_gil=False)
 
-    @cached_property
-    def _surfaces(self) -> BatchFunction:
-        """`formulations.contact.contact_parameter_function` on both feet at the horizon's stage times, as generated
-        C (cached): `Layout.surface_parameters` a sixth of CasADi's virtual machine's time. It keeps the GIL."""
-        return BatchFunction(wrench_cone.contact_parameter_function(), batch=2 * (self.options.horizon + 1),
-                             release_gil=False)
-
     def problem(self, t0: float, state: RobotState, plan: CDPlan) -> WBProblem:
-        """The OCP of the solve starting at t0 [s] from `state`, tracking `plan` (see the module docstring)."""
+        """The OCP of the solve starting at t0 [s] from `state`, tracking `plan` (see the module docstring): the
+        reference and the plan looked up at the stage times, then every stage's targets, parameters and y_ref in
+        one generated C call (`stage_problem`)."""
         lay, n = self.layout, self.options.horizon
         r_bar = state.rot
         t = self.stage_times(t0)
         t_ref, rate = self.cd.reference_time(plan, t)  # the key poses on the CD-MPC's schedule
-        wb, cen = self.reference.table().at(t_ref)
+        table = self.reference.table()
+        wb, cen = table.at(t_ref)
         k = plan.interval(t)
         contact = plan.contact[k].astype(bool)
+        kinds = plan.kinds[k]
+        # a rolling foot's targets move with the reference's sole from the interval's key frame (any rows else)
+        key = table.at(self.cd.key_times[plan.k0 + k])[0] if np.isin(kinds, ("toe", "heel")).any() else wb
         columns = np.concatenate([plan.xs[k], plan.xs[k + 1], plan.us[k], contact, (t - plan.times[k])[:, None],
                                   cen.inertia.reshape(-1, 9), cen.L_hat, rate[:, None], plan.charts[k].reshape(-1, 9),
-                                  plan.charts[k + 1].reshape(-1, 9), np.broadcast_to(r_bar.ravel(), (n + 1, 9))], 1)
-        out = self._targets(columns)[0]
-        values = {name: out[:, TARGET_OUT[name]] for name in TARGET_OUT if not name.startswith("foot_rotation")}
-        values |= {"joint_angle": wb.theta, "joint_velocity": rate[:, None] * wb.dtheta}
-        feet = {side: out[:, TARGET_OUT[f"foot_rotation_{side}"]].reshape(-1, 3, 3) for side in SIDES}
-        kinds, normals = plan.kinds[k], plan.normals[k]
-        self._roll_feet(plan, k, kinds, wb, rate, values, feet)
-        surfaces = lay.surface_parameters(kinds, normals, np.stack([feet[side] for side in SIDES], 1),
-                                          np.minimum(plan.frictions[k], self.options.max_friction), self._surfaces)
-        params = list(lay.parameters(r_bar, feet, contact, surfaces))
-        stage_refs = lay.reference(values)  # every stage time; the terminal keeps the prefix it has
-        refs = [*stage_refs[:n], stage_refs[n, :lay.ny_terminal].copy()]
+                                  plan.charts[k + 1].reshape(-1, 9), np.broadcast_to(r_bar.ravel(), (n + 1, 9)),
+                                  wb.theta, wb.dtheta, wrench_cone.kind_codes(kinds), plan.normals[k].reshape(-1, 6),
+                                  plan.frictions[k], wb.foot_pos.reshape(-1, 6), wb.foot_quat.reshape(-1, 8),
+                                  wb.foot_vel.reshape(-1, 6), wb.foot_omega.reshape(-1, 6),
+                                  key.foot_pos.reshape(-1, 6), key.foot_quat.reshape(-1, 8)], 1)
+        out, params, refs = self._stage_problem(columns)
         x0 = self._pack_state(state.vector(), r_bar)[0].ravel()  # R̄ C-ordered, read column-major: R̄ᵀ
-        ocp = OCP([self.stage_model] * n, self.terminal_model, x0, params, refs)
+        ocp = OCP([self.stage_model] * n, self.terminal_model, x0, list(params),
+                  [*refs[:n], refs[n, :lay.ny_terminal].copy()])
         force = np.stack([out[:n, TARGET_OUT[f"foot_force_{side}"]] for side in SIDES], 1)
         moment = np.stack([out[:n, TARGET_OUT[f"foot_moment_{side}"]] for side in SIDES], 1)
         return WBProblem(ocp, r_bar, force, moment, contact)
-
-    def _roll_feet(self, plan: CDPlan, k: np.ndarray, kinds: np.ndarray, wb, rate: np.ndarray,
-                   values: dict[str, np.ndarray], feet: dict[str, np.ndarray]) -> None:
-        """Feet on a toe or heel line follow the reference motion's roll about it: the CD-MPC holds a stance
-        foot's pose (that of the interval's first key frame), so the pose targets of stage s become the reference
-        pose at its time moved rigidly by D = T_cd T_key⁻¹ (T_cd the CD-MPC's pose of the foot, T_key the
-        reference's at the interval's key frame): R = R_cd R_keyᵀ R_ref(t), p = R_cd R_keyᵀ (p_ref(t) − p_key) +
-        p_cd, velocities turned by R_cd R_keyᵀ and scaled by the schedule's rate. At the key frame that is T_cd;
-        the line, still in the reference, stays still. In place on `values` and `feet`."""
-        rolling = np.isin(kinds, ("toe", "heel"))
-        if not rolling.any():
-            return
-        key = self.reference.table().at(self.cd.key_times[plan.k0 + k])[0]
-        for i, side in enumerate(SIDES):
-            s = np.flatnonzero(rolling[:, i])
-            if s.size == 0:
-                continue
-            turn = feet[side][s] @ np.swapaxes(quat_to_matrix(key.foot_quat[s, i]), -1, -2)  # R_cd R_keyᵀ
-            p_cd = values[f"foot_position_{side}"][s]
-            moved = np.einsum("sij,sj->si", turn, wb.foot_pos[s, i] - key.foot_pos[s, i])
-            values[f"foot_position_{side}"][s] = moved + p_cd
-            values[f"foot_velocity_{side}"][s] = rate[s, None] * np.einsum("sij,sj->si", turn, wb.foot_vel[s, i])
-            spin = np.einsum("sij,sj->si", turn, wb.foot_omega[s, i])
-            values[f"foot_angular_velocity_{side}"][s] = rate[s, None] * spin
-            feet[side][s] = turn @ quat_to_matrix(wb.foot_quat[s, i])
 
     # ---- solving ----------------------------------------------------------------------
     def initial_guess(self, problem: WBProblem, t0: float, warm: WBSolution | None):

@@ -154,35 +154,44 @@ class CFunction:
         self._out_dense = [sp.is_dense() for sp in self._out]
         self._out_index = [None if d else (np.array(sp.row()), np.array(sp.get_col()))
                            for d, sp in zip(self._out_dense, self._out)]
-        self._ctypes = ctypes
+        self._nnz_in = [sp.nnz() for sp in self._in]
+        self._out_shapes = [(sp.size1(), sp.size2()) for sp in self._out]  # CasADi's getters take a microsecond
+        self._in_offsets = 8 * np.concatenate([[0], np.cumsum(self._nnz_in)[:-1]]).astype(int) if self.n_in else []
+        edges = np.cumsum([0, *(sp.nnz() for sp in self._out)]).astype(int)
+        self._out_ranges = list(zip(edges[:-1].tolist(), edges[1:].tolist()))
+        self._out_offsets = (8 * edges[:-1]).tolist()
+        n_arg, n_res, n_iw, n_w = self._sizes
+        self._iw_offset = 8 * int(edges[-1])  # casadi_int is 64-bit: iw's entries take a double's 8 bytes each
+        self._w_offset = self._iw_offset + 8 * max(n_iw, 1)
+        self._space = int(edges[-1]) + max(n_iw, 1) + max(n_w, 1)
+        self._arg_type, self._res_type = ctypes.c_void_p * max(n_arg, 1), ctypes.c_void_p * max(n_res, 1)
+        self._fn.argtypes = [self._arg_type, self._res_type, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
+        self._in_offsets = [int(o) for o in self._in_offsets]
 
     def __call__(self, *args) -> list[np.ndarray]:
-        ct = self._ctypes
         if len(args) != self.n_in:
             raise TypeError(f"{self.name} takes {self.n_in} inputs, got {len(args)}")
-        n_arg, n_res, n_iw, n_w = self._sizes
-        keep = []
-        arg = (ct.c_void_p * max(n_arg, 1))()
-        for i, (a, sp) in enumerate(zip(args, self._in)):
-            buf = np.ascontiguousarray(a, dtype=np.float64)
-            if buf.size != sp.nnz():
-                raise ValueError(f"{self.name}: input {i} needs {sp.nnz()} numbers, got {buf.size}")
-            keep.append(buf)
-            arg[i] = buf.ctypes.data
-        res = (ct.c_void_p * max(n_res, 1))()
-        outs = [np.empty(sp.nnz()) for sp in self._out]
-        for i, o in enumerate(outs):
-            res[i] = o.ctypes.data
-        iw = np.empty(max(n_iw, 1), dtype=np.int64)
-        w = np.empty(max(n_w, 1))
-        status = self._fn(arg, res, ct.c_void_p(iw.ctypes.data), ct.c_void_p(w.ctypes.data), ct.c_int(0))
+        flat = [np.asarray(a, dtype=np.float64).ravel() for a in args]  # C order: the bytes CasADi reads
+        for i, (a, n) in enumerate(zip(flat, self._nnz_in)):
+            if a.size != n:
+                raise ValueError(f"{self.name}: input {i} needs {n} numbers, got {a.size}")
+        # one input buffer and one for the outputs and the work arrays: two address lookups a call, not one an array
+        inputs = np.concatenate(flat) if flat else np.empty(1)
+        space = np.empty(self._space)
+        arg, res = self._arg_type(), self._res_type()
+        base, out = inputs.ctypes.data, space.ctypes.data
+        for i, offset in enumerate(self._in_offsets):
+            arg[i] = base + offset
+        for i, offset in enumerate(self._out_offsets):
+            res[i] = out + offset
+        status = self._fn(arg, res, out + self._iw_offset, out + self._w_offset, 0)
         if status != 0:
             raise RuntimeError(f"{self.name} returned status {status}")
-        return [self._dense(o, sp, idx) for o, sp, idx in zip(outs, self._out, self._out_index)]
+        return [self._dense(space[a:b], shape, idx) for (a, b), shape, idx in zip(self._out_ranges, self._out_shapes,
+                                                                                  self._out_index)]
 
     @staticmethod
-    def _dense(values: np.ndarray, sp: ca.Sparsity, index) -> np.ndarray:
-        shape = (sp.size1(), sp.size2())
+    def _dense(values: np.ndarray, shape: tuple[int, int], index) -> np.ndarray:
         if index is None:
             return values.reshape(shape[1], shape[0]).T if shape[1] > 1 else values.reshape(shape)
         out = np.zeros(shape)
