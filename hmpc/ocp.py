@@ -21,6 +21,7 @@ back-ends only.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -71,7 +72,8 @@ def _check_constraint(model: StageModel | TerminalModel, inputs: tuple[int, ...]
 
 @dataclass(frozen=True, eq=False)
 class StageModel:
-    """x+ = dynamics(x, u, p);  y = output(x, u, p);  default diagonal weights (ny,)."""
+    """x+ = dynamics(x, u, p);  y = output(x, u, p);  default diagonal weights (ny,). Immutable: its sizes are read
+    from CasADi once (a getter takes a microsecond, and every OCP checks them)."""
 
     dynamics: ca.Function
     output: ca.Function
@@ -80,19 +82,19 @@ class StageModel:
     u_bounds: tuple[np.ndarray, np.ndarray] | None = None
     constraint: Constraint | None = None  # lower <= h(x, u, p) <= upper
 
-    @property
+    @cached_property
     def nx(self) -> int:
         return self.dynamics.size1_in(0)
 
-    @property
+    @cached_property
     def nu(self) -> int:
         return self.dynamics.size1_in(1)
 
-    @property
+    @cached_property
     def npar(self) -> int:
         return self.dynamics.size1_in(2)
 
-    @property
+    @cached_property
     def ny(self) -> int:
         return self.output.size1_out(0)
 
@@ -114,7 +116,7 @@ class StageModel:
 
 @dataclass(frozen=True, eq=False)
 class TerminalModel:
-    """y = output(x, p) with default diagonal weights (ny,)."""
+    """y = output(x, p) with default diagonal weights (ny,). Immutable, its sizes read once (as StageModel's)."""
 
     output: ca.Function
     weights: np.ndarray
@@ -129,15 +131,15 @@ class TerminalModel:
         """Rows of the constraint (0: none)."""
         return 0 if self.constraint is None else self.constraint.nc
 
-    @property
+    @cached_property
     def nx(self) -> int:
         return self.output.size1_in(0)
 
-    @property
+    @cached_property
     def npar(self) -> int:
         return self.output.size1_in(1)
 
-    @property
+    @cached_property
     def ny(self) -> int:
         return self.output.size1_out(0)
 
