@@ -222,6 +222,34 @@ def test_wb_mpc_targets_match_a_numpy_evaluation(reference):
     assert not refs[:, unset].any() and unset.any()
 
 
+def test_wb_warm_start_is_resampled_and_re_expressed_for_the_new_r_bar(reference):
+    """initial_guess: the previous solution at the new stage times (linear between its stages), its base rotation
+    the same in the world, Exp(q_new) R̄_new = Exp(q) R̄_warm, for an R̄ turned by some 40 degrees."""
+    from hmpc.mpc.wb import WBSolution
+
+    cd = CentroidalMPC(reference)
+    plan = cd.solve(0)
+    wb = WholeBodyMPC(reference, cd)
+    lay, n, rng = wb.layout, wb.options.horizon, np.random.default_rng(2)
+    r_warm = quat_to_matrix(quat_exp(rng.normal(scale=0.3, size=3)))
+    xs = rng.normal(scale=0.2, size=(n + 1, lay.nx))
+    warm = WBSolution(plan.times[0], wb.options.dt, xs, rng.normal(size=(n, lay.nu)), np.zeros((n, lay.nu, lay.nx)),
+                      r_warm, np.ones((n, 2), bool), 2, 1.0, True, np.zeros((n, 2, 18)))
+    state = reference.robot.nominal_state()
+    state = RobotState(state.pos, matrix_to_quat(quat_to_matrix(quat_exp([0.3, -0.4, 0.5])) @ r_warm), state.theta)
+    t0 = plan.times[0] + 0.013  # between the warm stages
+    problem = wb.problem(t0, state, plan)
+    guess, _ = wb.initial_guess(problem, t0, warm)
+    a = 0.013 / wb.options.dt
+    q = lay.x["q"]
+    for s in range(1, n):
+        expected = (1 - a) * xs[s] + a * xs[s + 1]
+        assert np.allclose(np.delete(guess[s], np.r_[q]), np.delete(expected, np.r_[q]), atol=1e-15)
+        world = quat_to_matrix(quat_exp(guess[s, q])) @ problem.r_bar
+        assert np.abs(world - quat_to_matrix(quat_exp(expected[q])) @ r_warm).max() < 1e-14
+    assert np.array_equal(guess[0], problem.ocp.x0)
+
+
 def test_schedule_staggers_and_applies_the_newest(reference):
     ctrl = HybridController(reference, HybridOptions())
     state = ctrl.initial_state()

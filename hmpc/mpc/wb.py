@@ -48,7 +48,6 @@ from hmpc.ocp import OCP
 from hmpc.robot.kinematics import quat_to_matrix
 from hmpc.robot.meta import SIDES
 from hmpc.robot.state import RobotState
-from hmpc.rotations import matrix_to_quat, quat_exp, quat_log, quat_multiply
 from hmpc.solvers import DDPOptions, Solver, make_solver
 
 
@@ -287,6 +286,14 @@ class WholeBodyMPC:
         fn = self.layout.state_function()
         return CFunction(compile_functions([fn], f"{self.robot.name}_pack_state").library, fn, release_gil=False)
 
+    @cached_property
+    def _rebase(self) -> BatchFunction:
+        """(q, M) -> Log(Exp(q) M) at the horizon's stage times, as generated C (cached): a warm start's base
+        rotations re-expressed for a new R̄ (`initial_guess`). It keeps the GIL, as `_stage_problem`."""
+        q, m = ca.SX.sym("q", 3), ca.SX.sym("m", 3, 3)
+        fn = ca.Function("wb_rebase", [q, m], [rotation_log(ca.mtimes(rotation_exp(q), m))])
+        return BatchFunction(fn, batch=self.options.horizon + 1, release_gil=False)
+
     def problem(self, t0: float, state: RobotState, plan: CDPlan) -> WBProblem:
         """The OCP of the solve starting at t0 [s] from `state`, tracking `plan` (see the module docstring): the
         reference and the plan looked up at the stage times, then every stage's targets, parameters and y_ref in
@@ -335,7 +342,8 @@ class WholeBodyMPC:
         us = warm.us[k[:-1]].copy()
         q = lay.x["q"]
         # Exp(q_new) R̄_new = Exp(q) R̄_warm: q_new = Log(Exp(q) R̄_warm R̄_new')
-        xs[:, q] = quat_log(quat_multiply(quat_exp(xs[:, q]), matrix_to_quat(warm.r_bar @ problem.r_bar.T)))
+        turn = (warm.r_bar @ problem.r_bar.T).T.ravel()  # column-major, as CasADi reads it
+        xs[:, q] = self._rebase(xs[:, q], np.broadcast_to(turn, (n + 1, 9)))[0]
         xs[0] = ocp.x0
         return xs, us
 
