@@ -160,7 +160,7 @@ class ReferenceTable:
 
     def index(self, t) -> np.ndarray:
         i = np.rint((np.atleast_1d(np.asarray(t, dtype=float)) - self.t0) / self.dt).astype(int)
-        return np.clip(i, 0, len(self.wb.t) - 1)
+        return np.minimum(np.maximum(i, 0), len(self.wb.t) - 1)  # np.clip: 5x slower on a few times
 
     def at(self, t) -> tuple[WholeBodyReference, CentroidalReference]:
         """The rows of the grid times nearest to t [s] (clamped to the table)."""

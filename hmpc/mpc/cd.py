@@ -124,7 +124,8 @@ class CDPlan:
 
     def interval(self, t: np.ndarray) -> np.ndarray:
         """Index of the planned interval holding each time (clamped to the window)."""
-        return np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.us) - 1)
+        # np.minimum/maximum: np.clip takes some 10 us on a horizon's few entries (every WB-MPC problem calls this)
+        return np.minimum(np.maximum(np.searchsorted(self.times, t, side="right") - 1, 0), len(self.us) - 1)
 
     def centroidal(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """CoM p [m], velocity v [m/s] and angular momentum L [kg m^2/s] at times t [s] (n,)."""
@@ -322,7 +323,7 @@ class CentroidalMPC:
         k = plan.interval(t)
         times, keys = plan.times, self.key_times[plan.k0:plan.k0 + len(plan.times)]
         rate = (keys[k + 1] - keys[k]) / (times[k + 1] - times[k])
-        return keys[k] + rate * np.clip(t - times[k], 0.0, times[k + 1] - times[k]), rate
+        return keys[k] + rate * np.minimum(np.maximum(t - times[k], 0.0), times[k + 1] - times[k]), rate
 
     def wrenches(self, plan: CDPlan, t) -> tuple[np.ndarray, np.ndarray]:
         """Contact force [N] and moment [N m] per foot at times t, eq. (3) with the robot mass."""

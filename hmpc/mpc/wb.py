@@ -111,8 +111,8 @@ class WBSolution:
     def stages(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The stages holding times t [s] (n,) and the fractions of them elapsed (clamped to the horizon)."""
         s = (np.asarray(t, dtype=float) - self.t0) / self.dt
-        k = np.clip(np.floor(s), 0, len(self.us) - 1).astype(int)
-        return k, np.clip(s - k, 0.0, 1.0)
+        k = np.minimum(np.maximum(np.floor(s), 0), len(self.us) - 1).astype(int)  # np.clip: 5x slower here
+        return k, np.minimum(np.maximum(s - k, 0.0), 1.0)
 
     def stage(self, t: float) -> tuple[int, float]:
         """The stage holding time t [s] and the fraction of it elapsed (clamped to the horizon): `stages` of one
