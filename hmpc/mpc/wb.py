@@ -39,7 +39,7 @@ from formulations.centroidal import U as CD_U
 from formulations.centroidal import X as CD_X
 from formulations.centroidal import rpy_matrix, solve3
 from formulations.common import Field, layout_slices, rotation_exp, rotation_log, row_major_matrix
-from formulations.whole_body import wb_mpc_models
+from formulations.whole_body import Layout, wb_mpc_models
 from hmpc.choreography.reference import ReferenceMotion
 from hmpc.mpc.cd import CDPlan, CentroidalMPC
 from hmpc.mpc.weights import default_weights
@@ -204,7 +204,7 @@ def problem_inputs(n_dof: int) -> dict[str, slice]:
         ("key_foot_quat", 8))])
 
 
-def stage_problem(targets: ca.Function, layout, max_friction: float) -> ca.Function:
+def stage_problem(targets: ca.Function, layout: Layout, max_friction: float) -> ca.Function:
     """One stage of the WB-MPC's problem from its column (`problem_inputs`): (`TARGET_OUT` of `stage_targets`, the
     stage parameters p (`layout.p`), y_ref (`layout.y`, normalized)).
 
