@@ -88,10 +88,8 @@ def test_the_windows_of_a_spin_agree_on_every_key_frame(spin):
 
 def test_the_cd_plans_of_the_spin_follow_its_turns(robot):
     """The CD-MPC solved window after window over the spin's first 40 key frames (to 427 degrees): each plan's
-    world base rotations (`CDPlan.base_rotations`) stay within 15 degrees of the reference's at all 16 key frames
-    (a chart lost across a turn would put them a turn off), as the closed loop's heading (below) (measured: 12.5;
-    8.4 with the hand-tuned weights, whose base-rotation weight was 5 and angular momentum 10 against the searched
-    1.03 and 24.1: the plan lags while turning, as its angular momentum is weighed against a reference of 0), and
+    world base rotations (`CDPlan.base_rotations`) stay within 10 degrees of the reference's at all 16 key frames
+    (measured: 8.4; the plan lags while turning, as its angular momentum is weighed against a reference of 0), and
     each window starts where the previous plan put its key frame, in the world."""
     cd = CentroidalMPC(ReferenceMotion(choreography.load(SPIN, robot), robot))
     wb, _, _ = cd._key_references
@@ -101,7 +99,7 @@ def test_the_cd_plans_of_the_spin_follow_its_turns(robot):
         planned = plan.base_rotations()
         reference = quat_to_matrix(wb.base_quat[k0:k0 + len(planned)])
         error = np.linalg.norm(quat_log(matrix_to_quat(planned @ np.swapaxes(reference, -1, -2))), axis=-1)
-        assert np.degrees(error).max() < 15.0, (k0, np.degrees(error).max())
+        assert np.degrees(error).max() < 10.0, (k0, np.degrees(error).max())
         if previous is not None:
             assert np.abs(planned[0] - previous.base_rotations()[1]).max() < 1e-15
         previous = plan
@@ -110,8 +108,7 @@ def test_the_cd_plans_of_the_spin_follow_its_turns(robot):
 @pytest.mark.slow
 def test_the_spin_dances_to_its_end(robot):
     """Two full turns (450 degrees left, 270 back) in 20 s of stepping, danced to the end without a fall (about 65
-    s). The base's heading, unwrapped at 1 kHz, ends within 3 degrees of the reference's 180 (measured with the
-    hand-tuned weights, as the figures below: 0.5; the
+    s). The base's heading, unwrapped at 1 kHz, ends within 3 degrees of the reference's 180 (measured: 0.5; the
     CD-MPC's base-rotation weight lets Part 1 stand 2.8 degrees from its key poses at the median, docs/weights.md)
     and never lags it by 15 degrees (measured: 8.8, while turning 45 degrees a step): no turn lost or gained. The
     CoM within 5 cm RMS of the reference (measured 3.0 cm; Part 1 3.5 cm)."""

@@ -26,15 +26,14 @@ from hmpc.mpc.weights import (
     with_weights,
 )
 
-# The departures from the paper, written out by hand from Table I(b) / I(c), the tuning notes (status.md) and
-# the weight search (results/tune/):
+# The departures from the paper, written out by hand from Table I(b) / I(c) and the tuning notes (status.md):
 # (ours, the paper's).
 DEPARTURES = {
-    "cd": {"base_rotation": (1.03, 10.0), "angular_momentum": (24.1, 10.0)},
-    "wb": {"com_position": (960.0, 5.0), "com_velocity": (200.0, 5.0), "angular_momentum": (2750.0, 5.0),
-           "base_rotation": (47.4, 5.0), "base_angular_velocity": (20.0, 5.0), "foot_position": (300.0, 5.0),
+    "cd": {"base_rotation": (5.0, 10.0)},
+    "wb": {"com_position": (1000.0, 5.0), "com_velocity": (200.0, 5.0), "angular_momentum": (1000.0, 5.0),
+           "base_rotation": (100.0, 5.0), "base_angular_velocity": (20.0, 5.0), "foot_position": (300.0, 5.0),
            "foot_velocity": (20.0, 5.0), "foot_rotation": (100.0, 5.0), "joint_acceleration": (1.0, 100.0),
-           "leg_joint_angle": (10.0, 0.0), "joint_limit": (2000.0, 0.0), "foot_force": (36.1, 200.0),
+           "leg_joint_angle": (10.0, 0.0), "joint_limit": (2000.0, 0.0), "foot_force": (60.0, 200.0),
            "foot_moment": (60.0, 200.0)},
 }
 
@@ -68,7 +67,7 @@ def test_models_are_weighted_by_the_complete_mapping(robot):
     """The CD-MPC stage weights by output entry (x then u), against the layout written out by hand."""
     models = cdm.cd_mpc_models(robot.mass, n_substeps=2, weights=default_weights("cd"))
     w = models.stage((True, True)).weights
-    x = [10.0] * 6 + [24.1] * 3 + [1.0] + [1.03] * 3 + ([10.0] * 3 + [1.0] * 3) * 2  # p v L, t, base rotation, feet
+    x = [10.0] * 9 + [1.0] + [5.0] * 3 + ([10.0] * 3 + [1.0] * 3) * 2  # p v L, t, base rotation, feet
     u = [1.0] + ([1.0] + [100.0] * 5 + [1.0] * 6) * 2  # tau, then per foot lambda, r eta, vel omega
     assert w.tolist() == x + u and models.terminal.weights.tolist() == x
     paper = cdm.cd_mpc_models(robot.mass, n_substeps=2).stage((True, True)).weights  # default: Table I(b)

@@ -37,13 +37,12 @@ class Weight:
 
 
 _TUNED = "tuned on the built-in dance and the shared sequences: "
-_SEARCHED = "hmpc tune, results/tune/ (on unseen part 2: CoM RMS 4.2 -> 4.0 cm, L peak 4.2 -> 2.8 kg m^2/s); "
 CD_WEIGHTS: Mapping[str, Weight] = MappingProxyType({
     "com_position": Weight(10.0),
     "com_velocity": Weight(10.0),
-    "base_rotation": Weight(1.03, _SEARCHED + "with 10 the base followed the key poses so closely that L peaked "
-                                  "higher"),
-    "angular_momentum": Weight(24.1, _SEARCHED + "the plan's angular momentum lower"),
+    "base_rotation": Weight(5.0, "with 10 the base turned after the key poses so closely (Part 1: 2.8 deg from them "
+                                 "at the median) that L peaked at 53 % of the reference's; 40 % with 5"),
+    "angular_momentum": Weight(10.0),
     "time": Weight(1.0),
     "foot_position": Weight(10.0),
     "foot_rotation": Weight(1.0),
@@ -55,19 +54,21 @@ CD_WEIGHTS: Mapping[str, Weight] = MappingProxyType({
     "foot_moment": Weight(100.0),
 })
 WB_WEIGHTS: Mapping[str, Weight] = MappingProxyType({
-    "com_position": Weight(960.0, _SEARCHED + "with the paper's 5 the wrenches dominate and the robot falls"),
+    "com_position": Weight(1000.0, "with the paper's 5 the wrenches (the paper's 200) dominate the CoM and the robot "
+                                   "drifts and falls within 3 s"),
     "com_velocity": Weight(200.0, _TUNED + "the CoM weighs more than the wrenches, as its position"),
-    "base_rotation": Weight(47.4, _SEARCHED + "the base weighs more than in the paper, with the CoM"),
+    "base_rotation": Weight(100.0, _TUNED + "the base weighs more, with the CoM"),
     "base_angular_velocity": Weight(20.0, _TUNED + "the base weighs more, with the CoM"),
-    "angular_momentum": Weight(2750.0, _SEARCHED + "with 5 boxstep's knee bends took 8.7 kg m^2/s (reference 3.2)"),
+    "angular_momentum": Weight(1000.0, "as the CoM position, as in the paper: with 5 the WB-MPC balanced boxstep's "
+                                       "knee bends with 8.7 kg m^2/s (reference 3.2); the dance fell with 2000"),
     "foot_position": Weight(300.0, "a swing foot that lags its cycloid lands late"),
     "foot_rotation": Weight(100.0, _TUNED + "the feet weigh more, with the CoM"),
     "foot_velocity": Weight(20.0, "a swing foot that lags its cycloid lands late"),
     "foot_angular_velocity": Weight(5.0),
-    "foot_force": Weight(36.1, _SEARCHED + "the constraints keep the wrenches physical, this pulls them to the "
-                               "CD-MPC's"),
-    "foot_moment": Weight(60.0, "constraints keep the wrenches physical, the weight only pulls them to the CD-MPC's "
-                                "(hand-tuned with foot_force at 60; not searched)"),
+    "foot_force": Weight(60.0, "constraints keep the wrenches physical, the weight only pulls them to the "
+                               "CD-MPC's: CoM 1.8 cm (200) vs 0.35 cm (60) off its plan in part 2; 20: 0.14 cm "
+                               "but 2x the WB ZMP's 2-5 Hz"),
+    "foot_moment": Weight(60.0, "as foot_force"),
     "leg_joint_angle": Weight(10.0, "the legs keep a pull towards the key poses' IK (the paper's 0 leaves them to "
                                     "the feet)"),
     "leg_joint_velocity": Weight(0.0),
