@@ -301,16 +301,15 @@ def test_full_solver_benchmark(robot, choreo, tmp_path):
 def test_reference_start_squeezes_intervals_to_the_least_duration(robot, choreo):
     """From the reference state x_ref[0] (key frame 53) the optimum squeezes the first intervals: Ipopt stops on
     the least-duration rows (tau >= min_duration_ratio of the key interval, tighter than the bound tau >= 0.02 s,
-    which stays inactive); the DDP, whose augmented Lagrangian has no bounds, does not converge there: the
-    documented gap of cd_start="reference" (with the hand-tuned weights it ended below the bound with a lower cost;
-    with the searched ones, measured, within the bounds at 191.7 against Ipopt's 115.8)."""
+    which stays inactive); the DDP, whose augmented Lagrangian has no bounds, does not converge there and ends
+    below the bound with a lower cost: the documented gap of cd_start="reference"."""
     result = bench.bench_solvers(robot, choreo, problems=("cd",), solvers=("cddp", "ipopt"), keys=[53],
                                  cd_start="reference", variants=("constrained",))
     by = {r["solver"]: r for r in result["instances"]}
     ipopt, cddp = by["ipopt"], by["cddp"]
     assert ipopt["converged"] and ipopt["active_rows"] > 0 and ipopt["active_bounds"] == 0
     assert ipopt["bound_violation"] == 0.0 and ipopt["constraint_violation"] <= bench.VIOLATION_TOL
-    assert not cddp["converged"] and abs(cddp["cost"] - ipopt["cost"]) > 0.1 * ipopt["cost"]
+    assert not cddp["converged"] and cddp["bound_violation"] > 1e-3 and cddp["cost"] < ipopt["cost"]
 
 
 # ---------------------------------------------------------------- bench mpc

@@ -10,9 +10,8 @@
   (L = 0, the interpolated CoM velocity), and in some windows the optimum then squeezes the first
   intervals to the least-duration rows (tau >= `CDMPCOptions.min_duration_ratio` of the key interval):
   Ipopt and FATROP stop there, while the DDP, whose augmented Lagrangian has no bounds, can fail to
-  converge: with the hand-tuned weights it went on to tau < 0 (time running backwards) and a lower cost, with
-  the searched ones (results/tune/) it stays within the bounds at a cost 65 % above Ipopt's. A gap that is a
-  property of those instances (tests/test_bench.py, key frame 53), not of the MPC's own starts (`cd_start="mpc"`).
+  converge and go on to tau < 0 (time running backwards) and a lower cost: a gap that is a property of
+  those instances (tests/test_bench.py, key frame 53), not of the MPC's own starts (`cd_start="mpc"`).
 * WB: WB-MPC problems (`WholeBodyMPC.problem`) in the middle of the same key-frame intervals, from
   the CD-MPC's plan of that window and the reference state at that time, perturbed by a seeded random
   offset so that the problems are not solved by the guess; the guess is the state held with the
