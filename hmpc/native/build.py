@@ -156,7 +156,7 @@ class CFunction:
                            for d, sp in zip(self._out_dense, self._out)]
         self._nnz_in = [sp.nnz() for sp in self._in]
         self._out_shapes = [(sp.size1(), sp.size2()) for sp in self._out]  # CasADi's getters take a microsecond
-        self._in_offsets = 8 * np.concatenate([[0], np.cumsum(self._nnz_in)[:-1]]).astype(int) if self.n_in else []
+        self._in_offsets = (8 * np.cumsum([0, *self._nnz_in[:-1]])).astype(int).tolist() if self.n_in else []
         edges = np.cumsum([0, *(sp.nnz() for sp in self._out)]).astype(int)
         self._out_ranges = list(zip(edges[:-1].tolist(), edges[1:].tolist()))
         self._out_offsets = (8 * edges[:-1]).tolist()
@@ -166,7 +166,6 @@ class CFunction:
         self._space = int(edges[-1]) + max(n_iw, 1) + max(n_w, 1)
         self._arg_type, self._res_type = ctypes.c_void_p * max(n_arg, 1), ctypes.c_void_p * max(n_res, 1)
         self._fn.argtypes = [self._arg_type, self._res_type, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
-        self._in_offsets = [int(o) for o in self._in_offsets]
 
     def __call__(self, *args) -> list[np.ndarray]:
         if len(args) != self.n_in:
