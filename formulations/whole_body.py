@@ -385,17 +385,13 @@ class Layout:
         return np.concatenate([r.reshape(lead + (9,)) for r in mats] + [flags, surfaces.reshape(lead + (-1,))], -1)
 
     def surface_parameters(self, kinds: np.ndarray, normals: np.ndarray, foot_rotations: np.ndarray,
-                           friction: float | np.ndarray = wrench_cone.FRICTION, evaluate=None) -> np.ndarray:
+                           friction: float | np.ndarray = wrench_cone.FRICTION) -> np.ndarray:
         """(..., 2, N_PARAM): the contact parameters of each foot (`formulations.contact.contact_parameters`) from
         its kind (..., 2) (contact.KINDS), its surface's unit normal (..., 2, 3), its sole rotation (..., 2, 3, 3)
         and μ (a number or (..., 2)), with this robot's soles and the least normal force MIN_FORCE_FRACTION of the
-        weight. `evaluate`: a compiled batch of `contact.contact_parameter_function` (`hmpc.native.build.
-        BatchFunction`, the WB-MPC's), else CasADi evaluates it."""
-        args = (kinds, normals, foot_rotations, [self.soles[side] for side in FEET],
-                wrench_cone.MIN_FORCE_FRACTION * self.weight, friction)
-        if evaluate is None:
-            return wrench_cone.contact_parameters(*args)
-        return evaluate(*wrench_cone.contact_parameter_inputs(*args))[0].reshape(np.shape(kinds) + (-1,))
+        weight."""
+        return wrench_cone.contact_parameters(kinds, normals, foot_rotations, [self.soles[side] for side in FEET],
+                                              wrench_cone.MIN_FORCE_FRACTION * self.weight, friction)
 
     def reference(self, values: Mapping[str, np.ndarray], terminal: bool = False) -> np.ndarray:
         """Normalized y_ref from physical values by y name (SI; base_rotation as q = `tangent`(R_ref, R̄)); others 0.
