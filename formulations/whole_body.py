@@ -92,7 +92,7 @@ from formulations.common import rotation_exp as so3_exp
 from hmpc import rotations
 from hmpc.ocp import Constraint, StageModel, TerminalModel
 from hmpc.robot.kinematics import SymbolicKinematics, quat_to_matrix
-from hmpc.robot.state import RobotState, state_vector_size
+from hmpc.robot.state import RobotState, state_vector_size, state_vector_slices
 
 if TYPE_CHECKING:  # a type only: importing the model would import MuJoCo
     from hmpc.robot.model import Robot
@@ -430,8 +430,7 @@ class Layout:
         and inlined in the control cycle (`hmpc.loop.cycle`)."""
         n = self.n_dof
         state, r_bar_t = ca.SX.sym("state", state_vector_size(n)), ca.SX.sym("r_bar", 3, 3)
-        pos, quat, theta = state[0:3], state[3:7], state[7:7 + n]
-        vel, omega, dtheta = state[7 + n:10 + n], state[10 + n:13 + n], state[13 + n:]
+        pos, quat, theta, vel, omega, dtheta = (state[s] for s in state_vector_slices(n))
         rot = quat_to_matrix(quat / ca.norm_2(quat))
         c_b, dc_b = self.base_com(theta, dtheta)
         arm = ca.mtimes(rot, c_b)

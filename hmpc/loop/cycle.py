@@ -41,7 +41,7 @@ from hmpc.native.build import BoundCall, compile_functions
 from hmpc.robot.dynamics import SymbolicDynamics
 from hmpc.robot.kinematics import quat_to_matrix
 from hmpc.robot.meta import SIDES
-from hmpc.robot.state import RobotState, state_vector_size
+from hmpc.robot.state import RobotState, state_vector_size, state_vector_slices
 
 # the cycle function's inputs, in order (the measured state as one vector: pos, quat, theta, vel, omega, dtheta)
 INPUTS = ("state", "x_k", "x_next", "u_k", "gain_t", "contact", "surface", "r_bar", "alpha")
@@ -64,8 +64,7 @@ def cycle_function(ctrl: InverseDynamics, layout: Layout, name: str = "control_c
     gain_t, contact = ca.SX.sym("gain_t", nx, nu), ca.SX.sym("contact", 2)
     surface = ca.SX.sym("surface", 2 * wrench_cone.N_PARAM)
     r_bar_t, alpha = ca.SX.sym("r_bar", 3, 3), ca.SX.sym("alpha")  # R̄ row-major read column-major: R̄ᵀ
-    pos, quat, theta = state[0:3], state[3:7], state[7:7 + n]
-    vel, omega, dtheta = state[7 + n:10 + n], state[10 + n:13 + n], state[13 + n:]
+    pos, quat, theta, vel, omega, dtheta = (state[s] for s in state_vector_slices(n))
     rot = quat_to_matrix(quat / ca.norm_2(quat))
     # 1. the state conversion (Layout.pack_state)
     x = layout.state_function()(state, r_bar_t)
@@ -114,15 +113,10 @@ class NativeCycle:
         self.tau, self.base_acc, self.n_saturated, self.x, self.u = self.outputs
         self.call = BoundCall(self.library.library, fn.name(), [self.state, *self._stage_rows, self.r_bar,
                                                                 self.alpha], self.outputs)
-        self._slices = self._state_slices(self.n_dof)
+        self._slices = state_vector_slices(self.n_dof)
         self._ddtheta = layout.u["ddtheta"]
         self.solution = None
         self._contact = np.zeros((0, 2))
-
-    @staticmethod
-    def _state_slices(n: int) -> list[slice]:
-        edges = np.cumsum([0, 3, 4, n, 3, 3, n])
-        return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
 
     def apply(self, sol) -> None:
         """Bind the WB-MPC solution `sol` (its arrays are read in place from now on; they must not change)."""

@@ -47,3 +47,9 @@ class RobotState:
 def state_vector_size(n_dof: int) -> int:
     """Length of `RobotState.vector` (3 + 4 + n + 3 + 3 + n)."""
     return 13 + 2 * n_dof
+
+
+def state_vector_slices(n_dof: int) -> list[slice]:
+    """Where p, quaternion, θ, v, ω, θ̇ lie in `RobotState.vector`, in that order."""
+    edges = np.cumsum([0, 3, 4, n_dof, 3, 3, n_dof]).tolist()
+    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
