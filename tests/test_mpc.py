@@ -302,6 +302,38 @@ def test_simulation_mode_reproduces_bit_for_bit(tmp_path, robot):
     assert not runs[0].summary["fell"]
 
 
+def test_a_late_worker_solves_what_solving_at_once_solves(reference, monkeypatch):
+    """Simulation mode on a loaded machine: every solve on the worker starts 30 ms late on the wall clock, so a
+    thread's next problem is built before its previous solve has begun. The solves, and the solution applied, are
+    still bit for bit those of solving each problem at its start on the calling thread."""
+    import threading
+    import time
+
+    from hmpc.solvers.cddp import CDDP
+
+    solve = CDDP.solve
+
+    def late(self, *args, **kw):
+        if threading.current_thread() is not threading.main_thread():
+            time.sleep(0.03)
+        return solve(self, *args, **kw)
+
+    monkeypatch.setattr(CDDP, "solve", late)
+    t0, runs = float(reference.choreo.times[0]), []
+    for on_worker in (True, False):
+        ctrl = HybridController(reference, HybridOptions(solve_on_worker=on_worker))
+        state = ctrl.initial_state()
+        for i in range(50):
+            ctrl.update(t0 + 0.001 * i, state)
+        ctrl.close()
+        runs.append(ctrl)
+    late_run, at_once = runs
+    assert len([r for r in at_once.records if r.kind == "wb"]) >= 12
+    assert [(r.kind, r.start, r.iterations, r.ok, r.thread, r.violation) for r in late_run.records] == \
+        [(r.kind, r.start, r.iterations, r.ok, r.thread, r.violation) for r in at_once.records]
+    assert np.array_equal(late_run.applied.xs, at_once.applied.xs)
+    assert np.array_equal(late_run.applied.gains, at_once.applied.gains)
+
 def test_a_dance_records_the_weights_its_models_were_built_with(tmp_path, robot, reference):
     """summary.json's `weights` are those of the options the MPCs were built from, as written: a profile's values
     reach the CD-MPC's and the WB-MPC's stage weights, entry by entry of their outputs."""

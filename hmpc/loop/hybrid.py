@@ -19,7 +19,7 @@ with a `speed`, its schedule runs on the wall clock instead, driven by
 from __future__ import annotations
 
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,6 +74,7 @@ class HybridController:
         self.key_times = reference.choreo.times
         self.schedule = HybridSchedule(self.cd, opt.n_threads, opt.update_period, opt.delay, speed, faults)
         self._worker: ThreadPoolExecutor | None = None  # simulation mode: where the WB-MPC solves run
+        self._solving: dict[int, Future] = {}  # simulation mode: each thread's solve on the worker, until its next
 
     # ---- the schedule's state -----------------------------------------------------------
     @property
@@ -117,7 +118,12 @@ class HybridController:
             job, state), deferred=True)
 
     def _start_wb(self, job: WBStart, state: RobotState) -> Callable[[], WBSolution]:
-        """Build `job`'s problem now and start its solve on the worker (the start-up one: solved at once)."""
+        """Build `job`'s problem now and start its solve on the worker (the start-up one: solved at once). A thread's
+        solver takes one problem at a time: its previous solve is waited for first, however late the worker is
+        (the machine's load must not change what is solved)."""
+        previous = self._solving.pop(job.thread, None)
+        if previous is not None:
+            previous.result()
         finish = self.wb.start(job.start, state, self.schedule.plan, self.schedule.applied, thread=job.thread)
         if job.first or self.options.delay == 0.0 or not self.options.solve_on_worker:
             solution = finish()
@@ -125,12 +131,14 @@ class HybridController:
         if self._worker is None:
             self.wb.prepare_threads(range(self.options.n_threads), self.wb.problem(job.start, state, self.plan).ocp)
             self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hmpc-wb-sim")
-        return self._worker.submit(finish).result
+        self._solving[job.thread] = future = self._worker.submit(finish)
+        return future.result
 
     def close(self) -> None:
         """End of a run: the WB-MPC solves still running are finished and recorded (not applied), the worker
         stopped."""
         self.schedule.drain()
+        self._solving.clear()
         if self._worker is not None:
             self._worker.shutdown()
             self._worker = None
