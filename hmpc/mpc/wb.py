@@ -42,6 +42,7 @@ from formulations.common import Field, layout_slices, rotation_exp, rotation_log
 from formulations.whole_body import Layout, wb_mpc_models
 from hmpc.choreography.reference import ReferenceMotion
 from hmpc.mpc.cd import CDPlan, CentroidalMPC
+from hmpc.mpc.gather import StageGather
 from hmpc.mpc.weights import default_weights
 from hmpc.native.build import BatchFunction, CFunction, compile_functions
 from hmpc.ocp import OCP
@@ -280,6 +281,11 @@ class WholeBodyMPC:
                              release_gil=False)
 
     @cached_property
+    def _gather(self) -> StageGather:
+        """The stage columns of a problem from the plan and the reference table, in C (`hmpc.mpc.gather`)."""
+        return StageGather(self.reference.table(), self.cd.key_times, problem_inputs(self.robot.n_dof), TARGET_IN)
+
+    @cached_property
     def _pack_state(self) -> CFunction:
         """`Layout.pack_state` as generated C (`Layout.state_function`; cached): (`RobotState.vector`, R̄) -> x,
         a ninth of numpy's time. It keeps the GIL, as `_stage_problem`."""
@@ -296,33 +302,18 @@ class WholeBodyMPC:
 
     def problem(self, t0: float, state: RobotState, plan: CDPlan) -> WBProblem:
         """The OCP of the solve starting at t0 [s] from `state`, tracking `plan` (see the module docstring): the
-        reference and the plan looked up at the stage times, then every stage's targets, parameters and y_ref in
-        one generated C call (`stage_problem`)."""
+        plan and the reference looked up at the stage times in one C call (`hmpc.mpc.gather`), then every stage's
+        targets, parameters and y_ref in one generated C call (`stage_problem`)."""
         lay, n = self.layout, self.options.horizon
         r_bar = state.rot
-        t = self.stage_times(t0)
-        t_ref, rate = self.cd.reference_time(plan, t)  # the key poses on the CD-MPC's schedule
-        table = self.reference.table()
-        wb, cen = table.at(t_ref)
-        k = plan.interval(t)
-        contact = plan.contact[k].astype(bool)
-        kinds = plan.kinds[k]
-        # a rolling foot's targets move with the reference's sole from the interval's key frame (any rows else)
-        key = table.at(self.cd.key_times[plan.k0 + k])[0] if np.isin(kinds, ("toe", "heel")).any() else wb
-        columns = np.concatenate([plan.xs[k], plan.xs[k + 1], plan.us[k], contact, (t - plan.times[k])[:, None],
-                                  cen.inertia.reshape(-1, 9), cen.L_hat, rate[:, None], plan.charts[k].reshape(-1, 9),
-                                  plan.charts[k + 1].reshape(-1, 9), np.broadcast_to(r_bar.ravel(), (n + 1, 9)),
-                                  wb.theta, wb.dtheta, wrench_cone.kind_codes(kinds), plan.normals[k].reshape(-1, 6),
-                                  plan.frictions[k], wb.foot_pos.reshape(-1, 6), wb.foot_quat.reshape(-1, 8),
-                                  wb.foot_vel.reshape(-1, 6), wb.foot_omega.reshape(-1, 6),
-                                  key.foot_pos.reshape(-1, 6), key.foot_quat.reshape(-1, 8)], 1)
+        columns = self._gather(plan, t0, self.options.dt, n + 1, r_bar)
         out, params, refs = self._stage_problem(columns)
         x0 = self._pack_state(state.vector(), r_bar)[0].ravel()  # R̄ C-ordered, read column-major: R̄ᵀ
         ocp = OCP([self.stage_model] * n, self.terminal_model, x0, list(params),
                   [*refs[:n], refs[n, :lay.ny_terminal].copy()])
         force = np.stack([out[:n, TARGET_OUT[f"foot_force_{side}"]] for side in SIDES], 1)
         moment = np.stack([out[:n, TARGET_OUT[f"foot_moment_{side}"]] for side in SIDES], 1)
-        return WBProblem(ocp, r_bar, force, moment, contact)
+        return WBProblem(ocp, r_bar, force, moment, columns[:, TARGET_IN["contact"]].astype(bool))
 
     # ---- solving ----------------------------------------------------------------------
     def initial_guess(self, problem: WBProblem, t0: float, warm: WBSolution | None):

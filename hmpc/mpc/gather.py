@@ -1,0 +1,148 @@
+"""The WB-MPC problem's stage columns (`hmpc.mpc.wb.problem_inputs`), gathered from a CD-MPC plan and the reference
+table.
+
+A solve starting at t0 has stage times t_i = t0 + i dt. Each stage's column holds the plan's interval k holding
+t_i (its key-frame states, inputs, contact, charts, contact kinds, normals and frictions), the time since the
+interval's planned start, the rate of the CD-MPC's schedule there, the measured base rotation R̄, and the reference
+table's rows at the stage's reference time (the choreography's time, re-timed by the plan: `CentroidalMPC.
+reference_time`) and at the interval's first key frame (what a rolling foot's targets move with).
+
+`problem_columns` is the definition, in numpy. `StageGather` is the same as one C call (codegen/gather.c, compiled
+once per machine, cached): it copies the rows with the same arithmetic, so its columns are numpy's bit for bit
+(tests/test_gather.py), in about a tenth of the time. A plan's arrays are bound once per plan, on first use.
+"""
+
+from __future__ import annotations
+
+import ctypes as ct
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from formulations import contact as wrench_cone
+from hmpc.choreography.reference import ReferenceTable
+from hmpc.native.build import DEFAULT_FLAGS, c_sources, compile_source
+
+# codegen/gather.c's row kinds: the interval's key frame, the next one, the reference time's table row, the table row
+# of the interval's first key frame
+INTERVAL, NEXT, REFERENCE, KEY = range(4)
+FLAGS = (*DEFAULT_FLAGS, "-ffp-contract=off")  # no fused multiply-adds: numpy's roundings, operation by operation
+
+
+def problem_columns(cd, plan, table: ReferenceTable, t: np.ndarray, r_bar: np.ndarray, slots: dict[str, slice],
+                    target_in: dict[str, slice]) -> np.ndarray:
+    """The stage columns (len(t), width) at stage times t [s] (numpy; see the module docstring). `cd` the
+    `CentroidalMPC` (its re-timing and key-frame times), `plan` its `CDPlan`, r_bar (3, 3), `slots` the column's
+    fields (`problem_inputs`), `target_in` those of its targets part (`TARGET_IN`)."""
+    k, times = plan.interval(t), plan.times
+    t_ref, rate = cd.reference_time(plan, t)
+    wb, cen = table.at(t_ref)
+    key = table.at(cd.key_times[plan.k0 + k])[0]
+    n = len(t)
+    out = np.empty((n, slots["key_foot_quat"].stop))
+    for name, value in (("x_start", plan.xs[k]), ("x_end", plan.xs[k + 1]), ("u", plan.us[k]),
+                        ("contact", plan.contact[k]), ("elapsed", (t - times[k])[:, None]),
+                        ("inertia", cen.inertia.reshape(n, -1)), ("l_hat", cen.L_hat), ("rate", rate[:, None]),
+                        ("chart_start", plan.charts[k].reshape(n, -1)),
+                        ("chart_end", plan.charts[k + 1].reshape(n, -1)),
+                        ("r_bar", np.broadcast_to(r_bar.ravel(), (n, 9)))):
+        out[:, target_in[name]] = value
+    for name, value in (("theta", wb.theta), ("dtheta", wb.dtheta), ("kind", wrench_cone.kind_codes(plan.kinds[k])),
+                        ("normal", plan.normals[k].reshape(n, -1)), ("friction", plan.frictions[k]),
+                        ("foot_pos", wb.foot_pos.reshape(n, -1)), ("foot_quat", wb.foot_quat.reshape(n, -1)),
+                        ("foot_vel", wb.foot_vel.reshape(n, -1)), ("foot_omega", wb.foot_omega.reshape(n, -1)),
+                        ("key_foot_pos", key.foot_pos.reshape(n, -1)), ("key_foot_quat", key.foot_quat.reshape(n, -1))):
+        out[:, slots[name]] = value
+    return out
+
+
+class _Segment(ct.Structure):
+    _fields_ = [("data", ct.c_void_p), ("stride", ct.c_longlong), ("width", ct.c_longlong), ("dest", ct.c_longlong),
+                ("row", ct.c_longlong)]
+
+
+class _Gather(ct.Structure):
+    _fields_ = [("n_intervals", ct.c_longlong), ("times", ct.c_void_p), ("key_times", ct.c_void_p),
+                ("key_rows", ct.c_void_p), ("table_t0", ct.c_double), ("table_dt", ct.c_double),
+                ("table_rows", ct.c_longlong), ("segments", ct.c_void_p), ("n_segments", ct.c_longlong),
+                ("elapsed_col", ct.c_longlong), ("rate_col", ct.c_longlong), ("r_bar_col", ct.c_longlong),
+                ("width", ct.c_longlong)]
+
+
+_LIBRARY: list[ct.PyDLL] = []
+_LOCK = threading.Lock()
+
+
+def _gather_function():
+    """codegen/gather.c compiled (or from the cache) and loaded, once a process; it keeps the GIL (microseconds)."""
+    with _LOCK:
+        if not _LIBRARY:
+            path, _ = compile_source((c_sources() / "gather.c").read_text(), "hmpc_gather", FLAGS)
+            _LIBRARY.append(ct.PyDLL(str(path)))
+    fn = _LIBRARY[0].hmpc_wb_gather
+    fn.restype = ct.c_int
+    fn.argtypes = [ct.c_void_p, ct.c_double, ct.c_double, ct.c_longlong, ct.c_void_p, ct.c_void_p]
+    return fn
+
+
+@dataclass(frozen=True)
+class _Bound:
+    """One plan's gather description; immutable once made, so threads may share it."""
+
+    plan: object
+    gather: _Gather
+    keep: tuple  # the arrays and segments the description points into
+
+
+class StageGather:
+    """`problem_columns` as one C call, for one reference table and column layout; safe to call from several
+    threads (each call has its own output, each plan its own bound description)."""
+
+    def __init__(self, table: ReferenceTable, key_times: np.ndarray, slots: dict[str, slice],
+                 target_in: dict[str, slice]):
+        self._fn = _gather_function()
+        self.table, self.key_times = table, np.ascontiguousarray(key_times, dtype=float)
+        self.slots, self.target_in = slots, target_in
+        self.width = slots["key_foot_quat"].stop
+        wb, cen = table.wb, table.cen
+        self._reference = [(wb.theta, slots["theta"]), (wb.dtheta, slots["dtheta"]), (wb.foot_pos, slots["foot_pos"]),
+                           (wb.foot_quat, slots["foot_quat"]), (wb.foot_vel, slots["foot_vel"]),
+                           (wb.foot_omega, slots["foot_omega"]), (cen.inertia, target_in["inertia"]),
+                           (cen.L_hat, target_in["l_hat"])]
+        self._key = [(wb.foot_pos, slots["key_foot_pos"]), (wb.foot_quat, slots["key_foot_quat"])]
+        self._bound: _Bound | None = None
+
+    def __call__(self, plan, t0: float, dt: float, n_stages: int, r_bar: np.ndarray) -> np.ndarray:
+        """The columns (n_stages, width) of stage times t0 + i dt [s] for `plan` (a `CDPlan`) and r_bar (3, 3)."""
+        bound = self._bound
+        if bound is None or bound.plan is not plan:
+            self._bound = bound = self._bind(plan)
+        out = np.empty((n_stages, self.width))
+        rot = np.ascontiguousarray(r_bar, dtype=float)
+        self._fn(ct.addressof(bound.gather), t0, dt, n_stages, rot.ctypes.data, out.ctypes.data)
+        return out
+
+    def _bind(self, plan) -> _Bound:
+        """The C description of `plan`'s gather: its arrays made contiguous and the segments pointing into them."""
+        n = len(plan.us)
+        times = np.ascontiguousarray(plan.times, dtype=float)
+        keys = np.ascontiguousarray(self.key_times[plan.k0:plan.k0 + n + 1])
+        key_rows = np.ascontiguousarray(self.table.index(keys[:-1]), dtype=np.int64)
+        ti = self.target_in
+        slots = self.slots
+        sources = [(plan.xs, ti["x_start"], INTERVAL), (plan.xs, ti["x_end"], NEXT), (plan.us, ti["u"], INTERVAL),
+                   (plan.contact, ti["contact"], INTERVAL), (plan.charts, ti["chart_start"], INTERVAL),
+                   (plan.charts, ti["chart_end"], NEXT), (wrench_cone.kind_codes(plan.kinds), slots["kind"], INTERVAL),
+                   (plan.normals, slots["normal"], INTERVAL), (plan.frictions, slots["friction"], INTERVAL),
+                   *((a, s, REFERENCE) for a, s in self._reference), *((a, s, KEY) for a, s in self._key)]
+        arrays = [np.ascontiguousarray(a, dtype=float).reshape(len(a), -1) for a, _, _ in sources]
+        segments = (_Segment * len(sources))()
+        for seg, a, (_, dest, row) in zip(segments, arrays, sources):
+            if a.shape[1] != dest.stop - dest.start:
+                raise ValueError(f"StageGather: a source of {a.shape[1]} columns for {dest.stop - dest.start}")
+            seg.data, seg.stride, seg.width, seg.dest, seg.row = a.ctypes.data, a.shape[1], a.shape[1], dest.start, row
+        gather = _Gather(n, times.ctypes.data, keys.ctypes.data, key_rows.ctypes.data, self.table.t0, self.table.dt,
+                         len(self.table.wb.t), ct.addressof(segments), len(sources), ti["elapsed"].start,
+                         ti["rate"].start, ti["r_bar"].start, self.width)
+        return _Bound(plan, gather, (times, keys, key_rows, arrays, segments))
