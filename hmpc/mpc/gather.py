@@ -92,6 +92,7 @@ class _Bound:
 
     plan: object
     gather: _Gather
+    address: int  # of `gather`
     keep: tuple  # the arrays and segments the description points into
 
 
@@ -112,16 +113,25 @@ class StageGather:
                            (cen.L_hat, target_in["l_hat"])]
         self._key = [(wb.foot_pos, slots["key_foot_pos"]), (wb.foot_quat, slots["key_foot_quat"])]
         self._bound: _Bound | None = None
+        self._threads = threading.local()  # each thread's output buffers
 
     def __call__(self, plan, t0: float, dt: float, n_stages: int, r_bar: np.ndarray) -> np.ndarray:
         """The columns (n_stages, width) of stage times t0 + i dt [s] for `plan` (a `CDPlan`) and r_bar (3, 3)."""
         bound = self._bound
         if bound is None or bound.plan is not plan:
             self._bound = bound = self._bind(plan)
-        out = np.empty((n_stages, self.width))
-        rot = np.ascontiguousarray(r_bar, dtype=float)
-        self._fn(ct.addressof(bound.gather), t0, dt, n_stages, rot.ctypes.data, out.ctypes.data)
-        return out
+        buffers = getattr(self._threads, "buffers", None)
+        if buffers is None or buffers[0].shape[0] != n_stages:
+            buffers = self._threads.buffers = self._buffers(n_stages)
+        out, rot, out_address, rot_address = buffers
+        rot[...] = r_bar
+        self._fn(bound.address, t0, dt, n_stages, rot_address, out_address)
+        return out.copy()
+
+    def _buffers(self, n_stages: int) -> tuple:
+        """A thread's output and R̄ buffers and their addresses (looked up once: numpy takes over a microsecond)."""
+        out, rot = np.empty((n_stages, self.width)), np.empty((3, 3))
+        return out, rot, out.ctypes.data, rot.ctypes.data
 
     def _bind(self, plan) -> _Bound:
         """The C description of `plan`'s gather: its arrays made contiguous and the segments pointing into them."""
@@ -145,4 +155,4 @@ class StageGather:
         gather = _Gather(n, times.ctypes.data, keys.ctypes.data, key_rows.ctypes.data, self.table.t0, self.table.dt,
                          len(self.table.wb.t), ct.addressof(segments), len(sources), ti["elapsed"].start,
                          ti["rate"].start, ti["r_bar"].start, self.width)
-        return _Bound(plan, gather, (times, keys, key_rows, arrays, segments))
+        return _Bound(plan, gather, ct.addressof(gather), (times, keys, key_rows, arrays, segments))

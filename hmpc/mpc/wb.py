@@ -310,10 +310,22 @@ class WholeBodyMPC:
         out, params, refs = self._stage_problem(columns)
         x0 = self._pack_state(state.vector(), r_bar)[0].ravel()  # R̄ C-ordered, read column-major: R̄ᵀ
         ocp = OCP([self.stage_model] * n, self.terminal_model, x0, list(params),
-                  [*refs[:n], refs[n, :lay.ny_terminal].copy()])
-        force = np.stack([out[:n, TARGET_OUT[f"foot_force_{side}"]] for side in SIDES], 1)
-        moment = np.stack([out[:n, TARGET_OUT[f"foot_moment_{side}"]] for side in SIDES], 1)
-        return WBProblem(ocp, r_bar, force, moment, columns[:, TARGET_IN["contact"]].astype(bool))
+                  [*refs[:n], refs[n, :lay.ny_terminal].copy()], list(self._weights))
+        wrench = out[:n, self._wrench_columns]  # (n, force/moment, side, xyz)
+        return WBProblem(ocp, r_bar, wrench[:, 0], wrench[:, 1], columns[:, TARGET_IN["contact"]].astype(bool))
+
+    @cached_property
+    def _weights(self) -> list[np.ndarray]:
+        """The stages' and the terminal's weights, one copy of the arrays shared by every problem's list (the solvers
+        only read them)."""
+        return [*[np.array(self.stage_model.weights, dtype=float)] * self.options.horizon,
+                np.array(self.terminal_model.weights, dtype=float)]
+
+    @cached_property
+    def _wrench_columns(self) -> np.ndarray:
+        """The columns of `stage_problem`'s targets holding the feet's reference forces and moments, (2, 2, 3):
+        force/moment, side, xyz."""
+        return np.array([[np.r_[TARGET_OUT[f"foot_{w}_{side}"]] for side in SIDES] for w in ("force", "moment")])
 
     # ---- solving ----------------------------------------------------------------------
     def initial_guess(self, problem: WBProblem, t0: float, warm: WBSolution | None):

@@ -15,6 +15,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -126,11 +127,12 @@ class CFunction:
 
     Inputs are numpy arrays holding the dense input in column-major order (so an
     (n, k) C-ordered array passes a k x n CasADi matrix without a copy); outputs come
-    back dense, shaped like the CasADi outputs. With `release_gil` (the default) ctypes
-    releases the GIL during the call, so calls on several threads run in parallel;
-    without, a call of a few microseconds does not hand the GIL to a busy thread and then
-    wait up to a switch interval (5 ms) to take it back. Work arrays are allocated per
-    call, which makes an instance safe to share between threads.
+    back dense, shaped like the CasADi outputs (arrays of their own). With `release_gil` (the
+    default) ctypes releases the GIL during the call, so calls on several threads run in
+    parallel; without, a call of a few microseconds does not hand the GIL to a busy thread and
+    then wait up to a switch interval (5 ms) to take it back. Each thread calls through buffers
+    of its own, bound once (their addresses looked up once: numpy takes a microsecond and a half
+    for each), which makes an instance safe to share between threads.
     """
 
     def __init__(self, library: Path, fn: ca.Function, release_gil: bool = True):
@@ -156,7 +158,6 @@ class CFunction:
                            for d, sp in zip(self._out_dense, self._out)]
         self._nnz_in = [sp.nnz() for sp in self._in]
         self._out_shapes = [(sp.size1(), sp.size2()) for sp in self._out]  # CasADi's getters take a microsecond
-        self._in_offsets = (8 * np.cumsum([0, *self._nnz_in[:-1]])).astype(int).tolist() if self.n_in else []
         edges = np.cumsum([0, *(sp.nnz() for sp in self._out)]).astype(int)
         self._out_ranges = list(zip(edges[:-1].tolist(), edges[1:].tolist()))
         self._out_offsets = (8 * edges[:-1]).tolist()
@@ -164,30 +165,41 @@ class CFunction:
         self._iw_offset = 8 * int(edges[-1])  # casadi_int is 64-bit: iw's entries take a double's 8 bytes each
         self._w_offset = self._iw_offset + 8 * max(n_iw, 1)
         self._space = int(edges[-1]) + max(n_iw, 1) + max(n_w, 1)
+        starts = np.cumsum([0, *self._nnz_in]).astype(int).tolist()
+        self._in_ranges = list(zip(starts[:-1], starts[1:]))  # each input's entries in the input buffer
+        self._n_in_total = starts[-1]
         self._arg_type, self._res_type = ctypes.c_void_p * max(n_arg, 1), ctypes.c_void_p * max(n_res, 1)
         self._fn.argtypes = [self._arg_type, self._res_type, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
+        self._threads = threading.local()
+
+    def _buffers(self) -> tuple:
+        """This thread's input buffer, output and work space, and the C call's argument arrays pointing into them."""
+        import ctypes
+
+        inputs, space = np.empty(max(self._n_in_total, 1)), np.empty(self._space)
+        base, out = inputs.ctypes.data, space.ctypes.data
+        arg = self._arg_type(*[base + 8 * a for a, _ in self._in_ranges])
+        res = self._res_type(*[out + offset for offset in self._out_offsets])
+        bound = (inputs, space, arg, res, ctypes.c_void_p(out + self._iw_offset), ctypes.c_void_p(out + self._w_offset))
+        self._threads.bound = bound
+        return bound
 
     def __call__(self, *args) -> list[np.ndarray]:
         if len(args) != self.n_in:
             raise TypeError(f"{self.name} takes {self.n_in} inputs, got {len(args)}")
-        flat = [np.asarray(a, dtype=np.float64).ravel() for a in args]  # C order: the bytes CasADi reads
-        for i, (a, n) in enumerate(zip(flat, self._nnz_in)):
-            if a.size != n:
-                raise ValueError(f"{self.name}: input {i} needs {n} numbers, got {a.size}")
-        # one input buffer and one for the outputs and the work arrays: two address lookups a call, not one an array
-        inputs = np.concatenate(flat) if flat else np.empty(1)
-        space = np.empty(self._space)
-        arg, res = self._arg_type(), self._res_type()
-        base, out = inputs.ctypes.data, space.ctypes.data
-        for i, offset in enumerate(self._in_offsets):
-            arg[i] = base + offset
-        for i, offset in enumerate(self._out_offsets):
-            res[i] = out + offset
-        status = self._fn(arg, res, out + self._iw_offset, out + self._w_offset, 0)
+        bound = getattr(self._threads, "bound", None) or self._buffers()
+        inputs, space, arg, res, iw, w = bound
+        for i, (a, (lo, hi)) in enumerate(zip(args, self._in_ranges)):
+            flat = np.asarray(a, dtype=np.float64).reshape(-1)  # C order: the bytes CasADi reads
+            if flat.size != hi - lo:
+                raise ValueError(f"{self.name}: input {i} needs {hi - lo} numbers, got {flat.size}")
+            inputs[lo:hi] = flat
+        status = self._fn(arg, res, iw, w, 0)
         if status != 0:
             raise RuntimeError(f"{self.name} returned status {status}")
-        return [self._dense(space[a:b], shape, idx) for (a, b), shape, idx in zip(self._out_ranges, self._out_shapes,
-                                                                                  self._out_index)]
+        return [self._dense(space[a:b].copy(), shape, idx) for (a, b), shape, idx in zip(self._out_ranges,
+                                                                                         self._out_shapes,
+                                                                                         self._out_index)]
 
     @staticmethod
     def _dense(values: np.ndarray, shape: tuple[int, int], index) -> np.ndarray:
@@ -253,6 +265,8 @@ class BatchFunction:
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         n = len(args[0])
         b = self.batch
+        if n == b:  # one call, no padding: the outputs are the call's own arrays, rearranged (C-contiguous)
+            return [_samples(dense, b, r, c) for dense, (r, c) in zip(self.call(*args), self.shapes)]
         outs = [np.empty((n, r, c)) for r, c in self.shapes]
         for start in range(0, n, b):
             stop = min(start + b, n)
@@ -261,6 +275,13 @@ class BatchFunction:
                 # dense is (r, c*b): sample j is columns j*c .. j*c+c-1
                 out[start:stop] = dense.T.reshape(b, c, r).swapaxes(1, 2)[: stop - start]
         return [o[..., 0] if c == 1 else o for o, (r, c) in zip(outs, self.shapes)]
+
+
+def _samples(dense: np.ndarray, b: int, r: int, c: int) -> np.ndarray:
+    """The (b, r) or (b, r, c) samples of a mapped output (r, c*b), as `BatchFunction` returns them."""
+    if c == 1:
+        return np.ascontiguousarray(dense.T)  # dense is the transpose of a C-ordered (b, r): no copy
+    return np.ascontiguousarray(dense.T.reshape(b, c, r).swapaxes(1, 2))
 
 
 def _pad(a: np.ndarray, rows: int) -> np.ndarray:
