@@ -6,34 +6,12 @@
    to it (ties to even), clamped to the table. Each segment copies `width` doubles of one source row into the
    stage's column; which row is the segment's `row` kind. Two scalars are written too: the time since the
    interval's planned start (unclamped) and the rate d(choreography time)/dt of the interval.
-   The arithmetic is numpy's, operation by operation (hmpc.mpc.wb.problem_columns): the columns are bit for bit. */
+   The arithmetic is numpy's, operation by operation (hmpc.mpc.gather.problem_columns): the columns are bit for bit. */
 
 #include <math.h>
 #include <string.h>
 
-enum { HMPC_ROW_INTERVAL = 0, HMPC_ROW_NEXT = 1, HMPC_ROW_REFERENCE = 2, HMPC_ROW_KEY = 3 };
-
-typedef struct {
-    const double *data; /* row 0 of the source */
-    long long stride;   /* doubles from one row to the next */
-    long long width;    /* doubles copied */
-    long long dest;     /* their first column in the stage's column */
-    long long row;      /* HMPC_ROW_*: which row */
-} hmpc_segment;
-
-typedef struct {
-    long long n_intervals;    /* N: the plan's intervals */
-    const double *times;      /* N + 1 planned key-frame times [s] */
-    const double *key_times;  /* N + 1 choreography key-frame times [s] */
-    const long long *key_rows; /* N: the table row of each interval's first key frame */
-    double table_t0, table_dt; /* the table's grid [s] */
-    long long table_rows;
-    const hmpc_segment *segments;
-    long long n_segments;
-    long long elapsed_col, rate_col; /* where the two scalars go */
-    long long r_bar_col;      /* where the 9 entries of R̄ (row-major) go */
-    long long width;          /* doubles in one stage's column */
-} hmpc_gather;
+#include "gather.h"
 
 /* Fill out (n_stages x g->width, row-major) for stage times t0 + i dt and the base rotation R̄ (row-major);
    returns 0. */

@@ -23,6 +23,14 @@
  *                                           lambda, rho per stage), refs, weights, xs, us; "result STATUS
  *                                           ITERATIONS OUTER COST VIOLATION" and the keyed xs, us, multipliers
  *                                           (N x NC then NC_N) of the result
+ *   wb_problem wb N WIDTH NSEG                a WB-MPC problem built in C (hmpc_wb_problem, trees with the WB-MPC)
+ *                                           over N stages from a CD-MPC plan: the keyed vectors grid (t0, dt,
+ *                                           the table's t0, dt and rows), times, key_times, key_rows (the
+ *                                           plan's), columns_at (where elapsed, rate and R_bar go), then NSEG
+ *                                           times "segment" (row kind, destination, width, count), "rows" (the
+ *                                           source's rows given, sorted) and "data" (those rows, row-major; the
+ *                                           others are never read), then state, r_bar and
+ *                                           the expected columns, targets, params, refs and x0
  *   end
  *
  * Values are written as Python's repr (the shortest decimal that reads back exactly), so strtod reads
@@ -47,6 +55,9 @@
 
 #include "ddp.h"
 #include "hmpc_models.h"
+#ifdef HMPC_HAS_WB
+#include "wb_problem.h"
+#endif
 
 #define RTOL 1e-12
 #define DDP_RTOL 1e-8
@@ -362,6 +373,71 @@ static int check_ddp_al(const char *prefix) {
     return failed;
 }
 
+#ifdef HMPC_HAS_WB
+/* Read "KEY n v_1 .. v_n" into a new array; n in *n. */
+static double *read_sized(const char *key, long *n) {
+    expect(key);
+    *n = next_long();
+    if (*n < 1) bad_file("a vector is empty");
+    double *v = alloc((size_t)*n, sizeof(double));
+    for (long i = 0; i < *n; ++i) v[i] = next_double();
+    return v;
+}
+
+static int check_wb_problem(const char *name) {
+    const long N = next_long(), width = next_long(), nseg = next_long();
+    double *grid = read_vector("grid", 5);
+    long nt;
+    double *times = read_sized("times", &nt);
+    double *key_times = read_vector("key_times", nt);
+    double *key_rows_in = read_vector("key_rows", nt - 1);
+    long long *key_rows = alloc((size_t)(nt - 1), sizeof(long long));
+    for (long i = 0; i < nt - 1; ++i) key_rows[i] = (long long)key_rows_in[i];
+    double *at = read_vector("columns_at", 3);
+    hmpc_segment *seg = alloc((size_t)nseg, sizeof(hmpc_segment));
+    double **data = alloc((size_t)nseg, sizeof(double *));
+    for (long s = 0; s < nseg; ++s) {
+        double *h = read_vector("segment", 4);
+        const long row = (long)h[0], dest = (long)h[1], w = (long)h[2], count = (long)h[3];
+        free(h);
+        if (w < 1 || count < 1 || dest < 0 || dest + w > width) bad_file("a segment is malformed");
+        double *rows = read_vector("rows", count), *values = read_vector("data", count * w);
+        const long last = (long)rows[count - 1]; /* sorted: the source holds rows 0 .. last, the others unread */
+        data[s] = alloc((size_t)((last + 1) * w), sizeof(double));
+        for (long r = 0; r < count; ++r) memcpy(data[s] + (long)rows[r] * w, values + r * w, sizeof(double) * w);
+        free(rows), free(values);
+        seg[s].data = data[s], seg[s].stride = w, seg[s].width = w, seg[s].dest = dest, seg[s].row = row;
+    }
+    double *state = read_vector("state", HMPC_WB_STATE), *r_bar = read_vector("r_bar", 9);
+    const long n_col = (N + 1) * width, n_tg = (N + 1) * HMPC_WB_TARGETS_OUT, n_p = (N + 1) * HMPC_WB_NP;
+    const long n_ref = N * HMPC_WB_NY + HMPC_WB_NY_N;
+    double *col_ref = read_vector("columns", n_col), *tg_ref = read_vector("targets", n_tg);
+    double *p_ref = read_vector("params", n_p), *ref_ref = read_vector("refs", n_ref);
+    double *x0_ref = read_vector("x0", HMPC_WB_NX);
+    hmpc_gather g = {nt - 1, times, key_times, key_rows, grid[2], grid[3], (long long)grid[4], seg, nseg,
+                     (long long)at[0], (long long)at[1], (long long)at[2], width};
+    double *col = alloc((size_t)n_col, sizeof(double)), *tg = alloc((size_t)n_tg, sizeof(double));
+    double *p = alloc((size_t)n_p, sizeof(double)), *ref = alloc((size_t)n_ref, sizeof(double));
+    double *x0 = alloc(HMPC_WB_NX, sizeof(double));
+    clock_t start = clock();
+    int status = hmpc_wb_problem(&g, grid[0], grid[1], N, state, r_bar, col, tg, p, ref, x0);
+    double ms = 1e3 * (double)(clock() - start) / CLOCKS_PER_SEC;
+    double worst = worst_error(n_col, col, col_ref, 0.0);
+    worst = worst_error(n_tg, tg, tg_ref, worst);
+    worst = worst_error(n_p, p, p_ref, worst);
+    worst = worst_error(n_ref, ref, ref_ref, worst);
+    worst = worst_error(HMPC_WB_NX, x0, x0_ref, worst);
+    int failed = status != 0 || !(worst <= RTOL);
+    printf("%s wb_problem %-22s N %ld from a CD-MPC plan of %ld intervals, %ld segments: columns, targets, p, "
+           "y_ref, x0 max error %.1e, %.3f ms\n", failed ? "FAIL" : "ok  ", name, N, nt - 1, nseg, worst, ms);
+    for (long s = 0; s < nseg; ++s) free(data[s]);
+    free(data), free(seg), free(grid), free(times), free(key_times), free(key_rows_in), free(key_rows), free(at);
+    free(state), free(r_bar), free(col_ref), free(tg_ref), free(p_ref), free(ref_ref), free(x0_ref);
+    free(col), free(tg), free(p), free(ref), free(x0);
+    return failed;
+}
+#endif
+
 int main(int argc, char **argv) {
     ref_path = argc > 1 ? argv[1] : "reference.txt";
     ref_file = fopen(ref_path, "r");
@@ -383,6 +459,10 @@ int main(int argc, char **argv) {
             failures += check_ddp(name);
         } else if (strcmp(word, "ddp_al") == 0) {
             failures += check_ddp_al(name);
+#ifdef HMPC_HAS_WB
+        } else if (strcmp(word, "wb_problem") == 0) {
+            failures += check_wb_problem(name);
+#endif
         } else {
             bad_file("expected \"function\", \"ddp\", \"ddp_al\" or \"end\"");
         }

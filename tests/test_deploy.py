@@ -146,9 +146,11 @@ def test_full_default_tree_cold_build(robot, tmp_path):
     """The whole tree of the default robot (CD and WB): cold `make -j test` within 3 minutes, then cached."""
     res = write_tree(robot, tmp_path / "tree")
     print(f"cold build of the full tree: {res.compile_s:.1f} s\n{res.log}")
-    assert res.functions == [f"{fam}_{k}" for fam in ("cd", "wb") for k in KINDS] + ["wb_stage_targets"]
+    assert res.functions == [f"{fam}_{k}" for fam in ("cd", "wb") for k in KINDS] + [
+        "wb_stage_targets", "wb_stage_problem", "wb_pack_state"]
     assert 0 < res.compile_s <= 180.0
-    assert "passed: 19 of 19 checks passed" in res.log
+    assert "passed: 22 of 22 checks passed" in res.log
+    assert re.search(r"^ok   wb_problem wb .* max error 0\.0e\+00", res.log, re.M)  # built in C as in Python
     assert write_tree(robot, tmp_path / "tree").compile_s == 0.0
 
 
@@ -169,6 +171,27 @@ def test_the_trees_wb_targets_are_the_controllers(robot):
     for _ in range(5):
         col = _target_column(rng, family.standing)
         assert np.array_equal(np.asarray(tree(col)), np.asarray(controller(col)))
+
+
+def test_the_trees_wb_problem_is_the_controllers(robot):
+    """The C-only WB-MPC problem of the tree (`hmpc_wb_problem`: the gather, then wb_stage_problem per stage and
+    wb_pack_state, whose values reference.txt holds) is the controller's: `WholeBodyMPC.problem` of the same plan
+    and state gives the same x0, stage parameters and references (to rounding: the controller's C is compiled with
+    fused multiply-adds)."""
+    import casadi as ca
+
+    from hmpc.deploy.tree import wb_family, wb_problem_case
+
+    family, case = wb_family(robot), wb_problem_case(robot)
+    ocp, n = case.problem.ocp, case.horizon
+    stage_problem, pack_state = family.extras["stage_problem"], family.extras["pack_state"]
+    for k, col in enumerate(case.columns):
+        _, p, y = (np.array(o).ravel() for o in stage_problem(col))
+        np.testing.assert_allclose(ocp.params[k], p, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(ocp.refs[k], y if k < n else y[:len(ocp.refs[n])], rtol=1e-12, atol=1e-12)
+    x0 = np.array(pack_state(case.state, ca.reshape(ca.DM(case.r_bar.ravel()), 3, 3))).ravel()
+    np.testing.assert_allclose(ocp.x0, x0, rtol=1e-12, atol=1e-12)
+    assert len(case.rows) >= n + 1 and case.problem.contact.any()
 
 
 # ---------------------------------------------------------------- the reference inputs follow the robot

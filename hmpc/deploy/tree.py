@@ -51,7 +51,8 @@ import pinocchio as pin
 
 from hmpc.errors import InputError
 from hmpc.mpc.cd import interval_evaluator
-from hmpc.mpc.wb import TARGET_IN, stage_targets
+from hmpc.mpc.gather import KEY, REFERENCE, StageGather
+from hmpc.mpc.wb import TARGET_IN, WBMPCOptions, problem_inputs, stage_problem, stage_targets
 from hmpc.mpc.weights import default_weights
 from hmpc.native.build import c_sources
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
@@ -67,6 +68,7 @@ SEED = 0
 DDP_N = 3  # stages of the reference DDP solve
 DDP_OPTIONS = DDPOptions(max_iter=3, tol=1e-10)  # stops at max_iter, far from the tolerance (no borderline test)
 STATUS_CODES = {"converged": 0, "max_iter": 1, "regularization_exceeded": 2, "line_search_failed": 3, "max_outer": 4}
+WB_SOURCES = ("gather.h", "gather.c", "wb_problem.h", "wb_problem.c")  # a WB-MPC tree's C-only problem building
 BUILD_PRODUCTS = ("libhmpc_models.a", "libhmpc_models.so", "test_main", "test_main.o")
 
 # names of the inputs and outputs of the DDP functions (hmpc.solvers.ddp._build_stage / _build_terminal)
@@ -79,6 +81,8 @@ _IO = {
     "output": (("x", "u", "p"), ("y",)),
     "terminal_output": (("x", "p"), ("y",)),
     "stage_targets": (("in",), ("targets",)),
+    "stage_problem": (("in",), ("targets", "p", "y_ref")),
+    "pack_state": (("state", "r_bar"), ("x",)),
     "constraint": (("x", "u", "p"), ("h",)),
     "terminal_constraint": (("x", "p"), ("h",)),
 }
@@ -100,6 +104,12 @@ _DOC = {
                      "r_bar[9] row-major) -> (CoM position, velocity, L, base angular velocity and rotation, "
                      "then per foot, left first: force, moment, position, velocity, angular velocity, "
                      "rotation[9]; SI, world; hmpc.mpc.wb.stage_targets)",
+    "stage_problem": "one stage of a WB-MPC problem from its column (in = stage_targets' input, then the reference "
+                     "there: joint angles and rates, contact kinds, normals, frictions, sole poses and twists, the "
+                     "soles at the interval's key frame; hmpc.mpc.wb.problem_inputs) -> (stage_targets' targets, "
+                     "the stage parameters p, the normalized references y_ref; hmpc.mpc.wb.stage_problem)",
+    "pack_state": "the WB-MPC state x of a measured state (RobotState.vector: p, quaternion (w, x, y, z), theta, "
+                  "v, omega, dtheta) and the base rotation R_bar (row-major; Layout.state_function)",
 }
 
 
@@ -282,10 +292,13 @@ def wb_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
         p = layout.parameters(_rotation(rng, 0.2), {side: _rotation(rng, 0.2) for side in FEET})
         samples.append(Sample(x, u, p, p))
     targets = stage_targets(interval_evaluator(robot.mass), robot.mass)
+    problem = stage_problem(targets, layout, WBMPCOptions().max_friction)
+    pack = layout.state_function()
     sizes = {"NX": stage.nx, "NU": stage.nu, "NP": stage.npar, "NY": stage.ny, "NP_N": terminal.npar,
              "NY_N": terminal.ny, "N_DOF": layout.n_dof, "TARGETS_IN": targets.nnz_in(0),
-             "TARGETS_OUT": targets.nnz_out(0)}
-    return Family("wb", stage, terminal, samples, sizes, {"stage_targets": targets}, standing(robot))
+             "TARGETS_OUT": targets.nnz_out(0), "PROBLEM_IN": problem.nnz_in(0), "STATE": pack.nnz_in(0)}
+    extras = {"stage_targets": targets, "stage_problem": problem, "pack_state": pack}
+    return Family("wb", stage, terminal, samples, sizes, extras, standing(robot))
 
 
 _FAMILY_BUILDERS: dict[str, Callable[[Robot], Family]] = {"cd": cd_family, "wb": wb_family}
@@ -399,13 +412,14 @@ def _registry(names: list[str]) -> str:
     ])
 
 
-def _makefile(info: TreeInfo, sources: dict[str, str]) -> str:
+def _makefile(info: TreeInfo, sources: dict[str, str], handwritten: Sequence[str] = ()) -> str:
     by_size = sorted(sources, key=lambda n: -len(sources[n]))  # largest first: make -j starts those at once
     large = [n[:-2] + ".o" for n in by_size if len(sources[n]) > LARGE_SOURCE]
     small = [n[:-2] + ".o" for n in by_size if len(sources[n]) <= LARGE_SOURCE]
     text = (TEMPLATES / "Makefile.in").read_text()
     for key, value in (("TITLE", info.title), ("LARGE_KB", str(LARGE_SOURCE // 1000)),
-                       ("LARGE_OBJS", " ".join(large)), ("SMALL_OBJS", " ".join(small))):
+                       ("LARGE_OBJS", " ".join(large)), ("SMALL_OBJS", " ".join(small)),
+                       ("EXTRA_OBJS", " ".join(n[:-2] + ".o" for n in handwritten))):
         text = text.replace(f"@{key}@", value)
     return text
 
@@ -417,7 +431,16 @@ ROBOT_INTRO = (
 )
 
 
-def _readme(info: TreeInfo, entries_: list[Entry], families: list[Family]) -> str:
+_EXTRA_README = {
+    "wb_problem.h": ("  gather.h, gather.c   hmpc_wb_gather: a WB-MPC problem's stage columns from a CD-MPC plan and",
+                     "                       the reference table (the plan's interval, the re-timing, the table rows)",
+                     "  wb_problem.h, .c     hmpc_wb_problem: the WB-MPC problem from a plan and a measured state (the",
+                     "                       gather, wb_stage_problem per stage, wb_pack_state), as hmpc builds it;",
+                     "                       make test checks one against Python's (the wb_problem line)"),
+}
+
+
+def _readme(info: TreeInfo, entries_: list[Entry], families: list[Family], extra_files: Sequence[str] = ()) -> str:
     title = f"hmpc deployment tree of {info.title}"
     lines = [
         title,
@@ -440,6 +463,7 @@ def _readme(info: TreeInfo, entries_: list[Entry], families: list[Family]) -> st
         "                       FAMILY_linearization / _rollout / _terminal_linearization / _terminal_cost",
         "                       (fill a hmpc_ddp_problem with their pointers and work sizes; test_main.c",
         "                       shows how)",
+        *(line for name in extra_files for line in _EXTRA_README.get(name, ())),
         "  test_main.c          the check;  reference.txt  its reference values",
         "  Makefile, README.txt",
         "",
@@ -461,6 +485,10 @@ def _inputs(entry: Entry, fam: Family, s: Sample, rng: np.random.Generator) -> l
     """Inputs of a function at an operating point: refs near the outputs there, the model weights."""
     if entry.kind == "stage_targets":
         return [_target_column(rng, fam.standing)]
+    if entry.kind == "stage_problem":
+        return [_problem_column(rng, fam.standing, fam.sizes["N_DOF"])]
+    if entry.kind == "pack_state":
+        return [_state_vector(rng, fam.standing, fam.sizes["N_DOF"]), _rotation(rng, 0.3).ravel()]
     if entry.kind in ("constraint", "terminal_constraint"):  # the model's own parameters: the first of the inner's
         x, p = entry.fn.size1_in(0), entry.fn.size1_in(entry.fn.n_in() - 1)
         head = [s.x[:x], s.u] if entry.kind == "constraint" else [s.x[:x]]
@@ -509,6 +537,47 @@ def _target_column(rng: np.random.Generator, stand: Standing) -> np.ndarray:
     return col
 
 
+def _unit_quaternions(rng: np.random.Generator, n: int, scale: float) -> np.ndarray:
+    from hmpc import rotations
+
+    return np.array([rotations.quat_exp(rng.normal(scale=scale, size=3)) for _ in range(n)])
+
+
+def _problem_column(rng: np.random.Generator, stand: Standing, n_dof: int) -> np.ndarray:
+    """An input of `stage_problem`: a `_target_column`, then a reference near the robot standing (joint angles and
+    rates, random contact kinds, normals within 0.2 rad of up, frictions, sole poses and twists, and the soles at a
+    key frame near them)."""
+    from formulations import contact as wc
+
+    slots = problem_inputs(n_dof)
+    normals = _unit_quaternions(rng, 2, 0.1)  # tilted normals: the z axes of small rotations
+    parts = {"targets": _target_column(rng, stand), "theta": rng.normal(scale=0.3, size=n_dof),
+             "dtheta": rng.normal(size=n_dof), "kind": rng.integers(len(wc.KINDS), size=2),
+             "normal": [_normal_of(q) for q in normals], "friction": rng.uniform(0.4, 1.2, size=2),
+             "foot_pos": stand.feet + rng.normal(scale=0.02, size=(2, 3)), "foot_quat": _unit_quaternions(rng, 2, 0.2),
+             "foot_vel": rng.normal(scale=0.3, size=(2, 3)), "foot_omega": rng.normal(scale=0.5, size=(2, 3)),
+             "key_foot_pos": stand.feet + rng.normal(scale=0.02, size=(2, 3)),
+             "key_foot_quat": _unit_quaternions(rng, 2, 0.2)}
+    col = np.zeros(slots["key_foot_quat"].stop)
+    for name, value in parts.items():
+        col[slots[name]] = np.ravel(value)
+    return col
+
+
+def _normal_of(quat: np.ndarray) -> np.ndarray:
+    from hmpc import rotations
+
+    return rotations.quat_to_matrix(quat)[:, 2]
+
+
+def _state_vector(rng: np.random.Generator, stand: Standing, n_dof: int) -> np.ndarray:
+    """A `RobotState.vector` near standing: base at the CoM height, a quaternion of up to a few tenths of a radian
+    (not normalized: `pack_state` normalizes it), joint angles and rates, base twist."""
+    quat = _unit_quaternions(rng, 1, 0.3)[0] * rng.uniform(0.9, 1.1)
+    return np.concatenate([stand.com + rng.normal(scale=0.02, size=3), quat, rng.normal(scale=0.3, size=n_dof),
+                           rng.normal(scale=0.2, size=3), rng.normal(scale=0.5, size=3), rng.normal(size=n_dof)])
+
+
 def _numbers(values: np.ndarray) -> str:
     return " ".join(repr(float(v)) for v in np.ravel(values))  # repr: the shortest string that reads back exactly
 
@@ -528,7 +597,7 @@ def _function_reference(entry: Entry, fam: Family, seed: int) -> list[str]:
             if a.size != fn.nnz_in(i):
                 raise ValueError(f"{entry.name}: input {i} needs {fn.nnz_in(i)} numbers, got {a.size}")
             lines.append(f"in {i} {a.size} {_numbers(a)}")
-        outs = fn.call([ca.DM(a) for a in args])
+        outs = fn.call([ca.reshape(ca.DM(a), fn.size1_in(i), fn.size2_in(i)) for i, a in enumerate(args)])
         for i, o in enumerate(outs):
             v = np.array(o.nonzeros(), dtype=float)
             if not np.all(np.isfinite(v)):
@@ -604,6 +673,81 @@ def constrained_ddp_block(prefix: str, ocp: OCP, inner: OCP, options: DDPOptions
     ]
 
 
+@dataclass
+class WBProblemCase:
+    """A WB-MPC problem of a robot dancing part 1 of the built-in dance, for the `wb_problem` check: the CD-MPC's
+    second plan, a solve starting inside its window from the reference state there (perturbed), what
+    `hmpc_wb_problem` takes (the gather's sources, the table rows it reads) and the controller's problem
+    (`WholeBodyMPC.problem`) and columns."""
+
+    t0: float
+    dt: float
+    horizon: int
+    state: np.ndarray  # RobotState.vector
+    r_bar: np.ndarray  # (3, 3)
+    gather: StageGather
+    plan: object  # CDPlan
+    rows: np.ndarray  # the table rows the gather reads (sorted)
+    columns: np.ndarray
+    problem: object  # WBProblem
+
+
+def wb_problem_case(robot: Robot, seed: int = SEED) -> WBProblemCase:
+    """The robot's `WBProblemCase` (seeded)."""
+    from hmpc import choreography
+    from hmpc.choreography.reference import ReferenceMotion
+    from hmpc.mpc.cd import CentroidalMPC
+    from hmpc.mpc.wb import WholeBodyMPC
+    from hmpc.robot.state import RobotState
+
+    reference = ReferenceMotion(choreography.load("part1", robot), robot)
+    cd = CentroidalMPC(reference)
+    cd.solve(0)
+    plan = cd.solve(1)
+    wb = WholeBodyMPC(reference, cd)
+    rng = np.random.default_rng([seed, 7])
+    t0 = float(plan.times[0] + rng.uniform(0.1, 0.3))
+    ref = reference.whole_body(np.array([t0]))
+    n = robot.n_dof
+    state = RobotState(ref.base_pos[0] + rng.normal(scale=0.01, size=3), ref.base_quat[0],
+                       ref.theta[0] + rng.normal(scale=0.02, size=n), ref.base_vel[0] + rng.normal(scale=0.05, size=3),
+                       ref.base_omega[0] + rng.normal(scale=0.1, size=3), ref.dtheta[0] + rng.normal(scale=0.1, size=n))
+    table = reference.table()
+    gather = StageGather(table, cd.key_times, problem_inputs(n), TARGET_IN)
+    dt, horizon = wb.options.dt, wb.options.horizon
+    times = wb.stage_times(t0)
+    used = np.concatenate([table.index(cd.reference_time(plan, times)[0]), gather.key_rows(plan)])
+    columns = gather(plan, t0, dt, horizon + 1, state.rot)
+    return WBProblemCase(t0, dt, horizon, state.vector(), state.rot.copy(), gather, plan, np.unique(used), columns,
+                         wb.problem(t0, state, plan))
+
+
+def _wb_problem_reference(case: WBProblemCase, fam: Family) -> list[str]:
+    """The `wb_problem` block of reference.txt (codegen/test_main.c): `case`'s inputs of `hmpc_wb_problem` (the
+    plan's arrays whole, the table's fields at the rows read) and its outputs by CasADi from the family's
+    wb_stage_problem and wb_pack_state (the controller's problem agrees: tests/test_deploy.py)."""
+    g, n = case.gather, case.horizon
+    table, plan = g.table, case.plan
+    ti = g.target_in
+    lines = [f"wb_problem wb {n} {g.width} {len(g.sources(plan))}",
+             _vector("grid", [case.t0, case.dt, table.t0, table.dt, len(table.wb.t)]),
+             _vector("times", plan.times), _vector("key_times", g.key_times[plan.k0:plan.k0 + len(plan.times)]),
+             _vector("key_rows", g.key_rows(plan)),
+             _vector("columns_at", [ti["elapsed"].start, ti["rate"].start, ti["r_bar"].start])]
+    for a, dest, row in g.sources(plan):
+        rows = case.rows if row in (REFERENCE, KEY) else np.arange(len(a))
+        lines += [_vector("segment", [row, dest.start, a.shape[1], len(rows)]), _vector("rows", rows),
+                  _vector("data", a[rows])]
+    problem_fn, pack_fn = fam.extras["stage_problem"], fam.extras["pack_state"]
+    outs = [[np.array(o.nonzeros(), dtype=float) for o in problem_fn.call([ca.DM(c)])] for c in case.columns]
+    ny_n = fam.sizes["NY_N"]
+    r_bar_t = ca.reshape(ca.DM(case.r_bar.ravel()), 3, 3)  # R̄ row-major read column-major, as the C reads it
+    x0 = np.array(pack_fn.call([ca.DM(case.state), r_bar_t])[0].nonzeros(), dtype=float)
+    return [*lines, _vector("state", case.state), _vector("r_bar", case.r_bar), _vector("columns", case.columns),
+            _vector("targets", [o[0] for o in outs]), _vector("params", [o[1] for o in outs]),
+            _vector("refs", np.concatenate([*(o[2] for o in outs[:n]), outs[n][2][:ny_n]])), _vector("x0", x0)]
+
+
 def reference_text(families: list[Family], entries_: list[Entry], seed: int = SEED, extra: Sequence[str] = ()) -> str:
     """reference.txt: every function at its family's samples, one DDP solve per family, then the `extra` lines
     (more `ddp` blocks)."""
@@ -669,7 +813,12 @@ def write_tree(robot: Robot | str | Path | None, out: Path | str, *, compile_che
             f"({', '.join(f'{c:.3f}' for c in stand.com)}) m, {stand.height:.3f} m above the soles, soles at y = "
             f"{stand.feet[0, 1]:+.3f} / {stand.feet[1, 1]:+.3f} m.")
     info = TreeInfo(robot.name, f"robot {robot.name}", "the CD-MPC / WB-MPC model functions", (*ROBOT_INTRO, "", near))
-    return write_families(out, families, info, compile_check=compile_check, jobs=jobs)
+    wb = [fam for fam in families if fam.name == "wb"]
+    if not wb:
+        return write_families(out, families, info, compile_check=compile_check, jobs=jobs)
+    sources = {name: (TEMPLATES / name).read_text() for name in WB_SOURCES}
+    return write_families(out, families, info, compile_check=compile_check, jobs=jobs, extra_sources=sources,
+                          extra_reference=lambda: _wb_problem_reference(wb_problem_case(robot), wb[0]))
 
 
 def tree_stamp(out: Path | str) -> dict:
@@ -685,11 +834,14 @@ def tree_stamp(out: Path | str) -> dict:
 
 
 def write_families(out: Path | str, families: Sequence[Family], info: TreeInfo, *, compile_check: bool = True,
-                   jobs: int | None = None, extra_reference: Sequence[str] = (), key: bytes = b"") -> DeployResult:
+                   jobs: int | None = None, extra_reference: Sequence[str] | Callable[[], Sequence[str]] = (),
+                   key: bytes = b"", extra_sources: dict[str, str] | None = None) -> DeployResult:
     """Write (or keep) the C tree of the models `families` in `out`, as `write_tree` does for a robot's.
 
-    extra_reference: more lines for reference.txt before its end (`ddp_block`s); key: what they and the families'
-    samples follow from beyond this module's source (reference.txt is left out of the content hash).
+    extra_reference: more lines for reference.txt before its end (`ddp_block`s), or a call that makes them (only
+    when the tree is written); key: what they and the families' samples follow from beyond this module's source
+    (reference.txt is left out of the content hash); extra_sources: hand-written C (name -> text; the .c files
+    compiled into the library with the solver's flags).
     """
     out = Path(out)
     stamp = tree_stamp(out)
@@ -704,8 +856,9 @@ def write_families(out: Path | str, families: Sequence[Family], info: TreeInfo, 
         "ddp.c": (TEMPLATES / "ddp.c").read_text(),
         "ddp.h": (TEMPLATES / "ddp.h").read_text(),
         "test_main.c": (TEMPLATES / "test_main.c").read_text(),
-        "Makefile": _makefile(info, sources),
-        "README.txt": _readme(info, all_entries, families),
+        **(extra_sources or {}),
+        "Makefile": _makefile(info, sources, [n for n in extra_sources or {} if n.endswith(".c")]),
+        "README.txt": _readme(info, all_entries, families, list(extra_sources or {})),
     }
     digest = hashlib.sha256()
     for name in sorted(files):
@@ -722,7 +875,8 @@ def write_families(out: Path | str, families: Sequence[Family], info: TreeInfo, 
     if not same:  # a new tree; (the same one, never checked: keep what make built from the unchanged files)
         out.mkdir(parents=True, exist_ok=True)
         _clean(out, stamp)
-    files["reference.txt"] = reference_text(list(families), all_entries, extra=extra_reference)
+    extra = extra_reference() if callable(extra_reference) else extra_reference
+    files["reference.txt"] = reference_text(list(families), all_entries, extra=extra)
     for name, text in files.items():
         path = out / name
         if not path.is_file() or path.read_text() != text:

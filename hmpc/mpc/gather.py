@@ -7,9 +7,10 @@ interval's planned start, the rate of the CD-MPC's schedule there, the measured 
 table's rows at the stage's reference time (the choreography's time, re-timed by the plan: `CentroidalMPC.
 reference_time`) and at the interval's first key frame (what a rolling foot's targets move with).
 
-`problem_columns` is the definition, in numpy. `StageGather` is the same as one C call (codegen/gather.c, compiled
-once per machine, cached): it copies the rows with the same arithmetic, so its columns are numpy's bit for bit
-(tests/test_gather.py), in about a tenth of the time. A plan's arrays are bound once per plan, on first use.
+`problem_columns` is the definition, in numpy. `StageGather` is the same as one C call (codegen/gather.c and .h,
+compiled once per machine, cached; the deployment tree has them too): it copies the rows with the same arithmetic,
+so its columns are numpy's bit for bit (tests/test_gather.py), in about a tenth of the time. A plan's arrays are
+bound once per plan, on first use.
 """
 
 from __future__ import annotations
@@ -78,7 +79,9 @@ def _gather_function():
     """codegen/gather.c compiled (or from the cache) and loaded, once a process; it keeps the GIL (microseconds)."""
     with _LOCK:
         if not _LIBRARY:
-            path, _ = compile_source((c_sources() / "gather.c").read_text(), "hmpc_gather", FLAGS)
+            folder = c_sources()
+            path, _ = compile_source((folder / "gather.c").read_text(), "hmpc_gather", (*FLAGS, f"-I{folder}"),
+                                     key=((folder / "gather.h").read_text(),))
             _LIBRARY.append(ct.PyDLL(str(path)))
     fn = _LIBRARY[0].hmpc_wb_gather
     fn.restype = ct.c_int
@@ -133,26 +136,41 @@ class StageGather:
         out, rot = np.empty((n_stages, self.width)), np.empty((3, 3))
         return out, rot, out.ctypes.data, rot.ctypes.data
 
+    def sources(self, plan) -> list[tuple[np.ndarray, slice, int]]:
+        """What the columns are gathered from: (source (rows, width), its slot in a column, its row kind) for the plan's
+        arrays and the table's fields (each a C-contiguous float64 copy or view)."""
+        ti, slots = self.target_in, self.slots
+        kinds = wrench_cone.kind_codes(plan.kinds)
+        plan_sources = [(plan.xs, ti["x_start"], INTERVAL), (plan.xs, ti["x_end"], NEXT), (plan.us, ti["u"], INTERVAL),
+                        (plan.contact, ti["contact"], INTERVAL), (plan.charts, ti["chart_start"], INTERVAL),
+                        (plan.charts, ti["chart_end"], NEXT), (kinds, slots["kind"], INTERVAL),
+                        (plan.normals, slots["normal"], INTERVAL), (plan.frictions, slots["friction"], INTERVAL)]
+        table = [*((a, s, REFERENCE) for a, s in self._reference), *((a, s, KEY) for a, s in self._key)]
+        out = []
+        for a, dest, row in [*plan_sources, *table]:
+            a = np.ascontiguousarray(a, dtype=float).reshape(len(a), -1)
+            if a.shape[1] != dest.stop - dest.start:
+                raise ValueError(f"StageGather: a source of {a.shape[1]} columns for {dest.stop - dest.start}")
+            out.append((a, dest, row))
+        return out
+
+    def key_rows(self, plan) -> np.ndarray:
+        """The table row of each of the plan's intervals' first key frame (int64)."""
+        keys = self.key_times[plan.k0:plan.k0 + len(plan.us)]
+        return np.ascontiguousarray(self.table.index(keys), dtype=np.int64)
+
     def _bind(self, plan) -> _Bound:
-        """The C description of `plan`'s gather: its arrays made contiguous and the segments pointing into them."""
+        """The C description of `plan`'s gather: the segments pointing into its `sources`."""
         n = len(plan.us)
         times = np.ascontiguousarray(plan.times, dtype=float)
         keys = np.ascontiguousarray(self.key_times[plan.k0:plan.k0 + n + 1])
-        key_rows = np.ascontiguousarray(self.table.index(keys[:-1]), dtype=np.int64)
-        ti = self.target_in
-        slots = self.slots
-        sources = [(plan.xs, ti["x_start"], INTERVAL), (plan.xs, ti["x_end"], NEXT), (plan.us, ti["u"], INTERVAL),
-                   (plan.contact, ti["contact"], INTERVAL), (plan.charts, ti["chart_start"], INTERVAL),
-                   (plan.charts, ti["chart_end"], NEXT), (wrench_cone.kind_codes(plan.kinds), slots["kind"], INTERVAL),
-                   (plan.normals, slots["normal"], INTERVAL), (plan.frictions, slots["friction"], INTERVAL),
-                   *((a, s, REFERENCE) for a, s in self._reference), *((a, s, KEY) for a, s in self._key)]
-        arrays = [np.ascontiguousarray(a, dtype=float).reshape(len(a), -1) for a, _, _ in sources]
+        key_rows = self.key_rows(plan)
+        sources = self.sources(plan)
         segments = (_Segment * len(sources))()
-        for seg, a, (_, dest, row) in zip(segments, arrays, sources):
-            if a.shape[1] != dest.stop - dest.start:
-                raise ValueError(f"StageGather: a source of {a.shape[1]} columns for {dest.stop - dest.start}")
+        for seg, (a, dest, row) in zip(segments, sources):
             seg.data, seg.stride, seg.width, seg.dest, seg.row = a.ctypes.data, a.shape[1], a.shape[1], dest.start, row
+        ti = self.target_in
         gather = _Gather(n, times.ctypes.data, keys.ctypes.data, key_rows.ctypes.data, self.table.t0, self.table.dt,
                          len(self.table.wb.t), ct.addressof(segments), len(sources), ti["elapsed"].start,
                          ti["rate"].start, ti["r_bar"].start, self.width)
-        return _Bound(plan, gather, ct.addressof(gather), (times, keys, key_rows, arrays, segments))
+        return _Bound(plan, gather, ct.addressof(gather), (times, keys, key_rows, sources, segments))
