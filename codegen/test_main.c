@@ -2,7 +2,8 @@
  * hmpc deployment tree: check the compiled model functions, and a DDP solve over them, against the
  * reference values that Python (hmpc.deploy) computed and wrote into reference.txt. Plain C99.
  *
- *   usage: test_main [reference.txt]      exit 0: every check passed, 1: a mismatch, 2: unreadable file
+ *   usage: test_main [-b N] [reference.txt]   exit 0: every check passed, 1: a mismatch, 2: unreadable file
+ *          -b N: then time every DDP solve and WB-MPC problem N times (`make bench`): median, min, max [ms]
  *
  * reference.txt is whitespace-separated text. After the header "hmpc-reference 1" come blocks:
  *
@@ -47,6 +48,7 @@
  * it agrees to round-off amplified by the conditioning of the Riccati recursion, not bitwise):
  * iterations and status must be equal, trajectories and cost within DDP_RTOL = 1e-8 in the same sense.
  */
+#define _POSIX_C_SOURCE 199309L /* clock_gettime */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -65,6 +67,7 @@
 
 static FILE *ref_file;
 static const char *ref_path;
+static long bench_repeats; /* -b N: time each DDP solve and WB-MPC problem N times after its check */
 
 static void bad_file(const char *what) {
     fprintf(stderr, "test_main: %s: %s\n", ref_path, what);
@@ -218,6 +221,24 @@ static double worst_error(long n, const double *c, const double *r, double worst
     return worst;
 }
 
+static double now_ms(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return 1e3 * (double)t.tv_sec + 1e-6 * (double)t.tv_nsec;
+}
+
+static int by_value(const void *a, const void *b) {
+    const double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* Print the median, least and largest of n timings [ms] (sorted in place). */
+static void report_times(const char *what, const char *name, double *ms, long n) {
+    qsort(ms, (size_t)n, sizeof(double), by_value);
+    printf("bench %-10s %-22s %ld runs: median %.4f ms, min %.4f, max %.4f\n", what, name, n, ms[n / 2], ms[0],
+           ms[n - 1]);
+}
+
 static const char *status_name(long status) {
     static const char *names[] = {"converged", "max_iter", "regularization_exceeded", "line_search_failed",
                                   "max_outer"};
@@ -290,6 +311,9 @@ static int check_ddp(const char *prefix) {
     memset(&result, 0, sizeof result);
     result.alphas = alphas;
     void *work = alloc(hmpc_ddp_work_size(&s.pb), 1);
+    double *xs0 = alloc((size_t)((N + 1) * nx), sizeof(double)), *us0 = alloc((size_t)(N * nu), sizeof(double));
+    memcpy(xs0, xs, sizeof(double) * (size_t)((N + 1) * nx));
+    memcpy(us0, us, sizeof(double) * (size_t)(N * nu));
     clock_t start = clock();
     int status = hmpc_ddp_solve(&s.pb, &opt, x0, params, refs, weights, xs, us, gains, &result, work);
     double ms = 1e3 * (double)(clock() - start) / CLOCKS_PER_SEC;
@@ -302,6 +326,19 @@ static int check_ddp(const char *prefix) {
     printf("%s ddp %-28s N %ld, %s (expected %s), %d iterations (expected %ld), cost %.6e, max error %.1e%s, "
            "%.2f ms\n", failed ? "FAIL" : "ok  ", prefix, N, status_name(status), status_name(status_ref),
            result.iterations, iterations_ref, result.cost, worst, worst <= DDP_RTOL ? "" : " > 1e-8", ms);
+    if (bench_repeats > 0) {
+        double *times = alloc((size_t)bench_repeats, sizeof(double));
+        for (long r = 0; r < bench_repeats; ++r) {
+            memcpy(xs, xs0, sizeof(double) * (size_t)((N + 1) * nx));
+            memcpy(us, us0, sizeof(double) * (size_t)(N * nu));
+            const double t = now_ms();
+            hmpc_ddp_solve(&s.pb, &opt, x0, params, refs, weights, xs, us, gains, &result, work);
+            times[r] = now_ms() - t;
+        }
+        report_times("ddp", prefix, times, bench_repeats);
+        free(times);
+    }
+    free(xs0), free(us0);
     free(o), free(x0), free(params), free(refs), free(weights), free(xs), free(us);
     free(xs_ref), free(us_ref), free(gains_ref);
     free_ddp(&s), free(gains), free(alphas), free(work);
@@ -430,6 +467,16 @@ static int check_wb_problem(const char *name) {
     int failed = status != 0 || !(worst <= RTOL);
     printf("%s wb_problem %-22s N %ld from a CD-MPC plan of %ld intervals, %ld segments: columns, targets, p, "
            "y_ref, x0 max error %.1e, %.3f ms\n", failed ? "FAIL" : "ok  ", name, N, nt - 1, nseg, worst, ms);
+    if (bench_repeats > 0) {
+        double *times = alloc((size_t)bench_repeats, sizeof(double));
+        for (long r = 0; r < bench_repeats; ++r) {
+            const double t = now_ms();
+            hmpc_wb_problem(&g, grid[0], grid[1], N, state, r_bar, col, tg, p, ref, x0);
+            times[r] = now_ms() - t;
+        }
+        report_times("wb_problem", name, times, bench_repeats);
+        free(times);
+    }
     for (long s = 0; s < nseg; ++s) free(data[s]);
     free(data), free(seg), free(grid), free(times), free(key_times), free(key_rows_in), free(key_rows), free(at);
     free(state), free(r_bar), free(col_ref), free(tg_ref), free(p_ref), free(ref_ref), free(x0_ref);
@@ -439,7 +486,17 @@ static int check_wb_problem(const char *name) {
 #endif
 
 int main(int argc, char **argv) {
-    ref_path = argc > 1 ? argv[1] : "reference.txt";
+    int arg = 1;
+    if (argc > 1 && strcmp(argv[1], "-b") == 0) {
+        char *end = NULL;
+        bench_repeats = argc > 2 ? strtol(argv[2], &end, 10) : 0;
+        if (argc <= 2 || *end != '\0' || bench_repeats < 1) {
+            fprintf(stderr, "test_main: -b needs a positive number of runs\n");
+            return 2;
+        }
+        arg = 3;
+    }
+    ref_path = arg < argc ? argv[arg] : "reference.txt";
     ref_file = fopen(ref_path, "r");
     if (!ref_file) bad_file("cannot open");
     expect("hmpc-reference");

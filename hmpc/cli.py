@@ -28,7 +28,8 @@ EXAMPLES = {
     "bench loop": "hmpc bench loop --json\n  hmpc bench loop --seconds 1",
     "bench peers": "pip install -e '.[peers]'\n  hmpc bench peers --json\n  hmpc bench peers --repeat 50",
     "bench mpc": "hmpc bench mpc --json\n  hmpc bench mpc --seconds 5 --out runs/bench",
-    "codegen": "hmpc codegen --out build/c_tree --json\n  cd build/c_tree && make -j2 test",
+    "codegen": "hmpc codegen --out build/c_tree --json\n  cd build/c_tree && make -j2 test\n"
+               "  hmpc codegen --out build/c_tree --bench",
     "dance": "hmpc dance --duration 5 --out runs/first\n"
              "  hmpc dance ../shared/reference/choreonoid/motion/boxstep.pseq --out runs/boxstep --json\n"
              "  hmpc dance part1 --video --out runs/part1\n"
@@ -427,9 +428,22 @@ def _codegen(args: argparse.Namespace) -> tuple[dict, str]:
     from hmpc.robot.model import Robot
 
     robot = Robot.load(args.robot)
+    if args.bench and args.no_check:
+        raise InputError(None, "--bench needs the tree built: leave out --no-check")
     res = write_tree(robot, Path(args.out), compile_check=not args.no_check, include=args.include)
     info = {"out": str(res.out), "robot": robot.name, "functions": res.functions, "compile_s": res.compile_s,
             "cached": res.cached, "checked": not args.no_check, "files": res.files}
+    bench_lines = []
+    if args.bench:
+        from hmpc.deploy.tree import bench_tree, wb_problem_case
+
+        info["bench"] = bench_tree(res.out)
+        bench_lines = [f"  C only, make bench: {k} median {v['median_ms']:.4f} ms (max {v['max_ms']:.4f})"
+                       for k, v in info["bench"].items()]
+        if "wb_problem wb" in info["bench"]:
+            info["wb_problem_python_ms"] = wb_problem_case(robot).python_problem_ms()
+            bench_lines.append(f"  the same WB-MPC problem built by the controller (Python driving C): median "
+                               f"{info['wb_problem_python_ms']:.4f} ms")
     if res.cached:
         status = "unchanged (same content hash), nothing rebuilt"
     elif args.no_check:
@@ -438,7 +452,7 @@ def _codegen(args: argparse.Namespace) -> tuple[dict, str]:
         status = f"built and checked by `make test` in {res.compile_s:.1f} s"
     lines = [f"C tree {res.out}: {len(res.functions)} functions of {robot.name}, {status}",
              "  " + " ".join(res.functions),
-             f"  to build and check it without Python: cd {res.out} && make -j2 test"]
+             f"  to build and check it without Python: cd {res.out} && make -j2 test", *bench_lines]
     return info, "\n".join(lines)
 
 
@@ -667,6 +681,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="directory of the tree: new, empty or an earlier tree")
     p.add_argument("--include", default="cd,wb", metavar="FAMILIES", help="cd, wb or cd,wb (default cd,wb)")
     p.add_argument("--no-check", action="store_true", help="write the tree only; do not run `make test`")
+    p.add_argument("--bench", action="store_true",
+                   help="then `make bench` (C only: every DDP solve of the checks and the WB-MPC problem, 200 runs "
+                        "each) and the same WB-MPC problem built by the controller from Python; JSON: bench, "
+                        "wb_problem_python_ms")
 
     choreo = sub.add_parser("choreo", help="inspect, check and import key-pose choreographies",
                             description="Inspect, check and import key-pose choreographies.")

@@ -16,7 +16,7 @@ from conftest import reference_file
 
 from formulations import centroidal as cd
 from hmpc.cli import main
-from hmpc.deploy.tree import DeployResult, standing, write_tree
+from hmpc.deploy.tree import DeployResult, bench_tree, standing, write_tree
 from hmpc.errors import InputError
 from hmpc.mpc.cd import CDMPCOptions
 from hmpc.robot.check import mujoco_composite_inertia
@@ -139,6 +139,9 @@ def test_bad_include_and_foreign_directories_are_refused(robot, tmp_path):
     with pytest.raises(InputError, match="is not empty and holds no hmpc C tree"):
         write_tree(robot, tmp_path, include="cd", compile_check=False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+    out = tmp_path / "new"
+    assert main(["codegen", "--out", str(out), "--bench", "--no-check"]) == 2  # nothing to time: refused
+    assert not out.exists()
 
 
 @pytest.mark.slow
@@ -152,6 +155,9 @@ def test_full_default_tree_cold_build(robot, tmp_path):
     assert "passed: 22 of 22 checks passed" in res.log
     assert re.search(r"^ok   wb_problem wb .* max error 0\.0e\+00", res.log, re.M)  # built in C as in Python
     assert write_tree(robot, tmp_path / "tree").compile_s == 0.0
+    bench = bench_tree(tmp_path / "tree", runs=5)  # make bench: C only
+    assert sorted(bench) == ["ddp cd", "ddp wb", "wb_problem wb"]
+    assert all(0 < v["min_ms"] <= v["median_ms"] <= v["max_ms"] for v in bench.values())
 
 
 def test_the_trees_wb_targets_are_the_controllers(robot):

@@ -37,6 +37,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -690,6 +691,22 @@ class WBProblemCase:
     rows: np.ndarray  # the table rows the gather reads (sorted)
     columns: np.ndarray
     problem: object  # WBProblem
+    mpc: object  # the WholeBodyMPC that built it
+
+    def python_problem_ms(self, runs: int = 200) -> float:
+        """The median time [ms] of the controller building this problem (`WholeBodyMPC.problem`, Python driving
+        the gather and the generated functions), beside the tree's C-only `hmpc_wb_problem` (`make bench`)."""
+        from hmpc.robot.state import RobotState
+
+        n = (len(self.state) - 13) // 2
+        parts = np.split(self.state, np.cumsum([3, 4, n, 3, 3]))
+        state = RobotState(*parts)
+        times = []
+        for _ in range(runs + 1):
+            start = time.perf_counter()
+            self.mpc.problem(self.t0, state, self.plan)
+            times.append(1e3 * (time.perf_counter() - start))
+        return float(np.median(times[1:]))
 
 
 def wb_problem_case(robot: Robot, seed: int = SEED) -> WBProblemCase:
@@ -719,7 +736,7 @@ def wb_problem_case(robot: Robot, seed: int = SEED) -> WBProblemCase:
     used = np.concatenate([table.index(cd.reference_time(plan, times)[0]), gather.key_rows(plan)])
     columns = gather(plan, t0, dt, horizon + 1, state.rot)
     return WBProblemCase(t0, dt, horizon, state.vector(), state.rot.copy(), gather, plan, np.unique(used), columns,
-                         wb.problem(t0, state, plan))
+                         wb.problem(t0, state, plan), wb)
 
 
 def _wb_problem_reference(case: WBProblemCase, fam: Family) -> list[str]:
@@ -890,14 +907,23 @@ def write_families(out: Path | str, families: Sequence[Family], info: TreeInfo, 
     return DeployResult(out, names, compile_s, listed, log=log)
 
 
-def build(out: Path, jobs: int | None = None, target: str = "test") -> tuple[float, str]:
+def bench_tree(out: Path, runs: int = 200, jobs: int | None = None) -> dict[str, dict[str, float]]:
+    """`make bench` in a built tree: per timed call ("ddp cd", "wb_problem wb", ...) its median, min and max [ms] over
+    `runs` runs (C only, no Python in the loop)."""
+    _, log = build(out, jobs, "bench", (f"BENCH_RUNS={runs}",))
+    found = re.findall(r"^bench (\S+)\s+(\S+)\s+\d+ runs: median ([\d.]+) ms, min ([\d.]+), max ([\d.]+)$", log, re.M)
+    return {f"{what} {name}": {"median_ms": float(med), "min_ms": float(lo), "max_ms": float(hi)}
+            for what, name, med, lo, hi in found}
+
+
+def build(out: Path, jobs: int | None = None, target: str = "test", variables: Sequence[str] = ()) -> tuple[float, str]:
     """Run `make -j<jobs> <target>` in the tree; (wall time [s], output). RuntimeError if make fails."""
     make = shutil.which("make")
     if make is None:
         raise RuntimeError("make is not installed: cannot build the C tree")
     jobs = jobs or os.cpu_count() or 1
     start = time.perf_counter()
-    proc = subprocess.run([make, f"-j{jobs}", target], cwd=out, capture_output=True, text=True)
+    proc = subprocess.run([make, f"-j{jobs}", target, *variables], cwd=out, capture_output=True, text=True)
     elapsed = time.perf_counter() - start
     log = proc.stdout + proc.stderr
     if proc.returncode != 0:
