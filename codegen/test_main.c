@@ -4,6 +4,7 @@
  *
  *   usage: test_main [-b N] [reference.txt]   exit 0: every check passed, 1: a mismatch, 2: unreadable file
  *          -b N: then time every DDP solve and WB-MPC problem N times (`make bench`): median, min, max [ms]
+ *          (a WB-MPC tree's "ddp_al wb" is a controller's WB-MPC solve: its problem, options and cold start)
  *
  * reference.txt is whitespace-separated text. After the header "hmpc-reference 1" come blocks:
  *
@@ -110,6 +111,13 @@ static void *alloc(size_t n, size_t size) {
         exit(2);
     }
     return p;
+}
+
+/* A new copy of the n values of a. */
+static double *dup(const double *a, long n) {
+    double *c = alloc((size_t)n, sizeof(double));
+    memcpy(c, a, sizeof(double) * (size_t)n);
+    return c;
 }
 
 /* Number of stored entries of a CasADi sparsity pattern ({nrow, ncol, 1} is CasADi's dense shorthand). */
@@ -311,9 +319,7 @@ static int check_ddp(const char *prefix) {
     memset(&result, 0, sizeof result);
     result.alphas = alphas;
     void *work = alloc(hmpc_ddp_work_size(&s.pb), 1);
-    double *xs0 = alloc((size_t)((N + 1) * nx), sizeof(double)), *us0 = alloc((size_t)(N * nu), sizeof(double));
-    memcpy(xs0, xs, sizeof(double) * (size_t)((N + 1) * nx));
-    memcpy(us0, us, sizeof(double) * (size_t)(N * nu));
+    double *xs0 = dup(xs, (N + 1) * nx), *us0 = dup(us, N * nu); /* the guess, for the timed repeats */
     clock_t start = clock();
     int status = hmpc_ddp_solve(&s.pb, &opt, x0, params, refs, weights, xs, us, gains, &result, work);
     double ms = 1e3 * (double)(clock() - start) / CLOCKS_PER_SEC;
@@ -385,6 +391,7 @@ static int check_ddp_al(const char *prefix) {
     result.alphas = alphas;
     void *work = alloc(hmpc_ddp_al_work_size(&ap), 1);
     double rho = a[4];
+    double *xs0 = dup(xs, (N + 1) * nx), *us0 = dup(us, N * nu), *params0 = dup(params, N * npar + npar_N);
     clock_t start = clock();
     int status = hmpc_ddp_solve_al(&ap, &opt, &al, x0, params, refs, weights, &rho, INFINITY, xs, us, gains,
                                    &result, &ares, work);
@@ -404,6 +411,22 @@ static int check_ddp_al(const char *prefix) {
            "violation %.1e, max error %.1e%s, %.2f ms\n", failed ? "FAIL" : "ok  ", prefix, N, status_name(status),
            status_name(status_ref), result.iterations, ares.outer_iterations, iterations_ref, outer_ref, ares.cost,
            ares.violation, worst, worst <= DDP_RTOL ? "" : " > 1e-8", ms);
+    if (bench_repeats > 0) { /* from the same guess, multipliers (overwritten in params) and penalty each time */
+        double *times = alloc((size_t)bench_repeats, sizeof(double));
+        for (long r = 0; r < bench_repeats; ++r) {
+            memcpy(xs, xs0, sizeof(double) * (size_t)((N + 1) * nx));
+            memcpy(us, us0, sizeof(double) * (size_t)(N * nu));
+            memcpy(params, params0, sizeof(double) * (size_t)(N * npar + npar_N));
+            rho = a[4];
+            const double t = now_ms();
+            hmpc_ddp_solve_al(&ap, &opt, &al, x0, params, refs, weights, &rho, INFINITY, xs, us, gains, &result,
+                              &ares, work);
+            times[r] = now_ms() - t;
+        }
+        report_times("ddp_al", prefix, times, bench_repeats);
+        free(times);
+    }
+    free(xs0), free(us0), free(params0);
     free(o), free(a), free(lower), free(upper), free(lower_N), free(upper_N), free(x0), free(params), free(refs);
     free(weights), free(xs), free(us), free(xs_ref), free(us_ref), free(lam_ref);
     free_ddp(&s), free(gains), free(alphas), free(work);

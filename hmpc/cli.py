@@ -441,9 +441,10 @@ def _codegen(args: argparse.Namespace) -> tuple[dict, str]:
         bench_lines = [f"  C only, make bench: {k} median {v['median_ms']:.4f} ms (max {v['max_ms']:.4f})"
                        for k, v in info["bench"].items()]
         if "wb_problem wb" in info["bench"]:
-            info["wb_problem_python_ms"] = wb_problem_case(robot).python_problem_ms()
-            bench_lines.append(f"  the same WB-MPC problem built by the controller (Python driving C): median "
-                               f"{info['wb_problem_python_ms']:.4f} ms")
+            info["controller"] = wb_problem_case(robot).controller_ms(runs=50)
+            bench_lines.append(f"  the same WB-MPC problem in the controller (Python driving C): built in "
+                               f"{info['controller']['problem_ms']:.4f} ms, built and solved in "
+                               f"{info['controller']['solve_ms']:.4f} ms (medians)")
     if res.cached:
         status = "unchanged (same content hash), nothing rebuilt"
     elif args.no_check:
@@ -682,9 +683,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--include", default="cd,wb", metavar="FAMILIES", help="cd, wb or cd,wb (default cd,wb)")
     p.add_argument("--no-check", action="store_true", help="write the tree only; do not run `make test`")
     p.add_argument("--bench", action="store_true",
-                   help="then `make bench` (C only: every DDP solve of the checks and the WB-MPC problem, 200 runs "
-                        "each) and the same WB-MPC problem built by the controller from Python; JSON: bench, "
-                        "wb_problem_python_ms")
+                   help="then `make bench` (C only, 200 runs each: every DDP solve of the checks, the WB-MPC "
+                        "problem built and solved) and the same problem in the controller from Python (built; "
+                        "built and solved); JSON: bench, controller")
 
     choreo = sub.add_parser("choreo", help="inspect, check and import key-pose choreographies",
                             description="Inspect, check and import key-pose choreographies.")

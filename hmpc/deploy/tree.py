@@ -9,15 +9,19 @@
   FAMILY_dynamics, FAMILY_output (the stage model), FAMILY_terminal_output (the terminal model) and the DDP's
   functions of them, exactly those `hmpc.solvers.ddp.compiled` builds and `CDDP` compiles (renamed; the
   Jacobians of the linearizations sparse, everything else dense): FAMILY_linearization, FAMILY_rollout,
-  FAMILY_terminal_linearization, FAMILY_terminal_cost; and beside the WB-MPC's models wb_stage_targets, the
-  targets of its problems from a CD-MPC plan (`hmpc.mpc.wb.stage_targets`);
+  FAMILY_terminal_linearization, FAMILY_terminal_cost (the WB-MPC's: of the inner models of the augmented
+  Lagrangian it is solved with, wb_constraint beside them); and beside the WB-MPC's models wb_stage_targets
+  (`hmpc.mpc.wb.stage_targets`), wb_stage_problem and wb_pack_state, and the hand-written gather.c and
+  wb_problem.c, which build its problems from a CD-MPC plan and a measured state in C only;
 - `hmpc_models.h` (CasADi's declarations of every function, their input and output sizes, the model sizes,
   a table `hmpc_functions` of them) and `hmpc_models.c` (that table);
 - `ddp.c`, `ddp.h`: the DDP solver of `hmpc.solvers.cddp`, which takes the generated functions as pointers;
 - `reference.txt`: every function evaluated by CasADi in Python at `CASES` seeded random inputs near an
-  operating point of the robot (`standing`: its CoM, soles and composite inertia in its nominal state), and per
-  family one short DDP solve by the Python `DDP` (its data and result);
-- `test_main.c`, which reads `reference.txt` and checks the compiled functions and the C DDP against it;
+  operating point of the robot (`standing`: its CoM, soles and composite inertia in its nominal state), per
+  family one short DDP solve by the Python `DDP` (its data and result), and with the WB-MPC one problem of the
+  controller (`wb_problem_case`) built and solved as the controller does;
+- `test_main.c`, which reads `reference.txt` and checks the compiled functions and the C DDP against it (and
+  with -b N, `make bench`, times the solves and the problem);
 - a `Makefile` (`make`: libhmpc_models.a; `make test`: the check; flags per file size, see codegen/Makefile.in)
   and README.txt.
 
@@ -58,7 +62,7 @@ from hmpc.mpc.weights import default_weights
 from hmpc.native.build import c_sources
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
 from hmpc.robot.model import Robot
-from hmpc.solvers.ddp import DDP, DDPOptions, compiled
+from hmpc.solvers.ddp import DDP, AugmentedLagrangian, DDPOptions, augmented, compiled
 
 FAMILIES = ("cd", "wb")
 TEMPLATES = c_sources()  # ddp.c, ddp.h, Makefile.in, test_main.c
@@ -272,10 +276,16 @@ def _sym(rng: np.random.Generator, scale: float) -> np.ndarray:
 
 
 def wb_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
-    """WB-MPC models of the robot; operating points near its nominal posture, about half the weight per foot."""
+    """WB-MPC models of the robot; operating points near its nominal posture, about half the weight per foot. Its
+    DDP functions are those of the inner models of the augmented Lagrangian the controller solves the WB-MPC with
+    (`hmpc.solvers.ddp.augmented`: parameters (p, lambda, rho), output (y, r_c)), its stage constraint's h beside
+    them, as `hmpc.solvers.cddp` compiles them; the samples' multipliers are small, their penalty the
+    controller's."""
     from formulations.whole_body import FEET, wb_mpc_models
 
-    stage, terminal, layout = wb_mpc_models(robot, weights=default_weights("wb"))
+    outer, terminal, layout = wb_mpc_models(robot, weights=default_weights("wb"))
+    stage = augmented(outer)
+    rho = WBMPCOptions().penalty
     rng = np.random.default_rng(seed + 1)
     x_nominal = layout.pack_state(robot.nominal_state(), np.eye(3))
     noise = np.zeros(layout.nx)
@@ -291,14 +301,16 @@ def wb_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
             u[layout.u[f"f_{side}"]] = [0.0, 0.0, 0.5 * weight] + rng.normal(scale=0.1 * weight, size=3)
             u[layout.u[f"eta_{side}"]] = rng.normal(scale=5.0, size=3)
         p = layout.parameters(_rotation(rng, 0.2), {side: _rotation(rng, 0.2) for side in FEET})
-        samples.append(Sample(x, u, p, p))
+        samples.append(Sample(x, u, np.r_[p, rng.normal(scale=1.0, size=outer.nc), rho], p))
     targets = stage_targets(interval_evaluator(robot.mass), robot.mass)
     problem = stage_problem(targets, layout, WBMPCOptions().max_friction)
     pack = layout.state_function()
-    sizes = {"NX": stage.nx, "NU": stage.nu, "NP": stage.npar, "NY": stage.ny, "NP_N": terminal.npar,
-             "NY_N": terminal.ny, "N_DOF": layout.n_dof, "TARGETS_IN": targets.nnz_in(0),
-             "TARGETS_OUT": targets.nnz_out(0), "PROBLEM_IN": problem.nnz_in(0), "STATE": pack.nnz_in(0)}
-    extras = {"stage_targets": targets, "stage_problem": problem, "pack_state": pack}
+    sizes = {"NX": stage.nx, "NU": stage.nu, "NP": outer.npar, "NY": outer.ny, "NP_N": terminal.npar,
+             "NY_N": terminal.ny, "NC": outer.nc, "NP_AL": stage.npar, "NY_AL": stage.ny, "N_DOF": layout.n_dof,
+             "TARGETS_IN": targets.nnz_in(0), "TARGETS_OUT": targets.nnz_out(0), "PROBLEM_IN": problem.nnz_in(0),
+             "STATE": pack.nnz_in(0)}
+    extras = {"constraint": outer.constraint.function, "stage_targets": targets, "stage_problem": problem,
+              "pack_state": pack}
     return Family("wb", stage, terminal, samples, sizes, extras, standing(robot))
 
 
@@ -693,20 +705,24 @@ class WBProblemCase:
     problem: object  # WBProblem
     mpc: object  # the WholeBodyMPC that built it
 
-    def python_problem_ms(self, runs: int = 200) -> float:
-        """The median time [ms] of the controller building this problem (`WholeBodyMPC.problem`, Python driving
-        the gather and the generated functions), beside the tree's C-only `hmpc_wb_problem` (`make bench`)."""
+    def controller_ms(self, runs: int = 200) -> dict[str, float]:
+        """Median times [ms] of the controller on this problem, beside the tree's C-only calls (`make bench`):
+        building it (`WholeBodyMPC.problem`: Python driving the gather and the generated functions) and the whole
+        cold solve (`WholeBodyMPC.solve`: the problem, the initial guess and the C DDP)."""
         from hmpc.robot.state import RobotState
 
         n = (len(self.state) - 13) // 2
-        parts = np.split(self.state, np.cumsum([3, 4, n, 3, 3]))
-        state = RobotState(*parts)
-        times = []
-        for _ in range(runs + 1):
-            start = time.perf_counter()
-            self.mpc.problem(self.t0, state, self.plan)
-            times.append(1e3 * (time.perf_counter() - start))
-        return float(np.median(times[1:]))
+        state = RobotState(*np.split(self.state, np.cumsum([3, 4, n, 3, 3])))
+        out = {}
+        for key, call in (("problem_ms", lambda: self.mpc.problem(self.t0, state, self.plan)),
+                          ("solve_ms", lambda: self.mpc.solve(self.t0, state, self.plan))):
+            times = []
+            for _ in range(runs + 1):  # the first builds what is built once (the solver)
+                start = time.perf_counter()
+                call()
+                times.append(1e3 * (time.perf_counter() - start))
+            out[key] = float(np.median(times[1:]))
+        return out
 
 
 def wb_problem_case(robot: Robot, seed: int = SEED) -> WBProblemCase:
@@ -763,6 +779,26 @@ def _wb_problem_reference(case: WBProblemCase, fam: Family) -> list[str]:
     return [*lines, _vector("state", case.state), _vector("r_bar", case.r_bar), _vector("columns", case.columns),
             _vector("targets", [o[0] for o in outs]), _vector("params", [o[1] for o in outs]),
             _vector("refs", np.concatenate([*(o[2] for o in outs[:n]), outs[n][2][:ny_n]])), _vector("x0", x0)]
+
+
+def _wb_reference(case: WBProblemCase, fam: Family) -> list[str]:
+    """The WB-MPC tree's checks of a controller's problem: building it (`wb_problem`), then solving it (`ddp_al`)."""
+    return [*_wb_problem_reference(case, fam), *_wb_solve_reference(case)]
+
+
+def _wb_solve_reference(case: WBProblemCase) -> list[str]:
+    """The `ddp_al wb` block of reference.txt: `case`'s WB-MPC problem solved as the controller solves it (its
+    options: iterations, one outer iteration, the penalty; a cold start: the measured state held, the reference
+    wrenches, zero multipliers) by the Python DDP, which `hmpc_ddp_solve_al` must repeat in C."""
+    wb, ocp = case.mpc, case.problem.ocp
+    opt = wb.options
+    options = DDPOptions(max_iter=opt.iterations, tol=opt.tol, final_expansion=opt.final_expansion,
+                         max_outer=opt.outer_iterations, rho0=opt.penalty)
+    xs0, us0 = wb.initial_guess(case.problem, case.t0, None)
+    sol = DDP(ocp, options).solve(xs0, us0)
+    al = AugmentedLagrangian(ocp)
+    lam0, rho0 = al.start(None, None, options.rho0)
+    return constrained_ddp_block("wb", ocp, al.inner_ocp(ocp, lam0, rho0), options, rho0, xs0, us0, sol)
 
 
 def reference_text(families: list[Family], entries_: list[Entry], seed: int = SEED, extra: Sequence[str] = ()) -> str:
@@ -835,7 +871,7 @@ def write_tree(robot: Robot | str | Path | None, out: Path | str, *, compile_che
         return write_families(out, families, info, compile_check=compile_check, jobs=jobs)
     sources = {name: (TEMPLATES / name).read_text() for name in WB_SOURCES}
     return write_families(out, families, info, compile_check=compile_check, jobs=jobs, extra_sources=sources,
-                          extra_reference=lambda: _wb_problem_reference(wb_problem_case(robot), wb[0]))
+                          extra_reference=lambda: _wb_reference(wb_problem_case(robot), wb[0]))
 
 
 def tree_stamp(out: Path | str) -> dict:
