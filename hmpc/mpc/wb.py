@@ -14,8 +14,9 @@ Each solve starts from the measured robot state and tracks:
   (`CentroidalMPC.reference_time`: a key interval that the CD-MPC stretched is danced slower),
   and zero joint accelerations.
 
-A problem is built by one generated C call over the horizon's stage times (`stage_problem`: the targets, the
-stage parameters with the contact surfaces, y_ref), after the reference and the plan are looked up in numpy.
+A problem is built by two C calls: the plan and the reference looked up at the horizon's stage times
+(`hmpc.mpc.gather`, hand-written), then the generated `stage_problem` over them (the targets, the stage
+parameters with the contact surfaces, y_ref). The deployment tree builds it the same way without Python.
 
 The result is a `WBSolution`: the planned trajectory with its feedback gains, applied
 as u = u* + K (x - x*) until a newer solution replaces it.
