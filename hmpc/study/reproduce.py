@@ -178,7 +178,7 @@ def readme(study: dict) -> str:
     lines = [
         "# Reproduced study",
         "",
-        "Made by `hmpc reproduce` (hmpc/reproduce.py); rerun it to rewrite this folder:",
+        "Made by `hmpc reproduce` (hmpc/study/reproduce.py); rerun it to rewrite this folder:",
         "",
         f"    {study['command']}",
         "",
