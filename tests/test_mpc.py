@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -387,6 +388,31 @@ def test_realtime_mode_solves_on_threads_against_the_wall_clock(tmp_path, robot)
     assert len(set(log["solve_thread"][wb].tolist())) > 1
     assert s["deadline_misses"] >= s["realtime"]["skipped_turns"]
     assert len(log["t"]) == 100 and np.all(np.isfinite(log["tau"]))
+
+
+@pytest.mark.skipif(not hasattr(os, "setpriority"), reason="no per-thread priorities here")
+def test_realtime_solver_threads_run_below_the_control_loop():
+    """A realtime worker lowers its own thread's priority by its nice levels (the WB-MPC's `WB_NICE`, the CD-MPC's
+    `CD_NICE`), and only its own: the calling thread keeps its priority."""
+    import threading
+    import time
+
+    from hmpc.loop.realtime import CD_NICE, WB_NICE, _Worker
+
+    def priority() -> int:
+        return os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+
+    base, seen = priority(), {}
+    for nice in (WB_NICE, CD_NICE):
+        worker = _Worker(f"test-{nice}", lambda job: seen.__setitem__(job, priority()), nice)
+        assert worker.offer(nice)
+        for _ in range(500):
+            if nice in seen:
+                break
+            time.sleep(0.01)
+        worker.stop()
+        assert seen[nice] == min(base + nice, 19)
+    assert priority() == base and 0 < WB_NICE < CD_NICE
 
 
 def test_interrupt_keeps_the_log_so_far(tmp_path, robot, monkeypatch):
