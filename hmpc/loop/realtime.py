@@ -22,7 +22,7 @@ the WB-MPC threads run `WB_NICE` and the CD-MPC thread `CD_NICE` nice levels bel
 the cores are short the clock-keeping loop goes first and the CD-MPC, whose plan is needed only at
 the next switch, last. Measured on the 2-core machine, whole built-in dance at speed 1: WB-MPC
 deadline misses 1.5, 1.5, 2.9, 3.4 % of the solves in four runs without (the loop at most 32 to
-58 ms behind the clock), 0.4, 0.9, 0.9, 1.2, 2.4 % in five runs with (13 to 35 ms behind).
+58 ms behind the clock), 0.4, 0.9, 0.9, 1.2, 2.4 % in five runs with (11 to 35 ms behind).
 """
 
 from __future__ import annotations
