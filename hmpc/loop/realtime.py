@@ -20,9 +20,12 @@ nothing here is deterministic, which is what simulation mode is for.
 Priorities (where the OS lets a thread lower its own: Linux): the control loop keeps the caller's,
 the WB-MPC threads run `WB_NICE` and the CD-MPC thread `CD_NICE` nice levels below it, so that when
 the cores are short the clock-keeping loop goes first and the CD-MPC, whose plan is needed only at
-the next switch, last. Measured on the 2-core machine, whole built-in dance at speed 1: WB-MPC
-deadline misses 1.5, 1.5, 2.9, 3.4 % of the solves in four runs without (the loop at most 32 to
-58 ms behind the clock), 0.4, 0.9, 0.9, 1.2, 2.4 % in five runs with (11 to 35 ms behind).
+the next switch, last. Measured on the 2-core machine, whole built-in dance at speed 1, WB-MPC
+deadline misses of the solves and how far the loop fell behind the clock at most: at the loop's
+priority (four runs) 1.5, 1.5, 2.9, 3.4 %, 32 to 58 ms; WB-MPC and CD-MPC 2 and 5 levels below
+(five runs) 0.4, 0.9, 0.9, 1.2, 2.4 %, 11 to 35 ms; 5 and 10 below, as here (four runs) 0.4,
+0.4, 1.2, 6.0 %, 11 to 22 ms (the last run in one of this machine's slow spells, when every
+timing doubles); 8 and 15 below (two runs) 0.3, 3.7 %, 8 and 20 ms.
 """
 
 from __future__ import annotations
@@ -40,8 +43,8 @@ from hmpc.loop.hybrid import HybridController
 from hmpc.mpc.schedule import WBStart
 from hmpc.robot.state import RobotState
 
-WB_NICE = 2  # nice levels of the WB-MPC threads below the control loop
-CD_NICE = 5  # and of the CD-MPC thread
+WB_NICE = 5  # nice levels of the WB-MPC threads below the control loop
+CD_NICE = 10  # and of the CD-MPC thread
 
 
 def lower_priority(nice: int) -> bool:
