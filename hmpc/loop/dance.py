@@ -33,6 +33,7 @@ drawn or changed: the run is the unperturbed one bit for bit.
 
 from __future__ import annotations
 
+import gc
 import json
 import sys
 import time
@@ -135,6 +136,8 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
                 if loop0 is None:
                     loop0 = time.perf_counter()
                     bar.restart()
+                    if mode == "realtime":  # what start-up made (models, solvers, tables) out of the collector's
+                        gc.freeze()  # reach: a full collection otherwise stops the loop some 17 ms once a run
                 cmd = driver.command(t, seen)
                 if estimator is not None:
                     commanded = (cmd.joint_acc, seen.rot @ cmd.base_acc[3:])
@@ -149,6 +152,7 @@ def dance(robot: Robot, choreo, out: Path | None = None, duration: float | None 
     except KeyboardInterrupt:
         interrupted = True
     finally:
+        gc.unfreeze()
         driver.close()
         bar.close()
         end = time.perf_counter()
