@@ -725,7 +725,9 @@ def bench_mpc(robot: Robot, choreo: Choreography, seconds: float | None = None, 
         "constraints": {"cd": constraint_cost(cd_fig, free_cd_fig), "wb": constraint_cost(wb_fig, free_wb_fig)},
         "threads_speedup": speed["speedup"],
         "threads": {"wb_cddp": speed, "wb_mpc_solve": speed_mpc},
-        "targets": {"cd_mean_ms": 12.0, "wb_mean_ms": 7.0, "threads_speedup": 1.6, "cd_converged_fraction": 0.95},
+        # issue 14's: the WB-MPC's mean with its problem building, the problem alone, the CD-MPC's mean
+        "targets": {"cd_mean_ms": 3.0, "wb_mean_ms": 2.0, "wb_problem_ms": 0.1, "threads_speedup": 1.6,
+                    "cd_converged_fraction": 0.95},
         "seconds": float(end - times[0]),
         "breakdown": breakdown,
         "machine": machine_info(),
@@ -792,15 +794,22 @@ def converged_line(cd: dict, target: float) -> str:
             f"their constraints unmet")
 
 
+def _target(value: float, target: float, what: str) -> str:
+    """'target mean <= T ms: met' (or NOT met)."""
+    return f"target {what} <= {target:g} ms: {'met' if value <= target else 'NOT met'}"
+
+
 def mpc_text(result: dict) -> str:
     """Readable summary of `bench_mpc`."""
     cd, wb, tg = result["cd"], result["wb"], result["targets"]
     lines = [
         f"CD-MPC ({cd['horizon']} intervals, {cd['iterations']} iterations): mean {cd['mean_ms']:.1f} ms, max "
-        f"{cd['max_ms']:.1f} ms over {cd['solves']} solves (target mean <= {tg['cd_mean_ms']:g} ms)",
+        f"{cd['max_ms']:.1f} ms over {cd['solves']} solves ({_target(cd['mean_ms'], tg['cd_mean_ms'], 'mean')})",
         converged_line(cd, tg["cd_converged_fraction"]),
         f"WB-MPC ({wb['horizon']} steps, {wb['iterations']} iterations): mean {wb['mean_ms']:.1f} ms, max "
-        f"{wb['max_ms']:.1f} ms over {wb['solves']} solves (target mean <= {tg['wb_mean_ms']:g} ms)",
+        f"{wb['max_ms']:.1f} ms over {wb['solves']} solves, problem building included "
+        f"({_target(wb['mean_ms'], tg['wb_mean_ms'], 'mean')}); its problem and initial guess {wb['build_ms']:.2f} "
+        f"ms ({_target(wb['build_ms'], tg['wb_problem_ms'], 'mean')})",
         f"two threads: {result['threads_speedup']:.2f}x (C DDP), {result['threads']['wb_mpc_solve']['speedup']:.2f}x "
         f"(whole WB-MPC solve) (target >= {tg['threads_speedup']:g})",
         *(constraint_line(name, result[kind], result["unconstrained"][kind], result["constraints"][kind])
