@@ -279,6 +279,28 @@ def test_robustness_figures_of_a_synthetic_log():
     assert r["zmp_margin_min"] == pytest.approx(np.nanmin(margins))
 
 
+def test_recovery_is_the_cog_back_on_the_plan_for_a_second_not_to_the_end():
+    """A push puts the CoM 5 cm off the plan for 0.1 s; a moment off it 2 s later (the dance's own, 20 ms) does not
+    count against that push's recovery, which needs `RECOVERY_HOLD` (1 s) back within the threshold; a push whose
+    deviation is never back for that long before the run ends has none."""
+    from run_logs import synthetic_log
+
+    from hmpc.loop.perturb import RECOVERY_HOLD
+
+    log = synthetic_log(n=3000)  # 3 s at 1 kHz
+    log["com"] = log["cd_com"].copy()
+    log["com"][600:700, 1] += 0.05  # the push's effect, 0.6 to 0.7 s
+    log["com"][2500:2520, 1] += 0.04  # a moment off the plan later
+    soles = {"left": (-0.1, 0.15, -0.05, 0.05), "right": (-0.1, 0.15, -0.05, 0.05)}
+    t = log["t"]
+    r = robustness(log, soles, (Push(float(t[500]), 10.0),))
+    assert RECOVERY_HOLD == 1.0 and r["recovery_hold_s"] == 1.0
+    assert r["recovery_s"][0] == pytest.approx(t[700] - t[500])  # not t[2520] - t[500]
+    log["com"][1000:2800:300, 1] += 0.05  # off the plan again every 0.3 s, then from 2.8 s to the end: not back
+    log["com"][2800:, 1] += 0.05
+    assert robustness(log, soles, (Push(float(t[500]), 10.0),))["recovery_s"] == [None]
+
+
 @pytest.mark.slow
 def test_a_perturbed_dance_is_seeded_and_records_its_pushes(robot):
     from hmpc import choreography

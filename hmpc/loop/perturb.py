@@ -40,7 +40,9 @@ from hmpc.robot.state import RobotState
 from hmpc.rotations import quat_exp, quat_multiply
 
 PUSH_DURATION = 0.1  # s, default duration of a push
-RECOVERY_THRESHOLD = 0.03  # m: recovered once the CoM stays this close to the CD-MPC plan (unperturbed: under 0.02)
+RECOVERY_THRESHOLD = 0.03  # m: recovered once the CoM stays this close to the CD-MPC plan ...
+RECOVERY_HOLD = 1.0  # s: ... for this long (the unperturbed whole dance leaves it for moments: 0.2 s in all, 99 % of
+# the time under 0.027 m)
 STREAMS = ("push", "noise", "latency", "faults")  # the seeded random streams, in SeedSequence.spawn order
 TOP_KEYS = ("seed", "push", "model_error", "noise", "latency", "friction", "torque_scale", "faults")
 
@@ -390,30 +392,32 @@ class SolveFaults:
 
 
 def robustness(log: Mapping[str, np.ndarray], soles: Mapping[str, tuple], pushes: tuple[Push, ...],
-               threshold: float = RECOVERY_THRESHOLD) -> dict[str, Any]:
+               threshold: float = RECOVERY_THRESHOLD, hold: float = RECOVERY_HOLD) -> dict[str, Any]:
     """The robustness figures of a run's signals (DESIGN §11): `com_peak_dev` [m], the peak distance of the
     measured CoM from the CD-MPC plan; `zmp_margin_min` [m], the smallest signed distance of the measured ZMP
     inside the support polygon (negative outside; flight rows skipped); `recovery_s` [s] per push: from its
-    start to the first cycle from which the CoM deviation stays below `threshold` [m] until the next push (or
-    the run's end), 0 if it never left it, None if it had not come back by then; `recovery_threshold_m`."""
+    start to the first cycle from which the CoM deviation stays below `threshold` [m] for `hold` [s] (or until
+    the next push or the run's end, when sooner), 0 if it stayed below from the push on, None if it had not come
+    back before the next push or the end; `recovery_threshold_m`, `recovery_hold_s`."""
     t = np.asarray(log["t"], dtype=float)
     if not len(t):
         return {"com_peak_dev": None, "zmp_margin_min": None, "recovery_s": [None] * len(pushes),
-                "recovery_threshold_m": threshold}
+                "recovery_threshold_m": threshold, "recovery_hold_s": hold}
     dev = np.linalg.norm(np.asarray(log["com"], dtype=float) - np.asarray(log["cd_com"], dtype=float), axis=1)
     margins = zmp_margins(log, soles)
+    below = dev < threshold
+    above = np.flatnonzero(~below)
+    next_above = np.append(t[above], np.inf)[np.searchsorted(above, np.arange(len(t)))]  # [s] at or after each cycle
     starts = sorted(p.time for p in pushes)
     recovery = []
     for p in pushes:
         later = [s for s in starts if s > p.time]
-        window = (t >= p.time - 1e-9) & (t < (later[0] if later else np.inf) - 1e-9)
-        above = np.flatnonzero(window & (dev >= threshold))
-        if not above.size:
-            recovery.append(0.0 if window.any() else None)
-        elif above[-1] + 1 >= len(t) or not window[above[-1] + 1]:
-            recovery.append(None)  # still off the plan when the window (or the run) ended
-        else:
-            recovery.append(float(t[above[-1] + 1] - p.time))
+        end = later[0] if later else np.inf
+        window = np.flatnonzero((t >= p.time - 1e-9) & (t < end - 1e-9))
+        # recovered at i: below from i for `hold`, or until the window ends (the next push or the run's end)
+        clear = below[window] & (next_above[window] >= np.minimum(t[window] + hold, end))
+        first = np.flatnonzero(clear)
+        recovery.append(None if not first.size else 0.0 if first[0] == 0 else float(t[window[first[0]]] - p.time))
     finite = margins[np.isfinite(margins)]
     return {"com_peak_dev": float(dev.max()), "zmp_margin_min": float(finite.min()) if finite.size else None,
-            "recovery_s": recovery, "recovery_threshold_m": threshold}
+            "recovery_s": recovery, "recovery_threshold_m": threshold, "recovery_hold_s": hold}
