@@ -33,6 +33,9 @@
  *                                           source's rows given, sorted) and "data" (those rows, row-major; the
  *                                           others are never read), then state, r_bar and
  *                                           the expected columns, targets, params, refs and x0
+ *   wb_warm_start wb N                        the initial guess of a warm-started WB-MPC solve (hmpc_wb_warm_start):
+ *                                           the keyed vectors grid (t0, dt, the previous solve's t0), x0, r_bar,
+ *                                           r_bar_prev, xs_prev, us_prev, lam_prev, then the expected xs, us, lam
  *   end
  *
  * Values are written as Python's repr (the shortest decimal that reads back exactly), so strtod reads
@@ -506,6 +509,28 @@ static int check_wb_problem(const char *name) {
     free(col), free(tg), free(p), free(ref), free(x0);
     return failed;
 }
+
+static int check_wb_warm_start(const char *name) {
+    const long N = next_long(), nx = HMPC_WB_NX, nu = HMPC_WB_NU, nc = HMPC_WB_NC;
+    double *grid = read_vector("grid", 3), *x0 = read_vector("x0", nx), *r_bar = read_vector("r_bar", 9);
+    double *r_bar_prev = read_vector("r_bar_prev", 9), *xs_prev = read_vector("xs_prev", (N + 1) * nx);
+    double *us_prev = read_vector("us_prev", N * nu), *lam_prev = read_vector("lam_prev", N * nc);
+    double *xs_ref = read_vector("xs", (N + 1) * nx), *us_ref = read_vector("us", N * nu);
+    double *lam_ref = read_vector("lam", N * nc);
+    double *xs = alloc((size_t)((N + 1) * nx), sizeof(double)), *us = alloc((size_t)(N * nu), sizeof(double));
+    double *lam = alloc((size_t)(N * nc), sizeof(double));
+    int status = hmpc_wb_warm_start(grid[0], grid[1], N, x0, r_bar, grid[2], xs_prev, us_prev, lam_prev, r_bar_prev,
+                                    xs, us, lam);
+    double worst = worst_error((N + 1) * nx, xs, xs_ref, 0.0);
+    worst = worst_error(N * nu, us, us_ref, worst);
+    worst = worst_error(N * nc, lam, lam_ref, worst);
+    int failed = status != 0 || !(worst <= RTOL);
+    printf("%s wb_warm_start %-19s N %ld, %.3f s after the previous solve: xs, us, multipliers max error %.1e\n",
+           failed ? "FAIL" : "ok  ", name, N, grid[0] - grid[2], worst);
+    free(grid), free(x0), free(r_bar), free(r_bar_prev), free(xs_prev), free(us_prev), free(lam_prev);
+    free(xs_ref), free(us_ref), free(lam_ref), free(xs), free(us), free(lam);
+    return failed;
+}
 #endif
 
 int main(int argc, char **argv) {
@@ -542,6 +567,8 @@ int main(int argc, char **argv) {
 #ifdef HMPC_HAS_WB
         } else if (strcmp(word, "wb_problem") == 0) {
             failures += check_wb_problem(name);
+        } else if (strcmp(word, "wb_warm_start") == 0) {
+            failures += check_wb_warm_start(name);
 #endif
         } else {
             bad_file("expected \"function\", \"ddp\", \"ddp_al\" or \"end\"");

@@ -11,8 +11,9 @@
   Jacobians of the linearizations sparse, everything else dense): FAMILY_linearization, FAMILY_rollout,
   FAMILY_terminal_linearization, FAMILY_terminal_cost (the WB-MPC's: of the inner models of the augmented
   Lagrangian it is solved with, wb_constraint beside them); and beside the WB-MPC's models wb_stage_targets
-  (`hmpc.mpc.wb.stage_targets`), wb_stage_problem and wb_pack_state, and the hand-written gather.c and
-  wb_problem.c, which build its problems from a CD-MPC plan and a measured state in C only;
+  (`hmpc.mpc.wb.stage_targets`), wb_stage_problem, wb_pack_state and wb_rebase, and the hand-written gather.c
+  and wb_problem.c, which build its problems from a CD-MPC plan and a measured state, and warm-start a solve
+  from the previous solution, in C only;
 - `hmpc_models.h` (CasADi's declarations of every function, their input and output sizes, the model sizes,
   a table `hmpc_functions` of them) and `hmpc_models.c` (that table);
 - `ddp.c`, `ddp.h`: the DDP solver of `hmpc.solvers.cddp`, which takes the generated functions as pointers;
@@ -57,7 +58,7 @@ import pinocchio as pin
 from hmpc.errors import InputError
 from hmpc.mpc.cd import interval_evaluator
 from hmpc.mpc.gather import KEY, REFERENCE, StageGather
-from hmpc.mpc.wb import TARGET_IN, WBMPCOptions, problem_inputs, stage_problem, stage_targets
+from hmpc.mpc.wb import TARGET_IN, WBMPCOptions, problem_inputs, rebase_function, stage_problem, stage_targets
 from hmpc.mpc.weights import default_weights
 from hmpc.native.build import c_sources
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
@@ -88,6 +89,7 @@ _IO = {
     "stage_targets": (("in",), ("targets",)),
     "stage_problem": (("in",), ("targets", "p", "y_ref")),
     "pack_state": (("state", "r_bar"), ("x",)),
+    "rebase": (("q", "m"), ("q_new",)),
     "constraint": (("x", "u", "p"), ("h",)),
     "terminal_constraint": (("x", "p"), ("h",)),
 }
@@ -115,6 +117,8 @@ _DOC = {
                      "the stage parameters p, the normalized references y_ref; hmpc.mpc.wb.stage_problem)",
     "pack_state": "the WB-MPC state x of a measured state (RobotState.vector: p, quaternion (w, x, y, z), theta, "
                   "v, omega, dtheta) and the base rotation R_bar (row-major; Layout.state_function)",
+    "rebase": "Log(Exp(q) M): a warm start's base rotation q re-expressed for a new R_bar, M = R_bar_prev R_bar' "
+              "(column-major; hmpc.mpc.wb.rebase_function)",
 }
 
 
@@ -308,9 +312,9 @@ def wb_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
     sizes = {"NX": stage.nx, "NU": stage.nu, "NP": outer.npar, "NY": outer.ny, "NP_N": terminal.npar,
              "NY_N": terminal.ny, "NC": outer.nc, "NP_AL": stage.npar, "NY_AL": stage.ny, "N_DOF": layout.n_dof,
              "TARGETS_IN": targets.nnz_in(0), "TARGETS_OUT": targets.nnz_out(0), "PROBLEM_IN": problem.nnz_in(0),
-             "STATE": pack.nnz_in(0)}
+             "STATE": pack.nnz_in(0), "X_Q": layout.x["q"].start}
     extras = {"constraint": outer.constraint.function, "stage_targets": targets, "stage_problem": problem,
-              "pack_state": pack}
+              "pack_state": pack, "rebase": rebase_function()}
     return Family("wb", stage, terminal, samples, sizes, extras, standing(robot))
 
 
@@ -448,8 +452,10 @@ _EXTRA_README = {
     "wb_problem.h": ("  gather.h, gather.c   hmpc_wb_gather: a WB-MPC problem's stage columns from a CD-MPC plan and",
                      "                       the reference table (the plan's interval, the re-timing, the table rows)",
                      "  wb_problem.h, .c     hmpc_wb_problem: the WB-MPC problem from a plan and a measured state (the",
-                     "                       gather, wb_stage_problem per stage, wb_pack_state), as hmpc builds it;",
-                     "                       make test checks one against Python's (the wb_problem line)"),
+                     "                       gather, wb_stage_problem per stage, wb_pack_state), as hmpc builds it,",
+                     "                       and hmpc_wb_warm_start: a solve's initial guess and multipliers from the",
+                     "                       previous solution; make test checks both against Python's (wb_problem,",
+                     "                       wb_warm_start) and the solve itself (ddp_al wb)"),
 }
 
 
@@ -502,6 +508,8 @@ def _inputs(entry: Entry, fam: Family, s: Sample, rng: np.random.Generator) -> l
         return [_problem_column(rng, fam.standing, fam.sizes["N_DOF"])]
     if entry.kind == "pack_state":
         return [_state_vector(rng, fam.standing, fam.sizes["N_DOF"]), _rotation(rng, 0.3).ravel()]
+    if entry.kind == "rebase":
+        return [rng.normal(scale=0.3, size=3), _rotation(rng, 0.3).ravel()]
     if entry.kind in ("constraint", "terminal_constraint"):  # the model's own parameters: the first of the inner's
         x, p = entry.fn.size1_in(0), entry.fn.size1_in(entry.fn.n_in() - 1)
         head = [s.x[:x], s.u] if entry.kind == "constraint" else [s.x[:x]]
@@ -782,8 +790,33 @@ def _wb_problem_reference(case: WBProblemCase, fam: Family) -> list[str]:
 
 
 def _wb_reference(case: WBProblemCase, fam: Family) -> list[str]:
-    """The WB-MPC tree's checks of a controller's problem: building it (`wb_problem`), then solving it (`ddp_al`)."""
-    return [*_wb_problem_reference(case, fam), *_wb_solve_reference(case)]
+    """The WB-MPC tree's checks of a controller's problem: building it (`wb_problem`), solving it (`ddp_al`), and
+    the next solve's warm start from that solution (`wb_warm_start`)."""
+    return [*_wb_problem_reference(case, fam), *_wb_solve_reference(case), *_wb_warm_start_reference(case)]
+
+
+def _wb_warm_start_reference(case: WBProblemCase, later: float = 0.013) -> list[str]:
+    """The `wb_warm_start` block of reference.txt: the controller's solution of `case`, then the initial guess and
+    the multipliers' start of a solve `later` [s] from the state there turned and moved (another R-bar), as
+    `WholeBodyMPC.initial_guess` and its multipliers' start make them."""
+    from hmpc.robot.state import RobotState
+    from hmpc.rotations import quat_exp, quat_multiply
+
+    wb, n = case.mpc, case.horizon
+    k = (len(case.state) - 13) // 2
+    state = RobotState(*np.split(case.state, np.cumsum([3, 4, k, 3, 3])))
+    warm = wb.solve(case.t0, state, case.plan)
+    t1 = case.t0 + later
+    turned = RobotState(state.pos + [0.01, -0.005, 0.0], quat_multiply(quat_exp(np.array([0.02, -0.03, 0.1])),
+                                                                      state.quat), state.theta, state.vel,
+                        state.omega, state.dtheta)
+    problem = wb.problem(t1, turned, case.plan)
+    xs, us = wb.initial_guess(problem, t1, warm)
+    lam = np.array(wb.multipliers_start(t1, warm)["multipliers"][:-1])
+    return [f"wb_warm_start wb {n}", _vector("grid", [t1, case.dt, warm.t0]), _vector("x0", problem.ocp.x0),
+            _vector("r_bar", problem.r_bar), _vector("r_bar_prev", warm.r_bar), _vector("xs_prev", warm.xs),
+            _vector("us_prev", warm.us), _vector("lam_prev", warm.multipliers), _vector("xs", xs), _vector("us", us),
+            _vector("lam", lam)]
 
 
 def _wb_solve_reference(case: WBProblemCase) -> list[str]:

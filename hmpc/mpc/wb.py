@@ -252,6 +252,13 @@ def stage_problem(targets: ca.Function, layout: Layout, max_friction: float) -> 
     return ca.Function("wb_stage_problem", [col], [out, par, layout.reference(values)], {"cse": True})
 
 
+def rebase_function() -> ca.Function:
+    """(q, M) -> Log(Exp(q) M): a warm start's base rotation q re-expressed for a new R̄, M = R̄_warm R̄ᵀ
+    (`WholeBodyMPC.initial_guess`)."""
+    q, m = ca.SX.sym("q", 3), ca.SX.sym("m", 3, 3)
+    return ca.Function("wb_rebase", [q, m], [rotation_log(ca.mtimes(rotation_exp(q), m))])
+
+
 def _unit_quat_matrix(quat: ca.SX) -> ca.SX:
     return quat_to_matrix(quat / ca.norm_2(quat))
 
@@ -295,11 +302,9 @@ class WholeBodyMPC:
 
     @cached_property
     def _rebase(self) -> BatchFunction:
-        """(q, M) -> Log(Exp(q) M) at the horizon's stage times, as generated C (cached): a warm start's base
-        rotations re-expressed for a new R̄ (`initial_guess`). It keeps the GIL, as `_stage_problem`."""
-        q, m = ca.SX.sym("q", 3), ca.SX.sym("m", 3, 3)
-        fn = ca.Function("wb_rebase", [q, m], [rotation_log(ca.mtimes(rotation_exp(q), m))])
-        return BatchFunction(fn, batch=self.options.horizon + 1, release_gil=False)
+        """`rebase_function` at the horizon's stage times, as generated C (cached). It keeps the GIL, as
+        `_stage_problem`."""
+        return BatchFunction(rebase_function(), batch=self.options.horizon + 1, release_gil=False)
 
     def problem(self, t0: float, state: RobotState, plan: CDPlan) -> WBProblem:
         """The OCP of the solve starting at t0 [s] from `state`, tracking `plan` (see the module docstring): the
@@ -388,7 +393,7 @@ class WholeBodyMPC:
         problem = self.problem(t0, state, plan)
         xs, us = self.initial_guess(problem, t0, warm)
         solver.set_problem(problem.ocp)
-        start_al = self._multipliers(t0, warm) if opt.solver in ("ddp", "cddp") else {}
+        start_al = self.multipliers_start(t0, warm) if opt.solver in ("ddp", "cddp") else {}
         r_bar = state.rot.copy()
         build_ms = 1e3 * (time.perf_counter() - start)
 
@@ -409,7 +414,7 @@ class WholeBodyMPC:
 
         return finish
 
-    def _multipliers(self, t0: float, warm: WBSolution | None) -> dict:
+    def multipliers_start(self, t0: float, warm: WBSolution | None) -> dict:
         """The augmented Lagrangian's start of a solve at t0 [s]: the warm solution's multipliers resampled at the
         new stages (as its inputs, `initial_guess`) and its penalty; none (zeros, the first penalty) without."""
         if warm is None or warm.multipliers is None:
