@@ -675,9 +675,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, default=None, metavar="N", help="trials in all (default: the file's, else 20)")
 
     p = command(sub, "codegen", "codegen", _codegen,
-                "Write a self-contained C tree of the robot's CD-MPC and WB-MPC model functions and the DDP solver "
-                "(generated sources, hmpc_models.h, a Makefile whose `make test` checks them against Python's values "
-                "without Python), then build and check it; an unchanged tree is not rebuilt (compile_s 0).")
+                "Write a self-contained C tree of the robot's CD-MPC and WB-MPC model functions and the DDP solver, "
+                "and the WB-MPC's problems from a CD-MPC plan and their warm start in C (generated sources, "
+                "hmpc_models.h, gather.c, wb_problem.c, a Makefile whose `make test` checks them, a DDP solve and a "
+                "controller's WB-MPC solve against Python's values without Python; `make bench` times them), then "
+                "build and check it; an unchanged tree is not rebuilt (compile_s 0).")
     p.add_argument("--robot", default=None, metavar="ROBOT", help="robot name or path (default: humanoid32)")
     p.add_argument("--out", required=True, metavar="DIR", help="directory of the tree: new, empty or an earlier tree")
     p.add_argument("--include", default="cd,wb", metavar="FAMILIES", help="cd, wb or cd,wb (default cd,wb)")
