@@ -36,6 +36,10 @@
  *   wb_warm_start wb N                        the initial guess of a warm-started WB-MPC solve (hmpc_wb_warm_start):
  *                                           the keyed vectors grid (t0, dt, the previous solve's t0), x0, r_bar,
  *                                           r_bar_prev, xs_prev, us_prev, lam_prev, then the expected xs, us, lam
+ *   wb_step wb N                              a controller's WB-MPC solve with the tree's own data (hmpc_wb_cold_start,
+ *                                           hmpc_wb_solve: wb_data.c's weights, bounds and options): x0, params,
+ *                                           refs and targets of the problem (as hmpc_wb_problem writes them), then
+ *                                           "result STATUS ITERATIONS" and the expected xs, us, multipliers
  *   end
  *
  * Values are written as Python's repr (the shortest decimal that reads back exactly), so strtod reads
@@ -63,6 +67,7 @@
 #include "hmpc_models.h"
 #ifdef HMPC_HAS_WB
 #include "wb_problem.h"
+#include "wb_step.h"
 #endif
 
 #define RTOL 1e-12
@@ -531,6 +536,51 @@ static int check_wb_warm_start(const char *name) {
     free(xs_ref), free(us_ref), free(lam_ref), free(xs), free(us), free(lam);
     return failed;
 }
+
+static int check_wb_step(const char *name) {
+    const long N = next_long(), nx = HMPC_WB_NX, nu = HMPC_WB_NU, nc = HMPC_WB_NC;
+    double *x0 = read_vector("x0", nx), *params = read_vector("params", (N + 1) * HMPC_WB_NP);
+    double *refs = read_vector("refs", N * HMPC_WB_NY + HMPC_WB_NY_N);
+    double *targets = read_vector("targets", (N + 1) * HMPC_WB_TARGETS_OUT);
+    expect("result");
+    long status_ref = next_long(), iterations_ref = next_long();
+    double *xs_ref = read_vector("xs", (N + 1) * nx), *us_ref = read_vector("us", N * nu);
+    double *lam_ref = read_vector("multipliers", N * nc);
+    hmpc_wb_solver solver;
+    if (hmpc_wb_solver_init(&solver, N)) {
+        fprintf(stderr, "test_main: out of memory\n");
+        exit(2);
+    }
+    double *xs = alloc((size_t)((N + 1) * nx), sizeof(double)), *us = alloc((size_t)(N * nu), sizeof(double));
+    double *lam = alloc((size_t)(N * nc), sizeof(double)), *gains = alloc((size_t)(N * nu * nx), sizeof(double));
+    double rho;
+    hmpc_ddp_result res;
+    hmpc_ddp_al_result ares;
+    hmpc_wb_cold_start(N, x0, targets, xs, us, lam, &rho);
+    int status = hmpc_wb_solve(&solver, x0, params, refs, xs, us, lam, &rho, INFINITY, gains, &res, &ares);
+    double worst = worst_error((N + 1) * nx, xs, xs_ref, 0.0);
+    worst = worst_error(N * nu, us, us_ref, worst);
+    worst = worst_error(N * nc, lam, lam_ref, worst);
+    int failed = status != status_ref || res.iterations != iterations_ref || !(worst <= DDP_RTOL);
+    printf("%s wb_step %-25s N %ld, cold start and solve with the tree's weights and options: %s, %d iterations "
+           "(expected %ld), max error %.1e\n", failed ? "FAIL" : "ok  ", name, N, status_name(status), res.iterations,
+           iterations_ref, worst);
+    if (bench_repeats > 0) { /* the C-only WB-MPC step from a built problem: cold start and solve */
+        double *times = alloc((size_t)bench_repeats, sizeof(double));
+        for (long r = 0; r < bench_repeats; ++r) {
+            const double t = now_ms();
+            hmpc_wb_cold_start(N, x0, targets, xs, us, lam, &rho);
+            hmpc_wb_solve(&solver, x0, params, refs, xs, us, lam, &rho, INFINITY, gains, &res, &ares);
+            times[r] = now_ms() - t;
+        }
+        report_times("wb_step", name, times, bench_repeats);
+        free(times);
+    }
+    hmpc_wb_solver_free(&solver);
+    free(x0), free(params), free(refs), free(targets), free(xs_ref), free(us_ref), free(lam_ref);
+    free(xs), free(us), free(lam), free(gains);
+    return failed;
+}
 #endif
 
 int main(int argc, char **argv) {
@@ -569,6 +619,8 @@ int main(int argc, char **argv) {
             failures += check_wb_problem(name);
         } else if (strcmp(word, "wb_warm_start") == 0) {
             failures += check_wb_warm_start(name);
+        } else if (strcmp(word, "wb_step") == 0) {
+            failures += check_wb_step(name);
 #endif
         } else {
             bad_file("expected \"function\", \"ddp\", \"ddp_al\" or \"end\"");

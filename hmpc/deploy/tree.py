@@ -13,7 +13,8 @@
   Lagrangian it is solved with, wb_constraint beside them); and beside the WB-MPC's models wb_stage_targets
   (`hmpc.mpc.wb.stage_targets`), wb_stage_problem, wb_pack_state and wb_rebase, and the hand-written gather.c
   and wb_problem.c, which build its problems from a CD-MPC plan and a measured state, and warm-start a solve
-  from the previous solution, in C only;
+  from the previous solution, and wb_step.c with the generated wb_data.c, which solves them as the controller
+  does, in C only;
 - `hmpc_models.h` (CasADi's declarations of every function, their input and output sizes, the model sizes,
   a table `hmpc_functions` of them) and `hmpc_models.c` (that table);
 - `ddp.c`, `ddp.h`: the DDP solver of `hmpc.solvers.cddp`, which takes the generated functions as pointers;
@@ -58,7 +59,15 @@ import pinocchio as pin
 from hmpc.errors import InputError
 from hmpc.mpc.cd import interval_evaluator
 from hmpc.mpc.gather import KEY, REFERENCE, StageGather
-from hmpc.mpc.wb import TARGET_IN, WBMPCOptions, problem_inputs, rebase_function, stage_problem, stage_targets
+from hmpc.mpc.wb import (
+    TARGET_IN,
+    TARGET_OUT,
+    WBMPCOptions,
+    problem_inputs,
+    rebase_function,
+    stage_problem,
+    stage_targets,
+)
 from hmpc.mpc.weights import default_weights
 from hmpc.native.build import c_sources
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
@@ -74,7 +83,8 @@ SEED = 0
 DDP_N = 3  # stages of the reference DDP solve
 DDP_OPTIONS = DDPOptions(max_iter=3, tol=1e-10)  # stops at max_iter, far from the tolerance (no borderline test)
 STATUS_CODES = {"converged": 0, "max_iter": 1, "regularization_exceeded": 2, "line_search_failed": 3, "max_outer": 4}
-WB_SOURCES = ("gather.h", "gather.c", "wb_problem.h", "wb_problem.c")  # a WB-MPC tree's C-only problem building
+# a WB-MPC tree's C-only problems, warm start and solve (beside wb_data.c, written from the family's data)
+WB_SOURCES = ("gather.h", "gather.c", "wb_problem.h", "wb_problem.c", "wb_step.h", "wb_step.c")
 BUILD_PRODUCTS = ("libhmpc_models.a", "libhmpc_models.so", "test_main", "test_main.o")
 
 # names of the inputs and outputs of the DDP functions (hmpc.solvers.ddp._build_stage / _build_terminal)
@@ -155,6 +165,7 @@ class Family:
     sizes: dict[str, int] = field(default_factory=dict)
     extras: dict[str, ca.Function] = field(default_factory=dict)  # by kind: functions beside the models
     standing: Standing | None = None  # a robot's families: its standing, which the samples are near
+    data: dict[str, np.ndarray] = field(default_factory=dict)  # arrays a family's C needs beside its functions
 
 
 @dataclass(frozen=True)
@@ -315,7 +326,13 @@ def wb_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
              "STATE": pack.nnz_in(0), "X_Q": layout.x["q"].start}
     extras = {"constraint": outer.constraint.function, "stage_targets": targets, "stage_problem": problem,
               "pack_state": pack, "rebase": rebase_function()}
-    return Family("wb", stage, terminal, samples, sizes, extras, standing(robot))
+    wrench = [(layout.u[f"{u}_{side}"], TARGET_OUT[f"foot_{t}_{side}"]) for u, t in (("f", "force"), ("eta", "moment"))
+              for side in FEET]
+    data = {"weights": np.asarray(stage.weights, float), "weights_N": np.asarray(terminal.weights, float),
+            "lower": np.asarray(outer.constraint.lower, float), "upper": np.asarray(outer.constraint.upper, float),
+            "wrench_inputs": np.concatenate([np.r_[u] for u, _ in wrench]),
+            "wrench_targets": np.concatenate([np.r_[t] for _, t in wrench])}
+    return Family("wb", stage, terminal, samples, sizes, extras, standing(robot), data)
 
 
 _FAMILY_BUILDERS: dict[str, Callable[[Robot], Family]] = {"cd": cd_family, "wb": wb_family}
@@ -456,6 +473,10 @@ _EXTRA_README = {
                      "                       and hmpc_wb_warm_start: a solve's initial guess and multipliers from the",
                      "                       previous solution; make test checks both against Python's (wb_problem,",
                      "                       wb_warm_start) and the solve itself (ddp_al wb)"),
+    "wb_step.h": ("  wb_step.h, .c        hmpc_wb_solver / hmpc_wb_cold_start / hmpc_wb_solve: the WB-MPC solve as the",
+                  "                       controller makes it, with wb_data.c's weights, bounds and DDP options (the",
+                  "                       wb_step line of make test; make bench times it)",
+                  "  wb_data.c            those data, written from hmpc's WB-MPC options and weights"),
 }
 
 
@@ -824,14 +845,51 @@ def _wb_solve_reference(case: WBProblemCase) -> list[str]:
     options: iterations, one outer iteration, the penalty; a cold start: the measured state held, the reference
     wrenches, zero multipliers) by the Python DDP, which `hmpc_ddp_solve_al` must repeat in C."""
     wb, ocp = case.mpc, case.problem.ocp
-    opt = wb.options
-    options = DDPOptions(max_iter=opt.iterations, tol=opt.tol, final_expansion=opt.final_expansion,
-                         max_outer=opt.outer_iterations, rho0=opt.penalty)
+    options = wb_solve_options()
     xs0, us0 = wb.initial_guess(case.problem, case.t0, None)
     sol = DDP(ocp, options).solve(xs0, us0)
     al = AugmentedLagrangian(ocp)
     lam0, rho0 = al.start(None, None, options.rho0)
-    return constrained_ddp_block("wb", ocp, al.inner_ocp(ocp, lam0, rho0), options, rho0, xs0, us0, sol)
+    n = case.horizon
+    out = wb._stage_problem(case.columns)[0]  # the stage targets (whose wrenches a cold start takes)
+    step = [f"wb_step wb {n}", _vector("x0", ocp.x0), _vector("params", np.concatenate(ocp.params)),
+            _vector("refs", np.concatenate(ocp.refs)), _vector("targets", out),
+            f"result {STATUS_CODES[sol.info['status']]} {sol.iterations}", _vector("xs", sol.xs),
+            _vector("us", sol.us), _vector("multipliers", np.concatenate(sol.info["multipliers"][:-1]))]
+    return [*constrained_ddp_block("wb", ocp, al.inner_ocp(ocp, lam0, rho0), options, rho0, xs0, us0, sol), *step]
+
+
+def wb_solve_options() -> DDPOptions:
+    """The DDP options the controller solves its WB-MPC problems with (`WholeBodyMPC.prepare_threads` and its
+    solve's iterations and tolerance)."""
+    opt = WBMPCOptions()
+    return DDPOptions(max_iter=opt.iterations, tol=opt.tol, final_expansion=opt.final_expansion,
+                      max_outer=opt.outer_iterations, rho0=opt.penalty)
+
+
+def _c_doubles(values) -> str:
+    return ", ".join("INFINITY" if v == np.inf else "-INFINITY" if v == -np.inf else repr(float(v))
+                     for v in np.ravel(values))
+
+
+def _wb_data(fam: Family) -> str:
+    """wb_data.c: what `hmpc_wb_solve` solves with (wb_step.h), from the family's data and `wb_solve_options`."""
+    d, o = fam.data, wb_solve_options()
+    return "\n".join([
+        "/* The WB-MPC's weights, constraint bounds and solver options as the controller has them (generated by",
+        " * hmpc.deploy.tree; see wb_step.h). */", "#include <math.h>", "", '#include "wb_step.h"', "",
+        f"const double hmpc_wb_weights[{d['weights'].size}] = {{{_c_doubles(d['weights'])}}};",
+        f"const double hmpc_wb_weights_N[{d['weights_N'].size}] = {{{_c_doubles(d['weights_N'])}}};",
+        f"const double hmpc_wb_lower[{d['lower'].size}] = {{{_c_doubles(d['lower'])}}};",
+        f"const double hmpc_wb_upper[{d['upper'].size}] = {{{_c_doubles(d['upper'])}}};",
+        f"const hmpc_ddp_options hmpc_wb_ddp_options = {{{o.max_iter}, "
+        f"{_c_doubles([o.tol, o.mu0, o.mu_min, o.mu_max, o.mu_factor, o.alpha_min, o.accept_ratio, o.merit_rho])}, "
+        f"{int(o.final_expansion)}, NULL, NULL}};",
+        f"const hmpc_ddp_al_options hmpc_wb_al_options = {{{_c_doubles([o.constraint_tol, o.rho_factor, o.rho_max])}, "
+        f"{o.max_outer}}};",
+        f"const double hmpc_wb_rho0 = {o.rho0!r};",
+        f"const int hmpc_wb_wrench_inputs[12] = {{{', '.join(str(int(i)) for i in d['wrench_inputs'])}}};",
+        f"const int hmpc_wb_wrench_targets[12] = {{{', '.join(str(int(i)) for i in d['wrench_targets'])}}};", ""])
 
 
 def reference_text(families: list[Family], entries_: list[Entry], seed: int = SEED, extra: Sequence[str] = ()) -> str:
@@ -902,7 +960,7 @@ def write_tree(robot: Robot | str | Path | None, out: Path | str, *, compile_che
     wb = [fam for fam in families if fam.name == "wb"]
     if not wb:
         return write_families(out, families, info, compile_check=compile_check, jobs=jobs)
-    sources = {name: (TEMPLATES / name).read_text() for name in WB_SOURCES}
+    sources = {name: (TEMPLATES / name).read_text() for name in WB_SOURCES} | {"wb_data.c": _wb_data(wb[0])}
     return write_families(out, families, info, compile_check=compile_check, jobs=jobs, extra_sources=sources,
                           extra_reference=lambda: _wb_reference(wb_problem_case(robot), wb[0]))
 
