@@ -800,8 +800,7 @@ def _wb_problem_reference(case: WBProblemCase, fam: Family) -> list[str]:
         rows = case.rows if row in (REFERENCE, KEY) else np.arange(len(a))
         lines += [_vector("segment", [row, dest.start, a.shape[1], len(rows)]), _vector("rows", rows),
                   _vector("data", a[rows])]
-    problem_fn, pack_fn = fam.extras["stage_problem"], fam.extras["pack_state"]
-    outs = [[np.array(o.nonzeros(), dtype=float) for o in problem_fn.call([ca.DM(c)])] for c in case.columns]
+    outs, pack_fn = _stage_problems(case, fam), fam.extras["pack_state"]
     ny_n = fam.sizes["NY_N"]
     r_bar_t = ca.reshape(ca.DM(case.r_bar.ravel()), 3, 3)  # R̄ row-major read column-major, as the C reads it
     x0 = np.array(pack_fn.call([ca.DM(case.state), r_bar_t])[0].nonzeros(), dtype=float)
@@ -810,10 +809,17 @@ def _wb_problem_reference(case: WBProblemCase, fam: Family) -> list[str]:
             _vector("refs", np.concatenate([*(o[2] for o in outs[:n]), outs[n][2][:ny_n]])), _vector("x0", x0)]
 
 
+def _stage_problems(case: WBProblemCase, fam: Family) -> list[list[np.ndarray]]:
+    """(targets, p, y_ref) of each of `case`'s stage columns, by CasADi from the family's wb_stage_problem."""
+    fn = fam.extras["stage_problem"]
+    return [[np.array(o.nonzeros(), dtype=float) for o in fn.call([ca.DM(c)])] for c in case.columns]
+
+
 def _wb_reference(case: WBProblemCase, fam: Family) -> list[str]:
-    """The WB-MPC tree's checks of a controller's problem: building it (`wb_problem`), solving it (`ddp_al`), and
-    the next solve's warm start from that solution (`wb_warm_start`)."""
-    return [*_wb_problem_reference(case, fam), *_wb_solve_reference(case), *_wb_warm_start_reference(case)]
+    """The WB-MPC tree's checks of a controller's problem: building it (`wb_problem`), solving it (`ddp_al`, and
+    `wb_step` with the tree's own data), and the next solve's warm start from that solution (`wb_warm_start`)."""
+    targets = np.array([o[0] for o in _stage_problems(case, fam)])
+    return [*_wb_problem_reference(case, fam), *_wb_solve_reference(case, targets), *_wb_warm_start_reference(case)]
 
 
 def _wb_warm_start_reference(case: WBProblemCase, later: float = 0.013) -> list[str]:
@@ -840,10 +846,12 @@ def _wb_warm_start_reference(case: WBProblemCase, later: float = 0.013) -> list[
             _vector("lam", lam)]
 
 
-def _wb_solve_reference(case: WBProblemCase) -> list[str]:
-    """The `ddp_al wb` block of reference.txt: `case`'s WB-MPC problem solved as the controller solves it (its
-    options: iterations, one outer iteration, the penalty; a cold start: the measured state held, the reference
-    wrenches, zero multipliers) by the Python DDP, which `hmpc_ddp_solve_al` must repeat in C."""
+def _wb_solve_reference(case: WBProblemCase, targets: np.ndarray) -> list[str]:
+    """The `ddp_al wb` and `wb_step wb` blocks of reference.txt: `case`'s WB-MPC problem solved as the controller
+    solves it (its options: iterations, one outer iteration, the penalty; a cold start: the measured state held,
+    the reference wrenches of `targets` (the stages', (N + 1) x TARGET_OUT), zero multipliers) by the Python DDP,
+    which `hmpc_ddp_solve_al` must repeat in C from the inner problem's data, and `hmpc_wb_solve` from the problem's
+    and the tree's own weights and options."""
     wb, ocp = case.mpc, case.problem.ocp
     options = wb_solve_options()
     xs0, us0 = wb.initial_guess(case.problem, case.t0, None)
@@ -851,9 +859,8 @@ def _wb_solve_reference(case: WBProblemCase) -> list[str]:
     al = AugmentedLagrangian(ocp)
     lam0, rho0 = al.start(None, None, options.rho0)
     n = case.horizon
-    out = wb._stage_problem(case.columns)[0]  # the stage targets (whose wrenches a cold start takes)
     step = [f"wb_step wb {n}", _vector("x0", ocp.x0), _vector("params", np.concatenate(ocp.params)),
-            _vector("refs", np.concatenate(ocp.refs)), _vector("targets", out),
+            _vector("refs", np.concatenate(ocp.refs)), _vector("targets", targets),  # a cold start's wrenches
             f"result {STATUS_CODES[sol.info['status']]} {sol.iterations}", _vector("xs", sol.xs),
             _vector("us", sol.us), _vector("multipliers", np.concatenate(sol.info["multipliers"][:-1]))]
     return [*constrained_ddp_block("wb", ocp, al.inner_ocp(ocp, lam0, rho0), options, rho0, xs0, us0, sol), *step]
