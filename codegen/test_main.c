@@ -3,7 +3,8 @@
  * reference values that Python (hmpc.deploy) computed and wrote into reference.txt. Plain C99.
  *
  *   usage: test_main [-b N] [reference.txt]   exit 0: every check passed, 1: a mismatch, 2: unreadable file
- *          -b N: then time every DDP solve and WB-MPC problem N times (`make bench`): median, min, max [ms]
+ *          -b N: then time every function, DDP solve and WB-MPC problem N times (`make bench`): median,
+ *          min, max [ms]
  *          (a WB-MPC tree's "ddp_al wb" is a controller's WB-MPC solve: its problem, options and cold start)
  *
  * reference.txt is whitespace-separated text. After the header "hmpc-reference 1" come blocks:
@@ -153,6 +154,24 @@ static double error(double c, double r) {
     return fabs(c - r) / fmax(1.0, fabs(r));
 }
 
+static double now_ms(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return 1e3 * (double)t.tv_sec + 1e-6 * (double)t.tv_nsec;
+}
+
+static int by_value(const void *a, const void *b) {
+    const double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* Print the median, least and largest of n timings [ms] (sorted in place). */
+static void report_times(const char *what, const char *name, double *ms, long n) {
+    qsort(ms, (size_t)n, sizeof(double), by_value);
+    printf("bench %-10s %-22s %ld runs: median %.6f ms, min %.6f, max %.6f\n", what, name, n, ms[n / 2], ms[0],
+           ms[n - 1]);
+}
+
 /* ------------------------------------------------------------------ one function, CASES inputs */
 
 static int check_function(const char *name, long cases) {
@@ -201,6 +220,16 @@ static int check_function(const char *name, long cases) {
         printf("FAIL %-32s %ld cases, max error %.1e > %.0e (%s)\n", name, cases, worst, RTOL, where);
     else
         printf("ok   %-32s %ld cases, max error %.1e\n", name, cases, worst);
+    if (bench_repeats > 0 && cases > 0) { /* at the last case's inputs */
+        double *times = alloc((size_t)bench_repeats, sizeof(double));
+        for (long r = 0; r < bench_repeats; ++r) {
+            const double t = now_ms();
+            f->eval(arg, res, iw, w, 0);
+            times[r] = now_ms() - t;
+        }
+        report_times("function", name, times, bench_repeats);
+        free(times);
+    }
     for (casadi_int i = 0; i < n_in; ++i) free(inputs[i]);
     for (casadi_int i = 0; i < n_out; ++i) free(outputs[i]);
     free(inputs), free(outputs), free(arg), free(res), free(iw), free(w);
@@ -235,24 +264,6 @@ static double worst_error(long n, const double *c, const double *r, double worst
         if (!(e <= worst)) worst = e;
     }
     return worst;
-}
-
-static double now_ms(void) {
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return 1e3 * (double)t.tv_sec + 1e-6 * (double)t.tv_nsec;
-}
-
-static int by_value(const void *a, const void *b) {
-    const double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}
-
-/* Print the median, least and largest of n timings [ms] (sorted in place). */
-static void report_times(const char *what, const char *name, double *ms, long n) {
-    qsort(ms, (size_t)n, sizeof(double), by_value);
-    printf("bench %-10s %-22s %ld runs: median %.4f ms, min %.4f, max %.4f\n", what, name, n, ms[n / 2], ms[0],
-           ms[n - 1]);
 }
 
 static const char *status_name(long status) {

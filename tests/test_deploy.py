@@ -150,16 +150,18 @@ def test_full_default_tree_cold_build(robot, tmp_path):
     res = write_tree(robot, tmp_path / "tree")
     print(f"cold build of the full tree: {res.compile_s:.1f} s\n{res.log}")
     assert res.functions == [f"{fam}_{k}" for fam in ("cd", "wb") for k in KINDS] + [
-        "wb_stage_targets", "wb_stage_problem", "wb_pack_state", "wb_rebase"]
+        "wb_stage_targets", "wb_stage_problem", "wb_pack_state", "wb_rebase", "wb_control_cycle"]
     assert 0 < res.compile_s <= 180.0
-    assert "passed: 26 of 26 checks passed" in res.log
+    assert "passed: 27 of 27 checks passed" in res.log
     assert re.search(r"^ok   wb_step wb +N 10, ", res.log, re.M)  # the same solve with the tree's own data
     assert re.search(r"^ok   ddp_al wb +N 10, ", res.log, re.M)  # a controller's WB-MPC solve, in C
     assert re.search(r"^ok   wb_warm_start wb +N 10, ", res.log, re.M)  # and the next one's warm start
     assert re.search(r"^ok   wb_problem wb .* max error 0\.0e\+00", res.log, re.M)  # built in C as in Python
     assert write_tree(robot, tmp_path / "tree").compile_s == 0.0
     bench = bench_tree(tmp_path / "tree", runs=5)  # make bench: C only
-    assert sorted(bench) == ["ddp cd", "ddp wb", "ddp_al wb", "wb_problem wb", "wb_step wb"]
+    assert sorted(k for k in bench if not k.startswith("function ")) == [
+        "ddp cd", "ddp wb", "ddp_al wb", "wb_problem wb", "wb_step wb"]
+    assert sorted(k[len("function "):] for k in bench if k.startswith("function ")) == sorted(res.functions)
     assert all(0 < v["min_ms"] <= v["median_ms"] <= v["max_ms"] for v in bench.values())
 
 

@@ -56,8 +56,12 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from formulations import contact as wrench_cone
 from hmpc.errors import InputError
 from hmpc.mpc.cd import interval_evaluator
+from hmpc.mpc.command import INPUTS as COMMAND_INPUTS
+from hmpc.mpc.command import OUTPUTS as COMMAND_OUTPUTS
+from hmpc.mpc.command import command_function
 from hmpc.mpc.gather import KEY, REFERENCE, StageGather
 from hmpc.mpc.wb import (
     TARGET_IN,
@@ -100,6 +104,7 @@ _IO = {
     "stage_problem": (("in",), ("targets", "p", "y_ref")),
     "pack_state": (("state", "r_bar"), ("x",)),
     "rebase": (("q", "m"), ("q_new",)),
+    "control_cycle": (COMMAND_INPUTS, COMMAND_OUTPUTS),
     "constraint": (("x", "u", "p"), ("h",)),
     "terminal_constraint": (("x", "p"), ("h",)),
 }
@@ -129,6 +134,11 @@ _DOC = {
                   "v, omega, dtheta) and the base rotation R_bar (row-major; Layout.state_function)",
     "rebase": "Log(Exp(q) M): a warm start's base rotation q re-expressed for a new R_bar, M = R_bar_prev R_bar' "
               "(column-major; hmpc.mpc.wb.rebase_function)",
+    "control_cycle": "the torque command of a WB-MPC solution's stage k at the fraction alpha of it, from the "
+                     "measured state (RobotState.vector): its feedback u = u_k + K_k (x - x*), the foot wrenches "
+                     "masked by contact and saturated into the contacts' cones, inverse dynamics with the joint "
+                     "damping, clipped to the torque limits -> tau, the base acceleration, the joints clipped, x, u "
+                     "(gain_t: K_k row-major; hmpc.mpc.command.command_function)",
 }
 
 
@@ -325,13 +335,16 @@ def wb_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
              "TARGETS_IN": targets.nnz_in(0), "TARGETS_OUT": targets.nnz_out(0), "PROBLEM_IN": problem.nnz_in(0),
              "STATE": pack.nnz_in(0), "X_Q": layout.x["q"].start}
     extras = {"constraint": outer.constraint.function, "stage_targets": targets, "stage_problem": problem,
-              "pack_state": pack, "rebase": rebase_function()}
+              "pack_state": pack, "rebase": rebase_function(), "control_cycle": command_function(robot, layout)}
     wrench = [(layout.u[f"{u}_{side}"], TARGET_OUT[f"foot_{t}_{side}"]) for u, t in (("f", "force"), ("eta", "moment"))
               for side in FEET]
     data = {"weights": np.asarray(stage.weights, float), "weights_N": np.asarray(terminal.weights, float),
             "lower": np.asarray(outer.constraint.lower, float), "upper": np.asarray(outer.constraint.upper, float),
             "wrench_inputs": np.concatenate([np.r_[u] for u, _ in wrench]),
-            "wrench_targets": np.concatenate([np.r_[t] for _, t in wrench])}
+            "wrench_targets": np.concatenate([np.r_[t] for _, t in wrench]),
+            "surface": np.concatenate([wrench_cone.contact_parameters(  # flat feet on the floor: a command's cones
+                "flat", [0.0, 0.0, 1.0], np.eye(3), robot.meta.feet[side].sole, wrench_cone.MIN_FORCE_FRACTION * weight,
+                WBMPCOptions().max_friction) for side in FEET])}
     return Family("wb", stage, terminal, samples, sizes, extras, standing(robot), data)
 
 
@@ -531,6 +544,11 @@ def _inputs(entry: Entry, fam: Family, s: Sample, rng: np.random.Generator) -> l
         return [_state_vector(rng, fam.standing, fam.sizes["N_DOF"]), _rotation(rng, 0.3).ravel()]
     if entry.kind == "rebase":
         return [rng.normal(scale=0.3, size=3), _rotation(rng, 0.3).ravel()]
+    if entry.kind == "control_cycle":  # a measured state near the sample's, the sample's stage, some feedback
+        n_dof, nx, nu = fam.sizes["N_DOF"], fam.sizes["NX"], fam.sizes["NU"]
+        return [_state_vector(rng, fam.standing, n_dof), s.x, s.x + 0.01 * rng.normal(size=nx), s.u,
+                0.01 * rng.normal(size=nx * nu), rng.integers(2, size=2), fam.data["surface"],
+                _rotation(rng, 0.2).ravel(), [rng.uniform()]]
     if entry.kind in ("constraint", "terminal_constraint"):  # the model's own parameters: the first of the inner's
         x, p = entry.fn.size1_in(0), entry.fn.size1_in(entry.fn.n_in() - 1)
         head = [s.x[:x], s.u] if entry.kind == "constraint" else [s.x[:x]]

@@ -49,7 +49,7 @@ class InverseDynamics:
         self.model = robot.pin_model
         self.data = self.model.createData()
         self.sole_frames = robot.sole_frames
-        self.damping = np.array(self.model.damping[6:])
+        self.damping = robot.joint_damping
         self.limit = robot.torque_limit
         self.sole_joints = {side: self.model.frames[fid].parentJoint for side, fid in self.sole_frames.items()}
         self._fext = pin.StdVec_Force()  # reused every cycle: only the soles' joints ever carry a force

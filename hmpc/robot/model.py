@@ -128,6 +128,11 @@ class Robot:
         }
 
     @cached_property
+    def joint_damping(self) -> np.ndarray:
+        """Viscous damping [N m s/rad] of each joint (pinocchio's model, after the free flyer's 6)."""
+        return np.array(self.pin_model.damping[6:])
+
+    @cached_property
     def torque_limit(self) -> np.ndarray:
         """Torque limit [N m] of each joint (inf where the MJCF sets none)."""
         m = self.mj_model
