@@ -70,3 +70,7 @@ def test_the_robustness_section(tmp_path, monkeypatch):
     assert "4 of 411 runs finished (1 failed to run)" in text and "`robustness/fall_rate.png`" in text
     assert "| impulse | 90 |" in text and "| 5 | 1/2 |" in text  # the failed run at 10 N s is no row
     assert "| none | to the end | 0.036 |" in text
+    assert rp.perturbation_text({"scenario": "g[1]", "model_error.mass_scale": 0.8, "latency.extra_ms": ""}) == \
+        "mass x 0.8"
+    assert rp.perturbation_text({"latency.extra_ms": 30.0, "faults.wb_fail_fraction": 0.05}) == \
+        "+30 ms latency, 5 % failed WB-MPC solves"

@@ -131,8 +131,22 @@ def robustness_markdown(grid: dict) -> str:
         lines += ["| scenario | danced | CoM RMS [m] |", "|---|---|---|"]
         for r in others:
             danced = f"fell at {r['fall_time']:.1f} s" if r["fell"] else "to the end"
-            lines.append(f"| {r['scenario']} | {danced} | {number(r['com_rms_err'], 3)} |")
+            lines.append(f"| {perturbation_text(r)} | {danced} | {number(r['com_rms_err'], 3)} |")
     return "\n".join(lines)
+
+
+def perturbation_text(row: dict) -> str:
+    """A study row's perturbations in words ("mass x 0.8", "+30 ms latency", ...), else its scenario label."""
+    parts = []
+    if row.get("noise.joint_angle") not in (None, ""):
+        parts.append("sensor noise")
+    if row.get("model_error.mass_scale") not in (None, ""):
+        parts.append(f"mass x {float(row['model_error.mass_scale']):g}")
+    if row.get("latency.extra_ms") not in (None, ""):
+        parts.append(f"+{float(row['latency.extra_ms']):g} ms latency")
+    if row.get("faults.wb_fail_fraction") not in (None, ""):
+        parts.append(f"{100 * float(row['faults.wb_fail_fraction']):g} % failed WB-MPC solves")
+    return ", ".join(parts) or str(row.get("scenario", ""))
 
 
 def _say(enabled: bool, text: str) -> None:
