@@ -610,10 +610,10 @@ def _problem_column(rng: np.random.Generator, stand: Standing, n_dof: int) -> np
     from formulations import contact as wc
 
     slots = problem_inputs(n_dof)
-    normals = _unit_quaternions(rng, 2, 0.1)  # tilted normals: the z axes of small rotations
+    normals = [_rotation(rng, 0.1)[:, 2] for _ in range(2)]  # tilted normals: the z axes of small rotations
     parts = {"targets": _target_column(rng, stand), "theta": rng.normal(scale=0.3, size=n_dof),
              "dtheta": rng.normal(size=n_dof), "kind": rng.integers(len(wc.KINDS), size=2),
-             "normal": [_normal_of(q) for q in normals], "friction": rng.uniform(0.4, 1.2, size=2),
+             "normal": normals, "friction": rng.uniform(0.4, 1.2, size=2),
              "foot_pos": stand.feet + rng.normal(scale=0.02, size=(2, 3)), "foot_quat": _unit_quaternions(rng, 2, 0.2),
              "foot_vel": rng.normal(scale=0.3, size=(2, 3)), "foot_omega": rng.normal(scale=0.5, size=(2, 3)),
              "key_foot_pos": stand.feet + rng.normal(scale=0.02, size=(2, 3)),
@@ -624,18 +624,15 @@ def _problem_column(rng: np.random.Generator, stand: Standing, n_dof: int) -> np
     return col
 
 
-def _normal_of(quat: np.ndarray) -> np.ndarray:
-    from hmpc import rotations
-
-    return rotations.quat_to_matrix(quat)[:, 2]
-
-
 def _state_vector(rng: np.random.Generator, stand: Standing, n_dof: int) -> np.ndarray:
     """A `RobotState.vector` near standing: base at the CoM height, a quaternion of up to a few tenths of a radian
     (not normalized: `pack_state` normalizes it), joint angles and rates, base twist."""
+    from hmpc.robot.state import RobotState
+
     quat = _unit_quaternions(rng, 1, 0.3)[0] * rng.uniform(0.9, 1.1)
-    return np.concatenate([stand.com + rng.normal(scale=0.02, size=3), quat, rng.normal(scale=0.3, size=n_dof),
-                           rng.normal(scale=0.2, size=3), rng.normal(scale=0.5, size=3), rng.normal(size=n_dof)])
+    pos, theta = stand.com + rng.normal(scale=0.02, size=3), rng.normal(scale=0.3, size=n_dof)
+    vel, omega, dtheta = rng.normal(scale=0.2, size=3), rng.normal(scale=0.5, size=3), rng.normal(size=n_dof)
+    return RobotState(pos, quat, theta, vel, omega, dtheta).vector()
 
 
 def _numbers(values: np.ndarray) -> str:
@@ -743,8 +740,7 @@ class WBProblemCase:
     t0: float
     dt: float
     horizon: int
-    state: np.ndarray  # RobotState.vector
-    r_bar: np.ndarray  # (3, 3)
+    measured: object  # the RobotState the solve starts from
     gather: StageGather
     plan: object  # CDPlan
     rows: np.ndarray  # the table rows the gather reads (sorted)
@@ -752,14 +748,21 @@ class WBProblemCase:
     problem: object  # WBProblem
     mpc: object  # the WholeBodyMPC that built it
 
+    @property
+    def state(self) -> np.ndarray:
+        """The measured state as `hmpc_wb_problem` takes it (`RobotState.vector`)."""
+        return self.measured.vector()
+
+    @property
+    def r_bar(self) -> np.ndarray:
+        """The measured base rotation R̄ (3, 3)."""
+        return self.measured.rot
+
     def controller_ms(self, runs: int = 200) -> dict[str, float]:
         """Median times [ms] of the controller on this problem, beside the tree's C-only calls (`make bench`):
         building it (`WholeBodyMPC.problem`: Python driving the gather and the generated functions) and the whole
         cold solve (`WholeBodyMPC.solve`: the problem, the initial guess and the C DDP)."""
-        from hmpc.robot.state import RobotState
-
-        n = (len(self.state) - 13) // 2
-        state = RobotState(*np.split(self.state, np.cumsum([3, 4, n, 3, 3])))
+        state = self.measured
         out = {}
         for key, call in (("problem_ms", lambda: self.mpc.problem(self.t0, state, self.plan)),
                           ("solve_ms", lambda: self.mpc.solve(self.t0, state, self.plan))):
@@ -798,8 +801,8 @@ def wb_problem_case(robot: Robot, seed: int = SEED) -> WBProblemCase:
     times = wb.stage_times(t0)
     used = np.concatenate([table.index(cd.reference_time(plan, times)[0]), gather.key_rows(plan)])
     columns = gather(plan, t0, dt, horizon + 1, state.rot)
-    return WBProblemCase(t0, dt, horizon, state.vector(), state.rot.copy(), gather, plan, np.unique(used), columns,
-                         wb.problem(t0, state, plan), wb)
+    return WBProblemCase(t0, dt, horizon, state, gather, plan, np.unique(used), columns, wb.problem(t0, state, plan),
+                         wb)
 
 
 def _wb_problem_reference(case: WBProblemCase, fam: Family) -> list[str]:
@@ -847,9 +850,7 @@ def _wb_warm_start_reference(case: WBProblemCase, later: float = 0.013) -> list[
     from hmpc.robot.state import RobotState
     from hmpc.rotations import quat_exp, quat_multiply
 
-    wb, n = case.mpc, case.horizon
-    k = (len(case.state) - 13) // 2
-    state = RobotState(*np.split(case.state, np.cumsum([3, 4, k, 3, 3])))
+    wb, n, state = case.mpc, case.horizon, case.measured
     warm = wb.solve(case.t0, state, case.plan)
     t1 = case.t0 + later
     turned = RobotState(state.pos + [0.01, -0.005, 0.0], quat_multiply(quat_exp(np.array([0.02, -0.03, 0.1])),
@@ -885,11 +886,10 @@ def _wb_solve_reference(case: WBProblemCase, targets: np.ndarray) -> list[str]:
 
 
 def wb_solve_options() -> DDPOptions:
-    """The DDP options the controller solves its WB-MPC problems with (`WholeBodyMPC.prepare_threads` and its
-    solve's iterations and tolerance)."""
+    """The DDP options the controller solves its WB-MPC problems with: its solver's, with a solve's iterations and
+    tolerance."""
     opt = WBMPCOptions()
-    return DDPOptions(max_iter=opt.iterations, tol=opt.tol, final_expansion=opt.final_expansion,
-                      max_outer=opt.outer_iterations, rho0=opt.penalty)
+    return replace(opt.ddp_options(), max_iter=opt.iterations, tol=opt.tol)
 
 
 def _c_doubles(values) -> str:

@@ -78,6 +78,11 @@ class WBMPCOptions:
     # 2.0, the reference controller's value, by default).
     max_friction: float = 0.8
 
+    def ddp_options(self) -> DDPOptions:
+        """The options of the WB-MPC's DDP solver (`solver` "ddp" or "cddp"); a solve gives its own `iterations` and
+        `tol` (`WholeBodyMPC.start`)."""
+        return DDPOptions(final_expansion=self.final_expansion, max_outer=self.outer_iterations, rho0=self.penalty)
+
 
 @dataclass
 class WBSolution:
@@ -367,8 +372,7 @@ class WholeBodyMPC:
             if first is not None:
                 self._solvers[thread] = first.for_thread()
             else:
-                options = (DDPOptions(final_expansion=opt.final_expansion, max_outer=opt.outer_iterations,
-                                      rho0=opt.penalty) if opt.solver in ("ddp", "cddp") else None)
+                options = opt.ddp_options() if opt.solver in ("ddp", "cddp") else None
                 self._solvers[thread] = make_solver(ocp, opt.solver, options)
 
     def solver(self, thread: int = 0) -> Solver:
