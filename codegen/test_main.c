@@ -3,7 +3,7 @@
  * reference values that Python (hmpc.deploy) computed and wrote into reference.txt. Plain C99.
  *
  *   usage: test_main [-b N] [reference.txt]   exit 0: every check passed, 1: a mismatch, 2: unreadable file
- *          -b N: then time every function, DDP solve and WB-MPC problem N times (`make bench`): median,
+ *          -b N: then time every function, DDP solve, CD-MPC step and WB-MPC problem N times (`make bench`): median,
  *          min, max [ms]
  *          (a WB-MPC tree's "ddp_al wb" is a controller's WB-MPC solve: its problem, options and cold start)
  *
@@ -41,6 +41,14 @@
  *                                           hmpc_wb_solve: wb_data.c's weights, bounds and options): x0, params,
  *                                           refs and targets of the problem (as hmpc_wb_problem writes them), then
  *                                           "result STATUS ITERATIONS" and the expected xs, us, multipliers
+ *   cd_step cd N SHIFT MAX_ITER               a controller's CD-MPC solve at a key frame switch with the tree's own
+ *                                           data (hmpc_cd_start, hmpc_cd_solve: cd_data.c's weights and options):
+ *                                           stance0 (the first interval's, left, right), feet (2 x 3), the
+ *                                           window's x_ref, u_ref, params, refs, lower, upper, then unless SHIFT is
+ *                                           0 (a cold start) the previous plan's xs_prev, us_prev, lam_prev and
+ *                                           prev (its penalty, its violation); the expected start x0, xs, us, lam,
+ *                                           rho; "result STATUS ITERATIONS" and the expected xs, us, multipliers,
+ *                                           rho of the solution
  *   end
  *
  * Values are written as Python's repr (the shortest decimal that reads back exactly), so strtod reads
@@ -66,6 +74,9 @@
 
 #include "ddp.h"
 #include "hmpc_models.h"
+#ifdef HMPC_HAS_CD
+#include "cd_step.h"
+#endif
 #ifdef HMPC_HAS_WB
 #include "wb_problem.h"
 #include "wb_step.h"
@@ -452,6 +463,83 @@ static int check_ddp_al(const char *prefix) {
     return failed;
 }
 
+#ifdef HMPC_HAS_CD
+static int check_cd_step(const char *name) {
+    const long N = next_long(), shift = next_long(), max_iter = next_long();
+    const long nx = HMPC_CD_NX, nu = HMPC_CD_NU, nc = HMPC_CD_NC;
+    double *stance_d = read_vector("stance0", 2), *feet = read_vector("feet", 6);
+    double *x_ref = read_vector("x_ref", (N + 1) * nx), *u_ref = read_vector("u_ref", N * nu);
+    double *params = read_vector("params", N * HMPC_CD_NP + HMPC_CD_NP_N);
+    double *refs = read_vector("refs", N * HMPC_CD_NY + HMPC_CD_NY_N);
+    double *lower = read_vector("lower", N * nc), *upper = read_vector("upper", N * nc);
+    double *xs_prev = NULL, *us_prev = NULL, *lam_prev = NULL, *prev = NULL;
+    if (shift > 0) {
+        xs_prev = read_vector("xs_prev", (N + 1) * nx), us_prev = read_vector("us_prev", N * nu);
+        lam_prev = read_vector("lam_prev", N * nc), prev = read_vector("prev", 2);
+    }
+    double *x0_ref = read_vector("x0", nx), *xs0_ref = read_vector("xs", (N + 1) * nx);
+    double *us0_ref = read_vector("us", N * nu), *lam0_ref = read_vector("lam", N * nc), *rho0_ref = read_vector("rho", 1);
+    expect("result");
+    long status_ref = next_long(), iterations_ref = next_long();
+    double *xs_ref = read_vector("xs", (N + 1) * nx), *us_ref = read_vector("us", N * nu);
+    double *lam_ref = read_vector("multipliers", N * nc), *rho_ref = read_vector("rho", 1);
+    const int stance0[2] = {stance_d[0] != 0.0, stance_d[1] != 0.0};
+    hmpc_cd_solver solver;
+    if (hmpc_cd_solver_init(&solver, N)) {
+        fprintf(stderr, "test_main: out of memory\n");
+        exit(2);
+    }
+    double *x0 = alloc((size_t)nx, sizeof(double)), *xs = alloc((size_t)((N + 1) * nx), sizeof(double));
+    double *us = alloc((size_t)(N * nu), sizeof(double)), *lam = alloc((size_t)(N * nc), sizeof(double));
+    double *gains = alloc((size_t)(N * nu * nx), sizeof(double));
+    double rho, previous = shift > 0 ? prev[1] : INFINITY;
+    hmpc_ddp_result res;
+    hmpc_ddp_al_result ares;
+    int bad_start = hmpc_cd_start(N, shift, x_ref, u_ref, stance0, feet, xs_prev, us_prev, lam_prev,
+                                  shift > 0 ? prev[0] : 0.0, x0, xs, us, lam, &rho);
+    double start = worst_error(nx, x0, x0_ref, 0.0);
+    start = worst_error((N + 1) * nx, xs, xs0_ref, start);
+    start = worst_error(N * nu, us, us0_ref, start);
+    start = worst_error(N * nc, lam, lam0_ref, start);
+    start = worst_error(1, &rho, rho0_ref, start);
+    int status = hmpc_cd_solve(&solver, (int)max_iter, x0, params, refs, lower, upper, xs, us, lam, &rho, previous,
+                               gains, &res, &ares);
+    double worst = worst_error((N + 1) * nx, xs, xs_ref, 0.0);
+    worst = worst_error(N * nu, us, us_ref, worst);
+    worst = worst_error(N * nc, lam, lam_ref, worst);
+    worst = worst_error(1, &rho, rho_ref, worst);
+    int failed = bad_start || !(start <= RTOL) || status != status_ref || res.iterations != iterations_ref ||
+                 !(worst <= DDP_RTOL);
+    char from[64];
+    if (shift > 0) snprintf(from, sizeof from, "from the plan %ld key frame(s) before", shift);
+    else snprintf(from, sizeof from, "a cold start");
+    printf("%s cd_step %-25s N %ld, %s: start max error %.1e; solve %s, %d iterations (expected %s, %ld), max error "
+           "%.1e\n", failed ? "FAIL" : "ok  ", name, N, from, start, status_name(status), res.iterations,
+           status_name(status_ref), iterations_ref, worst);
+    if (bench_repeats > 0) { /* the C-only CD-MPC step at a switch: its start and solve */
+        double *times = alloc((size_t)bench_repeats, sizeof(double));
+        for (long r = 0; r < bench_repeats; ++r) {
+            const double t = now_ms();
+            hmpc_cd_start(N, shift, x_ref, u_ref, stance0, feet, xs_prev, us_prev, lam_prev, shift > 0 ? prev[0] : 0.0,
+                          x0, xs, us, lam, &rho);
+            hmpc_cd_solve(&solver, (int)max_iter, x0, params, refs, lower, upper, xs, us, lam, &rho, previous, gains,
+                          &res, &ares);
+            times[r] = now_ms() - t;
+        }
+        char what[TOKEN + 16];
+        snprintf(what, sizeof what, "%s/%s", name, shift > 0 ? "switch" : "first");
+        report_times("cd_step", what, times, bench_repeats);
+        free(times);
+    }
+    hmpc_cd_solver_free(&solver);
+    free(stance_d), free(feet), free(x_ref), free(u_ref), free(params), free(refs), free(lower), free(upper);
+    free(xs_prev), free(us_prev), free(lam_prev), free(prev), free(x0_ref), free(xs0_ref), free(us0_ref);
+    free(lam0_ref), free(rho0_ref), free(xs_ref), free(us_ref), free(lam_ref), free(rho_ref);
+    free(x0), free(xs), free(us), free(lam), free(gains);
+    return failed;
+}
+#endif
+
 #ifdef HMPC_HAS_WB
 /* Read "KEY n v_1 .. v_n" into a new array; n in *n. */
 static double *read_sized(const char *key, long *n) {
@@ -625,6 +713,10 @@ int main(int argc, char **argv) {
             failures += check_ddp(name);
         } else if (strcmp(word, "ddp_al") == 0) {
             failures += check_ddp_al(name);
+#ifdef HMPC_HAS_CD
+        } else if (strcmp(word, "cd_step") == 0) {
+            failures += check_cd_step(name);
+#endif
 #ifdef HMPC_HAS_WB
         } else if (strcmp(word, "wb_problem") == 0) {
             failures += check_wb_problem(name);

@@ -10,12 +10,6 @@
 
 enum { NP_AL = HMPC_WB_NP + HMPC_WB_NC + 1 }; /* a stage's inner parameters: p, lambda, rho */
 
-static void grow(int (*work)(casadi_int *, casadi_int *, casadi_int *, casadi_int *), hmpc_int *sz) {
-    casadi_int v[4];
-    work(&v[0], &v[1], &v[2], &v[3]);
-    for (int i = 0; i < 4; ++i) sz[i] = v[i] > sz[i] ? v[i] : sz[i];
-}
-
 int hmpc_wb_solver_init(hmpc_wb_solver *s, long long n) {
     memset(s, 0, sizeof *s);
     s->n = n;
@@ -40,8 +34,9 @@ int hmpc_wb_solver_init(hmpc_wb_solver *s, long long n) {
         memcpy(s->weights + k * HMPC_WB_NY_AL, hmpc_wb_weights, sizeof(double) * HMPC_WB_NY_AL);
     memcpy(s->weights + n * HMPC_WB_NY_AL, hmpc_wb_weights_N, sizeof(double) * HMPC_WB_NY_N);
     hmpc_int sz[4] = {0, 0, 0, 0}, sz_h[4] = {0, 0, 0, 0};
-    grow(wb_linearization_work, sz), grow(wb_rollout_work, sz), grow(wb_terminal_linearization_work, sz);
-    grow(wb_terminal_cost_work, sz), grow(wb_constraint_work, sz_h);
+    hmpc_max_work(wb_linearization_work, sz), hmpc_max_work(wb_rollout_work, sz);
+    hmpc_max_work(wb_terminal_linearization_work, sz), hmpc_max_work(wb_terminal_cost_work, sz);
+    hmpc_max_work(wb_constraint_work, sz_h);
     s->pb = (hmpc_ddp_problem){(int)n, HMPC_WB_NX, HMPC_WB_NU, HMPC_WB_NY_AL > HMPC_WB_NY_N ? HMPC_WB_NY_AL : HMPC_WB_NY_N,
                                1, &s->model, s->stage_model, (hmpc_casadi_fn)wb_terminal_linearization,
                                wb_terminal_linearization_sparsity_out(1), (hmpc_casadi_fn)wb_terminal_cost,

@@ -567,8 +567,9 @@ def cd_mpc_reference(models: CDMPCModels, key_times: np.ndarray, com: np.ndarray
     contacts = [tuple(bool(c) for c in row) for row in contact]
     kinds = np.where(contact, "flat", "free") if kinds is None else np.asarray(kinds)
     soles = [DEFAULT_SOLE] * 2 if soles is None else soles
-    regions = [[(*cop_region(str(kinds[k, i]), np.array(rpy_matrix(foot_rpy[k, i])), soles[i]), foot_rpy[k, i, 2])
-                for i in range(2)] for k in range(n)]
+    foot_rot = rotations_np.rpy_to_matrix(foot_rpy[:n])  # (numeric: rpy_matrix's values, 400x faster than CasADi's)
+    regions = [[(*cop_region(str(kinds[k, i]), foot_rot[k, i], soles[i]), foot_rpy[k, i, 2]) for i in range(2)]
+               for k in range(n)]
     tau_min = np.maximum(min_duration_ratio * tau, models.min_duration)
     params = [stage_parameters(contact[k], inertias[k], local_momenta[k], np.array(regions[k]), rolling[k],
                                charts[k:k + 2], tau_min[k]) for k in range(n)]

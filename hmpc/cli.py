@@ -435,13 +435,18 @@ def _codegen(args: argparse.Namespace) -> tuple[dict, str]:
             "cached": res.cached, "checked": not args.no_check, "files": res.files}
     bench_lines = []
     if args.bench:
-        from hmpc.deploy.tree import bench_tree, wb_problem_case
+        from hmpc.deploy.tree import bench_tree, cd_switch_ms, wb_problem_case
 
         info["bench"] = bench_tree(res.out)
         bench_lines = [f"  C only, make bench: {k} median {v['median_ms']:.4f} ms (max {v['max_ms']:.4f})"
                        for k, v in info["bench"].items()]
+        info["controller"] = {}
+        if "cd_step cd/switch" in info["bench"]:
+            info["controller"]["cd_switch_ms"] = cd_switch_ms(robot)
+            bench_lines.append(f"  the same CD-MPC switch in the controller (Python driving C): "
+                               f"{info['controller']['cd_switch_ms']:.4f} ms (median)")
         if "wb_problem wb" in info["bench"]:
-            info["controller"] = wb_problem_case(robot).controller_ms(runs=50)
+            info["controller"] |= wb_problem_case(robot).controller_ms(runs=50)
             bench_lines.append(f"  the same WB-MPC problem in the controller (Python driving C): built in "
                                f"{info['controller']['problem_ms']:.4f} ms, built and solved in "
                                f"{info['controller']['solve_ms']:.4f} ms (medians)")
@@ -676,18 +681,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command(sub, "codegen", "codegen", _codegen,
                 "Write a self-contained C tree of the robot's CD-MPC and WB-MPC model functions and the DDP solver, "
-                "and the WB-MPC's problems from a CD-MPC plan and their warm start in C (generated sources, "
-                "hmpc_models.h, gather.c, wb_problem.c, a Makefile whose `make test` checks them, a DDP solve and a "
-                "controller's WB-MPC solve against Python's values without Python; `make bench` times them), then "
-                "build and check it; an unchanged tree is not rebuilt (compile_s 0).")
+                "the CD-MPC's solve at a key frame switch, and the WB-MPC's problems from a CD-MPC plan, their warm "
+                "start and solve in C (generated sources, hmpc_models.h, cd_step.c, gather.c, wb_problem.c, "
+                "wb_step.c, a Makefile whose `make test` checks them, a DDP solve and the controller's CD-MPC and "
+                "WB-MPC solves against Python's values without Python; `make bench` times them), then build and "
+                "check it; an unchanged tree is not rebuilt (compile_s 0).")
     p.add_argument("--robot", default=None, metavar="ROBOT", help="robot name or path (default: humanoid32)")
     p.add_argument("--out", required=True, metavar="DIR", help="directory of the tree: new, empty or an earlier tree")
     p.add_argument("--include", default="cd,wb", metavar="FAMILIES", help="cd, wb or cd,wb (default cd,wb)")
     p.add_argument("--no-check", action="store_true", help="write the tree only; do not run `make test`")
     p.add_argument("--bench", action="store_true",
-                   help="then `make bench` (C only, 200 runs each: every DDP solve of the checks, the WB-MPC "
-                        "problem built and solved) and the same problem in the controller from Python (built; "
-                        "built and solved); JSON: bench, controller")
+                   help="then `make bench` (C only, 200 runs each: every function, every DDP solve of the "
+                        "checks, the CD-MPC steps, the WB-MPC problem built and solved) and the same CD-MPC switch "
+                        "and WB-MPC problem in the controller from Python (cd_switch_ms; problem_ms, solve_ms); "
+                        "JSON: bench, controller")
 
     choreo = sub.add_parser("choreo", help="inspect, check and import key-pose choreographies",
                             description="Inspect, check and import key-pose choreographies.")

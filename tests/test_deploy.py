@@ -64,15 +64,16 @@ def test_tree_layout(cd_tree):
     assert res.out == out and res.compile_s == 0.0 and not res.cached
     assert res.functions == [f"cd_{k}" for k in KINDS]
     for name in ("Makefile", "README.txt", "hmpc_models.h", "hmpc_models.c", "ddp.c", "ddp.h", "test_main.c",
-                 "reference.txt", *(f"{f}.c" for f in res.functions)):
+                 "cd_step.h", "cd_step.c", "cd_data.c", "reference.txt", *(f"{f}.c" for f in res.functions)):
         assert name in res.files and (out / name).is_file(), name
     header = (out / "hmpc_models.h").read_text()
     for f in res.functions:  # CasADi's API of every function, with its sizes
         api = f"int {f}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);"
         assert api in header
         assert f"const casadi_int* {f}_sparsity_in(casadi_int i);" in header and f"#define {f}_SZ_W" in header
-    assert "/* cd_linearization(x[25], u[25], p[153], ref[50], w[50]) -> (F[25], F_z[25x50 sparse 223], r[50], " \
-        "r_zT[50x50 sparse 50])" in header
+    # the inner model of the augmented Lagrangian: p (153), lambda (9), rho; y (50), r_c (9)
+    assert "/* cd_linearization(x[25], u[25], p[163], ref[59], w[59]) -> (F[25], F_z[25x50 sparse 223], r[59], " \
+        "r_zT[50x59 sparse 67])" in header
     assert "#define HMPC_CD_NX 25" in header and "#define casadi_int long long int" in header
     assert (out / "ddp.c").read_text() == (Path(__file__).parents[1] / "codegen" / "ddp.c").read_text()
     makefile = (out / "Makefile").read_text()
@@ -89,7 +90,11 @@ def test_make_test_builds_and_passes_without_python(built_cd_tree):
     for kind in KINDS:
         assert re.search(rf"^ok   cd_{kind} +3 cases, max error", proc.stdout, re.M), proc.stdout
     assert re.search(r"^ok   ddp cd .* max_iter \(expected max_iter\), 3 iterations", proc.stdout, re.M)
-    assert "passed: 9 of 9 checks passed" in proc.stdout
+    # the controller's first CD-MPC solve and its switch to the next key frame, in C only with the tree's data
+    assert re.search(r"^ok   cd_step cd +N 15, a cold start: start max error 0\.0e\+00; solve ", proc.stdout, re.M)
+    assert re.search(r"^ok   cd_step cd +N 15, from the plan 1 key frame\(s\) before: start max error 0\.0e\+00; "
+                     r"solve converged", proc.stdout, re.M)
+    assert "passed: 11 of 11 checks passed" in proc.stdout
     assert (out / "libhmpc_models.a").is_file() and (out / "test_main").is_file()
 
 
@@ -108,8 +113,9 @@ def _bump(reference: Path, prefix: str, last: bool, entry: int, rel: float) -> N
 
 @pytest.mark.parametrize("prefix, last, rel, failing", [
     ("out 3", False, 1e-9, r"^FAIL cd_linearization +3 cases, max error .* > 1e-12 \(case 0, output r_zT entry 7:"),
-    ("us", True, 1e-6, r"^FAIL ddp cd .* max error .* > 1e-8"),  # the DDP's result (the last "us" line)
-], ids=["function", "ddp"])
+    ("gains", True, 1e-6, r"^FAIL ddp cd .* max error .* > 1e-8"),  # the DDP's result (only it has gains)
+    ("us", True, 1e-6, r"^FAIL cd_step cd .* from the plan"),  # the CD-MPC switch's solution (the last "us" line)
+], ids=["function", "ddp", "cd_step"])
 def test_a_wrong_reference_value_fails(built_cd_tree, tmp_path, prefix, last, rel, failing):
     out, built = built_cd_tree
     assert built.returncode == 0
@@ -119,14 +125,14 @@ def test_a_wrong_reference_value_fails(built_cd_tree, tmp_path, prefix, last, re
     proc = make(copy, no_python_env(tmp_path), "test")
     assert proc.returncode != 0
     assert re.search(failing, proc.stdout, re.M), proc.stdout
-    assert "FAILED: 8 of 9 checks passed" in proc.stdout
+    assert "FAILED: 10 of 11 checks passed" in proc.stdout
     assert "cc " not in proc.stdout  # only the test ran
 
 
 def test_second_write_is_served_from_the_stamp(cd_tree, built_cd_tree, robot):
     out, _ = cd_tree
     checked = write_tree(robot, out, include=("cd",))  # same content, not checked yet: runs `make test` only
-    assert checked.compile_s > 0 and not checked.cached and "passed: 9 of 9" in checked.log
+    assert checked.compile_s > 0 and not checked.cached and "passed: 11 of 11" in checked.log
     again = write_tree(robot, out, include="cd")
     assert again.compile_s == 0.0 and again.cached and again.functions == checked.functions
     assert again.files == checked.files
@@ -152,7 +158,7 @@ def test_full_default_tree_cold_build(robot, tmp_path):
     assert res.functions == [f"{fam}_{k}" for fam in ("cd", "wb") for k in KINDS] + [
         "wb_stage_targets", "wb_stage_problem", "wb_pack_state", "wb_rebase", "wb_control_cycle"]
     assert 0 < res.compile_s <= 180.0
-    assert "passed: 27 of 27 checks passed" in res.log
+    assert "passed: 29 of 29 checks passed" in res.log
     assert re.search(r"^ok   wb_step wb +N 10, ", res.log, re.M)  # the same solve with the tree's own data
     assert re.search(r"^ok   ddp_al wb +N 10, ", res.log, re.M)  # a controller's WB-MPC solve, in C
     assert re.search(r"^ok   wb_warm_start wb +N 10, ", res.log, re.M)  # and the next one's warm start
@@ -160,7 +166,7 @@ def test_full_default_tree_cold_build(robot, tmp_path):
     assert write_tree(robot, tmp_path / "tree").compile_s == 0.0
     bench = bench_tree(tmp_path / "tree", runs=5)  # make bench: C only
     assert sorted(k for k in bench if not k.startswith("function ")) == [
-        "ddp cd", "ddp wb", "ddp_al wb", "wb_problem wb", "wb_step wb"]
+        "cd_step cd/first", "cd_step cd/switch", "ddp cd", "ddp wb", "ddp_al wb", "wb_problem wb", "wb_step wb"]
     assert sorted(k[len("function "):] for k in bench if k.startswith("function ")) == sorted(res.functions)
     assert all(0 < v["min_ms"] <= v["median_ms"] <= v["max_ms"] for v in bench.values())
 
@@ -307,7 +313,7 @@ def test_another_robots_tree_passes_make_test(sample_cd_tree, tmp_path):
     """The sample robot's CD-MPC tree builds and passes its check without Python (about 15 s)."""
     proc = make(sample_cd_tree, no_python_env(tmp_path), "test")
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "passed: 9 of 9 checks passed" in proc.stdout
+    assert "passed: 11 of 11 checks passed" in proc.stdout
 
 
 def test_the_trees_weights_are_the_controllers(cd_tree, robot):
@@ -319,3 +325,41 @@ def test_the_trees_weights_are_the_controllers(cd_tree, robot):
     stage, paper = models.stage((True, True)).weights, cd.cd_mpc_models(robot.mass).stage((True, True)).weights
     assert np.array_equal(weights[:stage.size], stage) and not np.array_equal(stage, paper)
     assert CDMPCOptions().weights["base_rotation"] != cd.TABLE_1B_WEIGHTS["base_rotation"]
+
+
+def _block(reference: Path, head: str) -> dict[str, np.ndarray]:
+    """The keyed vectors of the reference.txt block whose first line is `head`, up to the next block; the result's
+    vectors (after its "result" line) keyed with a "result " prefix."""
+    lines = reference.read_text().splitlines()
+    start, out, prefix = lines.index(head), {}, ""
+    for ln in lines[start + 1:]:
+        words = ln.split()
+        if words[0] == "result":
+            prefix = "result "
+            continue
+        if words[0] in ("function", "ddp", "ddp_al", "cd_step", "wb_problem", "wb_step", "wb_warm_start", "end"):
+            break
+        out[prefix + words[0]] = np.array([float(w) for w in words[2:]])
+    return out
+
+
+def test_the_trees_cd_step_is_the_controllers(cd_tree, robot):
+    """The CD-MPC switch that `make test` checks the tree's C against (the Python DDP's solution from the controller's
+    start, reference.txt) is the controller's plan: `CentroidalMPC.solve` of the same key frame and soles, solved by
+    the CDDP, gives the same trajectories and multipliers (to the solvers' round-off)."""
+    from hmpc import choreography
+    from hmpc.choreography.reference import ReferenceMotion
+    from hmpc.mpc.cd import CentroidalMPC
+
+    out, _ = cd_tree
+    mpc = CentroidalMPC(ReferenceMotion(choreography.load("part1", robot), robot))
+    for k0, head in ((0, "cd_step cd 15 0 200"), (1, "cd_step cd 15 1 20")):
+        block = _block(out / "reference.txt", head)
+        plan = mpc.solve(k0, block["feet"].reshape(2, 3))
+        np.testing.assert_allclose(plan.xs.ravel(), block["result xs"], rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(plan.us.ravel(), block["result us"], rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(np.concatenate(plan.multipliers[:-1]), block["result multipliers"], rtol=1e-8,
+                                   atol=1e-8)
+        assert plan.rho == block["result rho"][0]
+        np.testing.assert_array_equal(plan.xs[0], block["x0"])  # the start: the measured soles in x0
+    assert not np.array_equal(block["x0"], block["xs_prev"].reshape(16, -1)[1])  # (the soles moved it)

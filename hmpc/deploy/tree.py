@@ -9,8 +9,11 @@
   FAMILY_dynamics, FAMILY_output (the stage model), FAMILY_terminal_output (the terminal model) and the DDP's
   functions of them, exactly those `hmpc.solvers.ddp.compiled` builds and `CDDP` compiles (renamed; the
   Jacobians of the linearizations sparse, everything else dense): FAMILY_linearization, FAMILY_rollout,
-  FAMILY_terminal_linearization, FAMILY_terminal_cost (the WB-MPC's: of the inner models of the augmented
-  Lagrangian it is solved with, wb_constraint beside them); and beside the WB-MPC's models wb_stage_targets
+  FAMILY_terminal_linearization, FAMILY_terminal_cost (of the inner models of the augmented Lagrangian each MPC
+  is solved with, FAMILY_constraint beside them); beside the CD-MPC's models the hand-written cd_step.c with the
+  generated cd_data.c, which starts a window from the previous plan and the measured soles and solves it as the
+  controller does at a key frame switch, in C only (the window's data per key frame, which depend on the
+  choreography only, come from `CentroidalMPC.window_reference`); and beside the WB-MPC's models wb_stage_targets
   (`hmpc.mpc.wb.stage_targets`), wb_stage_problem, wb_pack_state and wb_rebase, and the hand-written gather.c
   and wb_problem.c, which build its problems from a CD-MPC plan and a measured state, and warm-start a solve
   from the previous solution, and wb_step.c with the generated wb_data.c, which solves them as the controller
@@ -20,8 +23,9 @@
 - `ddp.c`, `ddp.h`: the DDP solver of `hmpc.solvers.cddp`, which takes the generated functions as pointers;
 - `reference.txt`: every function evaluated by CasADi in Python at `CASES` seeded random inputs near an
   operating point of the robot (`standing`: its CoM, soles and composite inertia in its nominal state), per
-  family one short DDP solve by the Python `DDP` (its data and result), and with the WB-MPC one problem of the
-  controller (`wb_problem_case`) built and solved as the controller does;
+  family one short DDP solve by the Python `DDP` (its data and result), with the CD-MPC its first two solves of
+  part 1 (`cd_step_reference`: a cold start and a switch) and with the WB-MPC one problem of the controller
+  (`wb_problem_case`) built and solved as the controller does;
 - `test_main.c`, which reads `reference.txt` and checks the compiled functions and the C DDP against it (and
   with -b N, `make bench`, times the solves and the problem);
 - a `Makefile` (`make`: libhmpc_models.a; `make test`: the check; flags per file size, see codegen/Makefile.in)
@@ -56,9 +60,10 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from formulations import centroidal as cdm
 from formulations import contact as wrench_cone
 from hmpc.errors import InputError
-from hmpc.mpc.cd import interval_evaluator
+from hmpc.mpc.cd import CDMPCOptions, interval_evaluator, mpc_models
 from hmpc.mpc.command import INPUTS as COMMAND_INPUTS
 from hmpc.mpc.command import OUTPUTS as COMMAND_OUTPUTS
 from hmpc.mpc.command import command_function
@@ -88,6 +93,7 @@ DDP_N = 3  # stages of the reference DDP solve
 DDP_OPTIONS = DDPOptions(max_iter=3, tol=1e-10)  # stops at max_iter, far from the tolerance (no borderline test)
 STATUS_CODES = {"converged": 0, "max_iter": 1, "regularization_exceeded": 2, "line_search_failed": 3, "max_outer": 4}
 # a WB-MPC tree's C-only problems, warm start and solve (beside wb_data.c, written from the family's data)
+CD_SOURCES = ("cd_step.h", "cd_step.c")
 WB_SOURCES = ("gather.h", "gather.c", "wb_problem.h", "wb_problem.c", "wb_step.h", "wb_step.c")
 BUILD_PRODUCTS = ("libhmpc_models.a", "libhmpc_models.so", "test_main", "test_main.o")
 
@@ -267,13 +273,20 @@ def _cd_operating_point(rng: np.random.Generator, contact: tuple, t: float,
 
 
 def cd_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
-    """CD-MPC models of the robot's mass; operating points near its standing, in double and single support."""
+    """CD-MPC models of the robot as the controller builds them (`hmpc.mpc.cd.mpc_models` of the default
+    `CDMPCOptions`); operating points near its standing, in double and single support. As the WB family's, its DDP
+    functions are those of the inner models of the augmented Lagrangian the controller solves the CD-MPC with
+    (parameters (p, lambda, rho), output (y, r_c)), its stage constraint's h beside them; the samples' multipliers
+    are small, their penalty the controller's."""
     from formulations import centroidal as cd
 
-    models = cd.cd_mpc_models(robot.mass, weights=default_weights("cd"), length=robot.cd_length_scale)
+    options = CDMPCOptions()
+    models = mpc_models(robot.mass, robot.cd_length_scale, options)
     stand = standing(robot)
     rng = np.random.default_rng(seed)
     modes = [(True, True), (True, False), (False, True)]
+    outer = models.stage((True, True))  # every contact mode shares these Functions (modes differ in bounds)
+    stage = augmented(outer)
     samples = []
     for k in range(cases):
         contact = modes[k % len(modes)]
@@ -281,11 +294,14 @@ def cd_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
         inertias = np.array([stand.inertia + stand.inertia_noise(rng) for _ in range(models.n_substeps)])
         p = cd.stage_parameters(contact, inertias, rng.normal(scale=0.3, size=(models.n_substeps, 3)),
                                 charts=_charts(rng))
-        samples.append(Sample(x, u, p, np.zeros(models.terminal.npar)))
-    stage = models.stage((True, True))  # every contact mode shares these Functions (modes differ in bounds)
-    sizes = {"NX": stage.nx, "NU": stage.nu, "NP": stage.npar, "NY": stage.ny, "NP_N": models.terminal.npar,
-             "NY_N": models.terminal.ny}
-    return Family("cd", stage, models.terminal, samples, sizes, standing=stand)
+        samples.append(Sample(x, u, np.r_[p, 0.1 * rng.normal(size=outer.nc), options.penalty],
+                              np.zeros(models.terminal.npar)))
+    sizes = {"NX": stage.nx, "NU": stage.nu, "NP": outer.npar, "NY": outer.ny, "NP_N": models.terminal.npar,
+             "NY_N": models.terminal.ny, "NC": outer.nc, "NP_AL": stage.npar, "NY_AL": stage.ny,
+             "X_LEFT_POS": cd.X["left_pos"].start, "X_RIGHT_POS": cd.X["right_pos"].start}
+    data = {"weights": np.asarray(stage.weights, float), "weights_N": np.asarray(models.terminal.weights, float)}
+    extras = {"constraint": outer.constraint.function}
+    return Family("cd", stage, models.terminal, samples, sizes, extras, standing=stand, data=data)
 
 
 def _charts(rng: np.random.Generator) -> np.ndarray:
@@ -440,7 +456,11 @@ def _header(info: TreeInfo, families: list[Family], items: list[tuple[Entry, str
         "    const char *(*name_in)(casadi_int i);", "    const char *(*name_out)(casadi_int i);",
         "} hmpc_function;", "", "extern const hmpc_function hmpc_functions[];", "extern const int hmpc_n_functions;",
         "/* The function called `name`, or NULL. */", "const hmpc_function *hmpc_find_function(const char *name);",
-        "", "#ifdef __cplusplus", '} /* extern "C" */', "#endif", "", "#endif /* HMPC_MODELS_H */", "",
+        "", "/* Raise the work sizes sz (arg, res, iw, w) to those of a function's `work` (fn_work) where larger. */",
+        "static inline void hmpc_max_work(int (*work)(casadi_int *, casadi_int *, casadi_int *, casadi_int *),",
+        "                                 casadi_int *sz) {", "    casadi_int v[4];",
+        "    work(&v[0], &v[1], &v[2], &v[3]);", "    for (int i = 0; i < 4; ++i) sz[i] = v[i] > sz[i] ? v[i] : sz[i];",
+        "}", "", "#ifdef __cplusplus", '} /* extern "C" */', "#endif", "", "#endif /* HMPC_MODELS_H */", "",
     ]
     return "\n".join(lines)
 
@@ -486,6 +506,12 @@ _EXTRA_README = {
                      "                       and hmpc_wb_warm_start: a solve's initial guess and multipliers from the",
                      "                       previous solution; make test checks both against Python's (wb_problem,",
                      "                       wb_warm_start) and the solve itself (ddp_al wb)"),
+    "cd_step.h": ("  cd_step.h, .c        hmpc_cd_solver / hmpc_cd_start / hmpc_cd_solve: the CD-MPC solve at a key",
+                  "                       frame switch as the controller makes it (the window's start from the",
+                  "                       previous plan and the measured soles, then the solve) with cd_data.c's",
+                  "                       weights and DDP options; the window's data per key frame come from hmpc",
+                  "                       (CentroidalMPC.window_reference); the cd_step lines of make test, make bench",
+                  "  cd_data.c            those data, written from hmpc's CD-MPC options and weights"),
     "wb_step.h": ("  wb_step.h, .c        hmpc_wb_solver / hmpc_wb_cold_start / hmpc_wb_solve: the WB-MPC solve as the",
                   "                       controller makes it, with wb_data.c's weights, bounds and DDP options (the",
                   "                       wb_step line of make test; make bench times it)",
@@ -504,9 +530,11 @@ def _readme(info: TreeInfo, entries_: list[Entry], families: list[Family], extra
         "Build:   make -j2          -> libhmpc_models.a (every function and hmpc_ddp_solve)",
         "         make -j2 shared   -> libhmpc_models.so",
         "Test:    make -j2 test     -> builds test_main and runs ./test_main reference.txt: each function",
-        "                             at a few seeded random inputs, and per family one short DDP solve,",
-        "                             against the values Python computed (one line per check; exit 1 on",
-        "                             a mismatch). See test_main.c for the tolerances.",
+        "                             at a few seeded random inputs, per family one short DDP solve, and the",
+        "                             controller's steps (cd_step, wb_*) against the values Python computed",
+        "                             (one line per check; exit 1 on a mismatch). See test_main.c for the",
+        "                             tolerances.",
+        "Bench:   make bench        -> times every function, solve and step (C only)",
         "Flags:   make CC=clang CFLAGS='-O2 -fPIC'   (see the Makefile for the per-file optimization levels)",
         "",
         "Files",
@@ -885,6 +913,104 @@ def _wb_solve_reference(case: WBProblemCase, targets: np.ndarray) -> list[str]:
     return [*constrained_ddp_block("wb", ocp, al.inner_ocp(ocp, lam0, rho0), options, rho0, xs0, us0, sol), *step]
 
 
+def cd_step_reference(robot: Robot, feet_offset: float = 1e-3) -> list[str]:
+    """The `cd_step cd` blocks of reference.txt (codegen/test_main.c): the CD-MPC's first two solves of part 1 of the
+    built-in dance as the controller makes them, the cold start of key frame 0 and the switch to key frame 1 from
+    its plan, each with the stance soles measured `feet_offset` [m] off where the plan (the reference) puts them:
+    the window's data (`CentroidalMPC.window_reference`, `cd_mpc_ocp`), the previous plan, the start
+    (`CentroidalMPC.window_start`) and the solution of the Python DDP with the controller's options from there."""
+    from hmpc import choreography
+    from hmpc.choreography.reference import ReferenceMotion
+    from hmpc.mpc.cd import CentroidalMPC
+
+    mpc = CentroidalMPC(ReferenceMotion(choreography.load("part1", robot), robot))
+    opt, x = mpc.options, cdm.X
+    feet_at = [x[f"{side}_pos"] for side in cdm.FEET]
+    lines, prev = [], None
+    for k0 in (0, 1):
+        ref = mpc.window_reference(k0)
+        shift = 0 if prev is None else k0 - prev.k0
+        predicted = ref.x_ref[0] if prev is None else prev.xs[shift]
+        feet = np.array([predicted[a] + feet_offset * np.array([1.0, -0.5, 0.25]) for a in feet_at])
+        x0, xs0, us0, start_al = mpc.window_start(k0, ref, feet)
+        ocp = cdm.cd_mpc_ocp(mpc.models, ref, x0)
+        first = prev is None
+        ddp = DDP(ocp, replace(opt.ddp_options(), max_iter=opt.iteration_limit(first), tol=opt.tol))
+        if not first:
+            ddp._al.last_violation = prev.violation  # the controller's solver remembers the last solve's violation
+        sol = ddp.solve(xs0, us0, **start_al)
+        lam0 = start_al["multipliers"][:-1] if start_al else [np.zeros(m.nc) for m in ocp.stages]
+        rho0 = start_al["rho"] if start_al else opt.penalty
+        bounds = [(m.constraint.lower, m.constraint.upper) for m in ocp.stages]
+        lines += [f"cd_step cd {ocp.N} {shift} {opt.iteration_limit(first)}",
+                  _vector("stance0", ref.contacts[0]), _vector("feet", feet), _vector("x_ref", ref.x_ref),
+                  _vector("u_ref", ref.u_ref), _vector("params", np.concatenate(ocp.params)),
+                  _vector("refs", np.concatenate(ocp.refs)), _vector("lower", [b[0] for b in bounds]),
+                  _vector("upper", [b[1] for b in bounds])]
+        if not first:
+            lines += [_vector("xs_prev", prev.xs), _vector("us_prev", prev.us),
+                      _vector("lam_prev", np.concatenate(prev.multipliers[:-1])),
+                      _vector("prev", [prev.rho, prev.violation])]
+        lines += [_vector("x0", x0), _vector("xs", xs0), _vector("us", us0), _vector("lam", np.concatenate(lam0)),
+                  _vector("rho", [rho0]), f"result {STATUS_CODES[sol.info['status']]} {sol.iterations}",
+                  _vector("xs", sol.xs), _vector("us", sol.us),
+                  _vector("multipliers", np.concatenate(sol.info["multipliers"][:-1])),
+                  _vector("rho", [sol.info["rho"]])]
+        prev = mpc.solve(k0, feet)  # the controller's plan: the next window starts from it
+    return lines
+
+
+def cd_switch_ms(robot: Robot, runs: int = 50) -> float:
+    """Median time [ms] of the controller's CD-MPC solve at the switch `cd_step_reference` checks (key frame 1 of
+    part 1 from the plan of key frame 0, the soles where that plan puts them): `CentroidalMPC.solve`, its window's
+    reference and OCP built in Python, the solve in C; beside `make bench`'s cd_step cd/switch."""
+    from hmpc import choreography
+    from hmpc.choreography.reference import ReferenceMotion
+    from hmpc.mpc.cd import CentroidalMPC
+
+    mpc = CentroidalMPC(ReferenceMotion(choreography.load("part1", robot), robot))
+    first = mpc.solve(0)
+    times = []
+    for _ in range(runs + 1):  # the first builds the window's solver
+        mpc.plan = first
+        start = time.perf_counter()
+        mpc.solve(1)
+        times.append(1e3 * (time.perf_counter() - start))
+    return float(np.median(times[1:]))
+
+
+def _cd_data(fam: Family) -> str:
+    """cd_data.c: what `hmpc_cd_solve` solves with (cd_step.h), from the family's weights and the CD-MPC's options."""
+    opt = CDMPCOptions()
+    o = replace(opt.ddp_options(), max_iter=opt.iterations, tol=opt.tol)
+    return _solver_data("cd", "The CD-MPC's weights and solver options", fam.data, ("weights", "weights_N"), o,
+                        [f"const int hmpc_cd_first_iterations = {opt.iteration_limit(True)};"])
+
+
+def _solver_data(name: str, what: str, data: dict[str, np.ndarray], arrays: Sequence[str], o: DDPOptions,
+                 extra: Sequence[str] = ()) -> str:
+    """NAME_data.c of a deployment tree's MPC: `what` (a comment), the `arrays` of `data` (const double
+    hmpc_NAME_KEY[]), its DDP and augmented Lagrangian options `o` and first penalty, then the `extra` lines."""
+    return "\n".join([
+        f"/* {what} as the controller has them", f" * (generated by hmpc.deploy.tree; see {name}_step.h). */",
+        "#include <math.h>", "", f'#include "{name}_step.h"', "",
+        *(f"const double hmpc_{name}_{k}[{data[k].size}] = {{{_c_doubles(data[k])}}};" for k in arrays),
+        f"const hmpc_ddp_options hmpc_{name}_ddp_options = {_c_ddp_options(o)};",
+        f"const hmpc_ddp_al_options hmpc_{name}_al_options = {_c_al_options(o)};",
+        f"const double hmpc_{name}_rho0 = {o.rho0!r};", *extra, ""])
+
+
+def _c_ddp_options(o: DDPOptions) -> str:
+    """The C initializer of `o` as a hmpc_ddp_options (codegen/ddp.h), without a callback."""
+    numbers = _c_doubles([o.tol, o.mu0, o.mu_min, o.mu_max, o.mu_factor, o.alpha_min, o.accept_ratio, o.merit_rho])
+    return f"{{{o.max_iter}, {numbers}, {int(o.final_expansion)}, NULL, NULL}}"
+
+
+def _c_al_options(o: DDPOptions) -> str:
+    """The C initializer of `o`'s outer loop as a hmpc_ddp_al_options (codegen/ddp.h)."""
+    return f"{{{_c_doubles([o.constraint_tol, o.rho_factor, o.rho_max])}, {o.max_outer}}}"
+
+
 def wb_solve_options() -> DDPOptions:
     """The DDP options the controller solves its WB-MPC problems with: its solver's, with a solve's iterations and
     tolerance."""
@@ -899,22 +1025,11 @@ def _c_doubles(values) -> str:
 
 def _wb_data(fam: Family) -> str:
     """wb_data.c: what `hmpc_wb_solve` solves with (wb_step.h), from the family's data and `wb_solve_options`."""
-    d, o = fam.data, wb_solve_options()
-    return "\n".join([
-        "/* The WB-MPC's weights, constraint bounds and solver options as the controller has them (generated by",
-        " * hmpc.deploy.tree; see wb_step.h). */", "#include <math.h>", "", '#include "wb_step.h"', "",
-        f"const double hmpc_wb_weights[{d['weights'].size}] = {{{_c_doubles(d['weights'])}}};",
-        f"const double hmpc_wb_weights_N[{d['weights_N'].size}] = {{{_c_doubles(d['weights_N'])}}};",
-        f"const double hmpc_wb_lower[{d['lower'].size}] = {{{_c_doubles(d['lower'])}}};",
-        f"const double hmpc_wb_upper[{d['upper'].size}] = {{{_c_doubles(d['upper'])}}};",
-        f"const hmpc_ddp_options hmpc_wb_ddp_options = {{{o.max_iter}, "
-        f"{_c_doubles([o.tol, o.mu0, o.mu_min, o.mu_max, o.mu_factor, o.alpha_min, o.accept_ratio, o.merit_rho])}, "
-        f"{int(o.final_expansion)}, NULL, NULL}};",
-        f"const hmpc_ddp_al_options hmpc_wb_al_options = {{{_c_doubles([o.constraint_tol, o.rho_factor, o.rho_max])}, "
-        f"{o.max_outer}}};",
-        f"const double hmpc_wb_rho0 = {o.rho0!r};",
+    d = fam.data
+    return _solver_data("wb", "The WB-MPC's weights, constraint bounds and solver options", d,
+                        ("weights", "weights_N", "lower", "upper"), wb_solve_options(), [
         f"const int hmpc_wb_wrench_inputs[12] = {{{', '.join(str(int(i)) for i in d['wrench_inputs'])}}};",
-        f"const int hmpc_wb_wrench_targets[12] = {{{', '.join(str(int(i)) for i in d['wrench_targets'])}}};", ""])
+        f"const int hmpc_wb_wrench_targets[12] = {{{', '.join(str(int(i)) for i in d['wrench_targets'])}}};"])
 
 
 def reference_text(families: list[Family], entries_: list[Entry], seed: int = SEED, extra: Sequence[str] = ()) -> str:
@@ -982,12 +1097,18 @@ def write_tree(robot: Robot | str | Path | None, out: Path | str, *, compile_che
             f"({', '.join(f'{c:.3f}' for c in stand.com)}) m, {stand.height:.3f} m above the soles, soles at y = "
             f"{stand.feet[0, 1]:+.3f} / {stand.feet[1, 1]:+.3f} m.")
     info = TreeInfo(robot.name, f"robot {robot.name}", "the CD-MPC / WB-MPC model functions", (*ROBOT_INTRO, "", near))
-    wb = [fam for fam in families if fam.name == "wb"]
-    if not wb:
-        return write_families(out, families, info, compile_check=compile_check, jobs=jobs)
-    sources = {name: (TEMPLATES / name).read_text() for name in WB_SOURCES} | {"wb_data.c": _wb_data(wb[0])}
+    by_name = {fam.name: fam for fam in families}
+    sources: dict[str, str] = {}
+    for name, hand_written, data in (("cd", CD_SOURCES, _cd_data), ("wb", WB_SOURCES, _wb_data)):
+        if name in by_name:
+            sources |= {f: (TEMPLATES / f).read_text() for f in hand_written} | {f"{name}_data.c": data(by_name[name])}
+
+    def reference() -> list[str]:
+        return [*(cd_step_reference(robot) if "cd" in by_name else ()),
+                *(_wb_reference(wb_problem_case(robot), by_name["wb"]) if "wb" in by_name else ())]
+
     return write_families(out, families, info, compile_check=compile_check, jobs=jobs, extra_sources=sources,
-                          extra_reference=lambda: _wb_reference(wb_problem_case(robot), wb[0]))
+                          extra_reference=reference)
 
 
 def tree_stamp(out: Path | str) -> dict:

@@ -80,6 +80,18 @@ class CDMPCOptions:
         """A solve's iteration limit: `iterations`, or for the first solve of a dance `first_iterations` (if more)."""
         return max(self.iterations, self.first_iterations) if first else self.iterations
 
+    def ddp_options(self) -> DDPOptions:
+        """The options of the CD-MPC's DDP solver (`solver` "ddp" or "cddp"); a solve gives its own iteration limit
+        (`iteration_limit`) and `tol` (`CentroidalMPC.solve`)."""
+        return DDPOptions(max_outer=self.outer_iterations, rho0=self.penalty, constraint_tol=self.constraint_tol)
+
+
+def mpc_models(mass: float, length: float, options: CDMPCOptions) -> cdm.CDMPCModels:
+    """The CD-MPC's models of a robot of `mass` [kg] and length scale `length` [m] (`Robot.cd_length_scale`) under
+    `options` (sub-steps, weights, constraints)."""
+    return cdm.cd_mpc_models(mass, n_substeps=options.n_substeps, weights=dict(options.weights), length=length,
+                             cmp_constraints=options.cmp_constraints, duration_constraints=options.duration_constraints)
+
 
 def split_intervals(times: np.ndarray, max_interval: float) -> tuple[np.ndarray, np.ndarray]:
     """Key times [s] (K,) with every interval longer than `max_interval` [s] split into the fewest equal ones
@@ -176,9 +188,7 @@ class CentroidalMPC:
         self.reference = reference
         self.options = opt = options or CDMPCOptions()
         self.mass = reference.robot.mass
-        self.models = cdm.cd_mpc_models(self.mass, n_substeps=opt.n_substeps, weights=dict(opt.weights),
-                                        length=reference.robot.cd_length_scale, cmp_constraints=opt.cmp_constraints,
-                                        duration_constraints=opt.duration_constraints)
+        self.models = mpc_models(self.mass, reference.robot.cd_length_scale, opt)
         c = reference.choreo
         # the CD-MPC's key frames: the choreography's, long intervals split (`max_interval`), then the hold
         times, parent = split_intervals(c.times, opt.max_interval * self.models.scales.time)
@@ -248,12 +258,22 @@ class CentroidalMPC:
         """`interval_evaluator` of this MPC's mass and gravity."""
         return interval_evaluator(self.mass, self.models.gravity)
 
-    def solve(self, k0: int, feet: np.ndarray | None = None) -> CDPlan:
-        """Plan the window starting at key frame k0, from the previous plan where there is one; `feet` (2, 3) [m,
-        world], the measured sole origins (left, right) at the solve: the start of each foot in contact over the
-        window's first interval (None: the plan's)."""
-        opt = self.options
-        ref = self.window_reference(k0)
+    @property
+    def plan(self) -> CDPlan | None:
+        """The plan the next solve starts from: the last one with finite trajectories (None before the first)."""
+        return self._plan
+
+    @plan.setter
+    def plan(self, plan: CDPlan | None) -> None:
+        """Solve the next window from `plan` (an earlier one of this MPC, to solve a window again: benchmarks)."""
+        self._plan = plan
+
+    def window_start(self, k0: int, ref: cdm.CDMPCReference, feet: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+        """Where the solve of the window at key frame k0 (reference `ref`) starts: x0, the guess (xs, us) and the
+        augmented Lagrangian's start ({} or multipliers and rho). From the previous plan, `shift` key frames earlier:
+        x0 its prediction, the guess its rest then the reference for the last `shift` intervals, its multipliers
+        shifted with zeros after them and its penalty; without one, the reference. `feet` (2, 3): as `solve`'s."""
         prev = self._plan
         if prev is None:
             x0 = ref.x_ref[0].copy()
@@ -271,14 +291,24 @@ class CentroidalMPC:
                 if self.stance[k0, i]:
                     x0[cdm.X[f"{side}_pos"]] = feet[i]
             xs_init[0] = x0
-        ocp = cdm.cd_mpc_ocp(self.models, ref, x0)
-        solver = self._solver_for(ocp)
-        start = time.perf_counter()
         start_al = {}
         if prev is not None and prev.multipliers is not None and prev.multipliers[0] is not None:
             shift = k0 - prev.k0
             lam = list(prev.multipliers[shift:-1]) + [np.zeros_like(prev.multipliers[0])] * shift + [None]
             start_al = {"multipliers": lam, "rho": prev.rho}
+        return x0, xs_init, us_init, start_al
+
+    def solve(self, k0: int, feet: np.ndarray | None = None) -> CDPlan:
+        """Plan the window starting at key frame k0, from the previous plan where there is one; `feet` (2, 3) [m,
+        world], the measured sole origins (left, right) at the solve: the start of each foot in contact over the
+        window's first interval (None: the plan's)."""
+        opt = self.options
+        ref = self.window_reference(k0)
+        prev = self._plan
+        x0, xs_init, us_init, start_al = self.window_start(k0, ref, feet)
+        ocp = cdm.cd_mpc_ocp(self.models, ref, x0)
+        solver = self._solver_for(ocp)
+        start = time.perf_counter()
         sol = solver.solve(xs_init, us_init, max_iter=opt.iteration_limit(prev is None), tol=opt.tol, **start_al)
         elapsed = 1e3 * (time.perf_counter() - start)
         plan = CDPlan(k0, sol.xs, sol.us, np.array(ref.contacts, dtype=bool), sol.iterations, elapsed, sol.converged,
@@ -301,9 +331,7 @@ class CentroidalMPC:
         their bounds, which every back-end reads as data (the DDPs ignore them): a dance builds one solver."""
         if self._solver is None:
             opt = self.options
-            options = (DDPOptions(max_outer=opt.outer_iterations, rho0=opt.penalty, constraint_tol=opt.constraint_tol)
-                       if opt.solver in ("ddp", "cddp") else None)
-            self._solver = make_solver(ocp, opt.solver, options)
+            self._solver = make_solver(ocp, opt.solver, opt.ddp_options() if opt.solver in ("ddp", "cddp") else None)
         else:
             self._solver.set_problem(ocp)
         return self._solver
