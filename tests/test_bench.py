@@ -359,14 +359,15 @@ def test_run_figures_of_given_records():
                *(SolveRecord("wb", 0.02 * i, ms, 2, True, violation=v)
                  for i, (ms, v) in enumerate([(9.0, 7.0), (1.0, 0.0), (3.0, 0.2), (2.0, 0.1)]))]
     run = SimpleNamespace(schedule=SimpleNamespace(records=records), cd_tau_min=[0.2, 0.1],
-                          wb_problem_ms=[5.0, 0.5, 0.7, 0.6])
+                          wb_problem_ms=[5.0, 0.5, 0.7, 0.6], wb_guess_ms=[1.0, 0.1, 0.3, 0.2])
     cd_opt, wb_opt = bench.mpc_options(constrained=True)
     cd, wb = bench.run_figures(run, cd_opt, wb_opt, 0.02)
     assert (cd["solves"], cd["mean_ms"], cd["max_ms"], cd["converged_fraction"]) == (2, 3.0, 4.0, 0.5)
     assert (cd["iterations_mean"], cd["tau_min"], cd["violation_median"], cd["violation_max"]) == (15.0, 0.1, 0.25, 0.5)
     assert cd["violation_p95"] == pytest.approx(0.475, rel=1e-12)  # 0 + 0.95 (0.5 - 0), linear interpolation
     assert (wb["solves"], wb["first_ms"], wb["mean_ms"], wb["median_ms"], wb["max_ms"]) == (3, 9.0, 2.0, 2.0, 3.0)
-    assert wb["build_ms"] == pytest.approx(0.6, rel=1e-12)
+    assert (wb["problem_ms"], wb["guess_ms"]) == (pytest.approx(0.6, rel=1e-12), pytest.approx(0.2, rel=1e-12))
+    assert wb["build_ms"] == pytest.approx(0.8, rel=1e-12)  # the problem and its guess (the first apart)
     assert (wb["violation_median"], wb["violation_max"]) == (0.1, 0.2)
 
 

@@ -526,14 +526,16 @@ def solver_parts_ms(ocp: OCP, xs: np.ndarray, us: np.ndarray, tol: float = 1e-10
 class MPCRun:
     """`run_mpcs`' measurements: the schedule (its `records`: every solve, in order; `applied`: the last
     WB-MPC solution that succeeded), and per CD-MPC solve its wall time [ms] (window, OCP, solver) and shortest
-    planned interval [s], the contact sequences planned, per WB-MPC solve the time [ms] its problem and guess
-    take to build (timed apart), and the last WB-MPC solve's (t, state, plan, problem, xs, us)."""
+    planned interval [s], the contact sequences planned, per WB-MPC solve the times [ms] its problem and its
+    initial guess take to build (timed apart from the solve, and from each other), and the last WB-MPC solve's (t,
+    state, plan, problem, xs, us)."""
 
     schedule: HybridSchedule
     cd_wall_ms: list[float] = field(default_factory=list)
     cd_tau_min: list[float] = field(default_factory=list)
     contact_sequences: set[tuple] = field(default_factory=set)
     wb_problem_ms: list[float] = field(default_factory=list)
+    wb_guess_ms: list[float] = field(default_factory=list)
     last: tuple | None = None
 
 
@@ -566,8 +568,10 @@ def run_mpcs(wb: WholeBodyMPC, table: ReferenceTable, end: float, wb_period: flo
         t, plan, warm = job.start, schedule.plan, schedule.applied
         t0 = time.perf_counter()  # the Python part of a WB-MPC solve, timed apart
         problem = wb.problem(t, state, plan)
+        t1 = time.perf_counter()
         xs, us = wb.initial_guess(problem, t, warm)
-        run.wb_problem_ms.append(1e3 * (time.perf_counter() - t0))
+        run.wb_problem_ms.append(1e3 * (t1 - t0))
+        run.wb_guess_ms.append(1e3 * (time.perf_counter() - t1))
         run.last = (t, state, plan, problem, xs, us)
         return wb.solve(t, state, plan, warm)
 
@@ -609,7 +613,8 @@ def mpc_options(constrained: bool = True) -> tuple[CDMPCOptions, WBMPCOptions]:
 def run_figures(run: MPCRun, cd_opt: CDMPCOptions, wb_opt: WBMPCOptions, wb_period: float) -> tuple[dict, dict]:
     """The CD-MPC's and the WB-MPC's figures of `run` (`run_mpcs`): solves, iterations, times [ms] (mean, max,
     median), the CD-MPC's converged fraction, the WB-MPC's first solve (which builds its solver, apart) and
-    problem building (`build_ms`, mean), and the violation of their constraints at the solutions (normalized rows:
+    problem building (means: `build_ms`, the problem and its initial guess; `problem_ms` and `guess_ms` apart),
+    and the violation of their constraints at the solutions (normalized rows:
     median, 95th percentile, max; 0 without constraints); why the CD-MPC's unconverged solves stopped
     (`unconverged`)."""
     (cd_ms, cd_its, cd_ok, cd_v), (wb_ms, wb_its, wb_ok, wb_v) = (_solves(run.schedule.records, kind)
@@ -631,7 +636,9 @@ def run_figures(run: MPCRun, cd_opt: CDMPCOptions, wb_opt: WBMPCOptions, wb_peri
     wb = {"horizon": wb_opt.horizon, "iterations": wb_opt.iterations, "constrained": wb_opt.wrench_constraints,
           "outer_iterations": wb_opt.outer_iterations, "solves": len(wb_ms) - 1, "period_s": wb_period,
           "ok_share": float(np.mean(wb_ok[1:])), **_stats(wb_ms[1:]), "first_ms": wb_ms[0],
-          "build_ms": float(np.mean(run.wb_problem_ms[1:])),  # the problem (reference, re-timing, scaling, guess)
+          "problem_ms": float(np.mean(run.wb_problem_ms[1:])),  # the problem (reference, re-timing, scaling)
+          "guess_ms": float(np.mean(run.wb_guess_ms[1:])),  # its initial guess (the warm start)
+          "build_ms": float(np.mean(np.add(run.wb_problem_ms[1:], run.wb_guess_ms[1:]))),
           **violation(wb_v[1:])}
     return cd, wb
 
@@ -808,8 +815,8 @@ def mpc_text(result: dict) -> str:
         converged_line(cd, tg["cd_converged_fraction"]),
         f"WB-MPC ({wb['horizon']} steps, {wb['iterations']} iterations): mean {wb['mean_ms']:.1f} ms, max "
         f"{wb['max_ms']:.1f} ms over {wb['solves']} solves, problem building included "
-        f"({_target(wb['mean_ms'], tg['wb_mean_ms'], 'mean')}); its problem and initial guess {wb['build_ms']:.2f} "
-        f"ms ({_target(wb['build_ms'], tg['wb_problem_ms'], 'mean')})",
+        f"({_target(wb['mean_ms'], tg['wb_mean_ms'], 'mean')}); its problem {wb['problem_ms']:.2f} ms "
+        f"({_target(wb['problem_ms'], tg['wb_problem_ms'], 'mean')}), its initial guess {wb['guess_ms']:.2f} ms",
         f"two threads: {result['threads_speedup']:.2f}x (C DDP), {result['threads']['wb_mpc_solve']['speedup']:.2f}x "
         f"(whole WB-MPC solve) (target >= {tg['threads_speedup']:g})",
         *(constraint_line(name, result[kind], result["unconstrained"][kind], result["constraints"][kind])
