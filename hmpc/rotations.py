@@ -142,6 +142,12 @@ def quat_log(q) -> np.ndarray:
     return vec * scale[..., None]
 
 
+def quat_angle(a, b) -> np.ndarray:
+    """The angle [rad] (..., in [0, pi]) of the rotation between unit quaternions a and b (..., 4): |log(a^-1 b)|."""
+    a = np.asarray(a, dtype=float)
+    return np.linalg.norm(quat_log(quat_multiply(a * np.array([1.0, -1.0, -1.0, -1.0]), b)), axis=-1)
+
+
 def quat_exp(v) -> np.ndarray:
     """Unit quaternions of rotation vectors (..., 3) [rad]."""
     v = np.asarray(v, dtype=float)

@@ -53,6 +53,7 @@ def synthetic_log(n: int = 400, cd_starts: tuple[float, ...] = (0.0, 0.2), fligh
         "foot_pose_pos": feet, "foot_pose_rot": rot,
         "ref_com": com + 0.001, "ref_L": 1.1 * wave, "ref_L_hat": 0.4 * wave, "ref_theta": theta + 0.01,
         "ref_foot_pos": feet, "ref_foot_quat": quat, "ref_stance": stance, "ref_zmp": zmp - 0.002,
+        "ref_base_quat": np.tile([np.cos(0.01), 0.0, 0.0, np.sin(0.01)], (n, 1)),  # 0.02 rad of yaw off
         "cd_com": com - 0.001, "cd_L": 0.9 * wave, "cd_zmp": zmp + 0.002, "cd_foot_pos": feet,
         "wb_com": com + 0.0005, "wb_L": 0.95 * wave, "wb_zmp": zmp + 0.001,
     }

@@ -123,6 +123,13 @@ def test_the_summary_is_computed_from_the_float64_signals(run):
     assert s["L_peak"]["measured"] == float(np.linalg.norm(log["L"], axis=1).max())
     assert s["L_peak"]["wb"] == float(np.linalg.norm(log["wb_L"], axis=1).max())
     assert s["n_wb_solves"] == int(np.sum(log["solve_kind"] == "wb")) > 10
+    # the base rotation error, by rotation matrices (the angle of R_ref' R from its trace), not quaternions
+    from hmpc.rotations import quat_to_matrix
+
+    rel = np.einsum("nji,njk->nik", quat_to_matrix(log["ref_base_quat"]), quat_to_matrix(log["base_quat"]))
+    angle = np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+    assert 0.0 < s["base_rot_rms_err"] < 0.1  # rad: tracked (the start is near the reference)
+    assert s["base_rot_rms_err"] == pytest.approx(float(np.sqrt(np.mean(angle**2))), abs=1e-7)  # arccos near 1: 1e-8
 
 
 def test_the_written_log_holds_the_signals_within_float32_rounding(run, tmp_path):

@@ -26,7 +26,8 @@ def test_the_table_defines_each_key_once_with_a_unit_and_a_dtype():
     assert {k.group for k in log_schema.KEYS} == {"raw", "signal", "solve", "run"}
     assert all(k.dtype in ("f8", "f4", "bool", "i4", "i8", "U") and k.doc for k in log_schema.KEYS)
     assert all(k.shape[0] == "n" for k in log_schema.KEYS if k.group in ("raw", "signal"))
-    assert set(STORED) == set(names) - {"wb_x", "wb_r_bar"}  # the applied WB-MPC state: in memory only
+    assert set(STORED) == set(names) - {"wb_x", "wb_r_bar", "ref_base_quat"}  # in memory only: the applied WB-MPC
+    # state, and the reference base orientation the summary compares with
     table = log_schema.key_table()
     assert all(f"| `{name}` |" in table for name in names)
 

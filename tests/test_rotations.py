@@ -54,3 +54,17 @@ def test_one_quaternion_gives_the_bits_of_the_stacked_path_and_pinocchios_rotati
     for q, rot in zip(quats[:200], one):
         w, x, y, z = q / np.linalg.norm(q)
         assert np.abs(pin.Quaternion(w, x, y, z).toRotationMatrix() - rot).max() < 1e-14
+
+
+def test_quat_angle_is_pinocchios_log3_of_the_relative_rotation():
+    """quat_angle(a, b) = |log3(R_a' R_b)| (pinocchio), whatever the quaternions' signs, up to a half turn."""
+    from hmpc.rotations import quat_angle
+
+    rng = np.random.default_rng(5)
+    a, b = rng.normal(size=(300, 4)), rng.normal(size=(300, 4))
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    b[::2] *= -1.0  # the same rotation
+    expected = [np.linalg.norm(pin.log3(ra.T @ rb)) for ra, rb in zip(quat_to_matrix(a), quat_to_matrix(b))]
+    np.testing.assert_allclose(quat_angle(a, b), expected, rtol=1e-9, atol=1e-9)
+    assert quat_angle(a[0], a[0]) == pytest.approx(0.0, abs=1e-12)

@@ -12,7 +12,7 @@ import pytest
 from hmpc.cli import main
 from hmpc.mpc.weights import default_weights, load_weight_profile
 from hmpc.study.study import read_table
-from hmpc.study.tune import COM_SCALE, FALL_PENALTY, L_SCALE, score
+from hmpc.study.tune import COM_SCALE, FALL_PENALTY, L_SCALE, ROT_SCALE, score
 
 pytest.importorskip("ray")
 pytest.importorskip("optuna")
@@ -58,14 +58,20 @@ def test_example_tune_file_is_valid():
 
 
 def test_score_puts_falls_first():
-    rows = [{"status": "ok", "fell": False, "com_rms_err": 0.002, "L_peak_measured": 5.0},
-            {"status": "ok", "fell": True, "com_rms_err": 0.004, "L_peak_measured": 15.0},
-            {"status": "error", "fell": None, "com_rms_err": None, "L_peak_measured": None}]
+    rows = [{"status": "ok", "fell": False, "com_rms_err": 0.002, "L_peak_measured": 5.0, "base_rot_rms_err": 0.02},
+            {"status": "ok", "fell": True, "com_rms_err": 0.004, "L_peak_measured": 15.0, "base_rot_rms_err": 0.06},
+            {"status": "error", "fell": None, "com_rms_err": None, "L_peak_measured": None, "base_rot_rms_err": None}]
     s = score(rows)
     assert (s["runs"], s["falls"], s["failed"]) == (3, 2, 1)  # a failed run counts as a fall
-    assert s["score"] == pytest.approx(FALL_PENALTY * 2 / 3 + 0.003 / COM_SCALE + 10.0 / L_SCALE, rel=1e-12)
-    assert score(rows[:1])["score"] < score([{**rows[0], "com_rms_err": 0.0, "L_peak_measured": 0.0, "fell": True}])[
-        "score"]
+    assert s["score"] == pytest.approx(FALL_PENALTY * 2 / 3 + 0.003 / COM_SCALE + 10.0 / L_SCALE + 0.04 / ROT_SCALE,
+                                       rel=1e-12)
+    assert score(rows[:1])["score"] < score([{**rows[0], "com_rms_err": 0.0, "L_peak_measured": 0.0,
+                                              "base_rot_rms_err": 0.0, "fell": True}])["score"]
+    # the base rotation counts (a plan lagging a turn by degrees), and a table without the column scores 10 for it
+    assert score([{**rows[0], "base_rot_rms_err": 0.1}])["score"] - score(rows[:1])["score"] == pytest.approx(
+        0.08 / ROT_SCALE, rel=1e-12)
+    assert score([{k: v for k, v in rows[0].items() if k != "base_rot_rms_err"}])["score"] == pytest.approx(
+        0.002 / COM_SCALE + 5.0 / L_SCALE + 10.0, rel=1e-12)
 
 
 @pytest.mark.slow

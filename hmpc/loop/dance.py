@@ -56,6 +56,7 @@ from hmpc.loop.terrain import choreography_surfaces
 from hmpc.mpc.weights import effective_weights
 from hmpc.robot.meta import SIDES
 from hmpc.robot.model import Robot
+from hmpc.rotations import quat_angle
 
 MODES = ("sim", "realtime")
 
@@ -233,6 +234,9 @@ def _summary(arrays: dict, ctrl: HybridController, robot: Robot, choreo, mode: s
         "sim_time": sim_time, "wall_time": wall, "rtf": sim_time / wall if wall > 0 else None, "startup_s": startup,
         # against the choreography's clock (which the CD-MPC's timing adaptation shifts), and against the CD-MPC
         "com_rms_err": rms("com", "ref_com"), "com_rms_err_cd": rms("com", "cd_com"),
+        # RMS over the cycles of the angle [rad] between the measured and the reference base orientation
+        "base_rot_rms_err": (float(np.sqrt(np.mean(quat_angle(arrays["base_quat"], arrays["ref_base_quat"]) ** 2)))
+                             if len(arrays.get("ref_base_quat", ())) else None),
         "zmp_in_support": in_support,
         "L_peak": {"reference": peak("ref_L"), "cd": peak("cd_L"), "wb": peak("wb_L"), "measured": peak("L")},
         "timing": {"cd": timing("cd"), "wb": timing("wb")},

@@ -21,8 +21,9 @@ keeps float64 for the times and the measured state (what an exact replay needs) 
 per-solve times, and stores the derived signals and the other raw records in float32: rounded
 to nearest, so within a relative `F32_RTOL` (2^-24, 7 significant digits) of the float64 value:
 under 1 µm for a position within 10 m, 1e-5 kg m²/s for an angular momentum under 100, 2e-4 N
-for a force under 3 kN. The applied WB-MPC state x*(t) and its R̄ (`stored` False) are kept in
-memory only: the figures use what is derived from them (wb_com, wb_L, wb_zmp).
+for a force under 3 kN. The applied WB-MPC state x*(t) and its R̄ and the reference base orientation (`stored`
+False) are kept in memory only: the figures use what is derived from them (wb_com, wb_L, wb_zmp; the summary's
+base rotation error).
 
 `write` and `load` check a log by one set of rules (`validate`): every stored key present, no
 unknown key, each shape as in the table with its symbols consistent, the schema version this
@@ -108,6 +109,8 @@ KEYS: tuple[Key, ...] = tuple(
           ("ref_theta", ("j",), "f4", "rad", "reference joint angles"),
           ("ref_foot_pos", (2, 3), "f4", "m", "reference sole positions, world"),
           ("ref_foot_quat", (2, 4), "f4", "1", "reference sole orientations (w, x, y, z), world"),
+          ("ref_base_quat", (4,), "f8", "1", "reference base orientation (w, x, y, z), world (choreography's clock; "
+                                            "the summary's base_rot_rms_err)", False),
           ("ref_stance", (2,), "bool", "1", "reference sole in stance over the key-frame interval (footsteps)"),
           ("ref_zmp", (2,), "f4", "m", "reference ZMP: the reference CoM's ground projection (no key-frame impulses)"),
           ("cd_com", (3,), "f4", "m", "CD-MPC planned CoM, world"),
@@ -150,8 +153,9 @@ class Signals(dict):
 
 
 def signals(log: Mapping[str, np.ndarray]) -> Signals:
-    """The derived signals of a (complete) run log."""
-    return Signals({"t": log["t"], **{name: log[name] for name in SIGNAL_KEYS}})
+    """The derived signals of a (complete) run log: every stored one, and those kept in memory only where `log` is
+    a run's in memory (not loaded from its file)."""
+    return Signals({"t": log["t"], **{name: log[name] for name in SIGNAL_KEYS if SPECS[name].stored or name in log}})
 
 
 # ---- building a log -------------------------------------------------------------------------

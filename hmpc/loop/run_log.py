@@ -120,7 +120,8 @@ def derive_signals(raw: dict[str, np.ndarray], plans: list[CDPlan], deriver: Sig
             "foot_pose_pos": measured["foot_pos"], "foot_pose_rot": measured["foot_rot"]}
     wb, cen = table.at(t)
     out |= {"ref_com": cen.com, "ref_L": cen.L, "ref_L_hat": cen.L_hat, "ref_theta": wb.theta,
-            "ref_foot_pos": wb.foot_pos, "ref_foot_quat": wb.foot_quat, "ref_stance": wb.stance,
+            "ref_foot_pos": wb.foot_pos, "ref_foot_quat": wb.foot_quat, "ref_base_quat": wb.base_quat,
+            "ref_stance": wb.stance,
             "ref_zmp": cen.com[:, :2].copy()}
     out |= _cd_signals(t, raw["cd_plan"].astype(int), plans, cd)
     out |= _wb_signals(raw, deriver, layout)

@@ -53,9 +53,9 @@ ROBOT_SUFFIXES = (".xml", ".yaml", ".yml")
 INPUT_COLUMNS = ("run_id", "index", "choreography", "robot", "weights", "scenario", "seed", "duration",
                  "push_impulse", "push_direction", "mass_scale")
 FIGURE_COLUMNS = ("status", "error", "fell", "fall_time", "push_time", "sim_time", "com_rms_err", "com_rms_err_cd",
-                  "com_peak_dev", "zmp_margin_min", "recovery_s", "recovery_s_max", "zmp_in_support",
-                  "L_peak_reference", "L_peak_cd", "L_peak_wb", "L_peak_measured", "n_cd_solves", "n_wb_solves",
-                  "solve_failures", "torque_saturation_share")
+                  "base_rot_rms_err", "com_peak_dev", "zmp_margin_min", "recovery_s", "recovery_s_max",
+                  "zmp_in_support", "L_peak_reference", "L_peak_cd", "L_peak_wb", "L_peak_measured", "n_cd_solves",
+                  "n_wb_solves", "solve_failures", "torque_saturation_share")
 # measured on the wall clock (deadline misses: WB-MPC solves over their deadline in wall time, which a simulation-mode
 # dance counts without waiting for them), or where the run ran: not reproducible, left out of a comparison of tables
 WALL_COLUMNS = ("deadline_misses", "cd_mean_ms", "cd_max_ms", "wb_mean_ms", "wb_max_ms", "wall_time", "startup_s",
@@ -419,7 +419,8 @@ def figures_of(summary: Mapping[str, Any]) -> dict[str, Any]:
         "status": "ok", "error": "", "fell": bool(summary["fell"]), "fall_time": summary.get("fall_time"),
         "push_time": largest.get("time"), "push_direction": largest.get("direction"),
         "sim_time": summary["sim_time"], "com_rms_err": summary.get("com_rms_err"),
-        "com_rms_err_cd": summary.get("com_rms_err_cd"), "com_peak_dev": r.get("com_peak_dev"),
+        "com_rms_err_cd": summary.get("com_rms_err_cd"), "base_rot_rms_err": summary.get("base_rot_rms_err"),
+        "com_peak_dev": r.get("com_peak_dev"),
         "zmp_margin_min": r.get("zmp_margin_min"), "recovery_s": json.dumps(recovery),
         "recovery_s_max": None if not recovery or None in recovery else max(recovery),
         "zmp_in_support": summary.get("zmp_in_support"),

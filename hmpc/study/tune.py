@@ -48,6 +48,7 @@ SET_KEYS = ("choreographies", "scenarios", "scenario_grid")
 FALL_PENALTY = 100.0  # score per unit of fall rate: one fall in n runs costs 100 / n
 COM_SCALE = 0.01  # m: a CoM RMS error of 1 cm costs 1
 L_SCALE = 10.0  # kg m^2/s: a measured |L| peak of 10 kg m^2/s costs 1
+ROT_SCALE = 0.05  # rad: a base rotation RMS error of 0.05 rad (2.9 degrees) costs 1
 STUDY_NAME = "hmpc-tune"
 
 
@@ -154,18 +155,22 @@ def load_tune(path: str | Path) -> TuneSpec:
 def score(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """The objective of a set of runs (lower is better): `FALL_PENALTY` x the fall rate (a failed run counts as a
     fall) + the mean CoM RMS error (from the choreography's CoM) / `COM_SCALE` + the mean measured |L| peak (about
-    the CoM) / `L_SCALE`; with its parts. Falls come first: one in the set outweighs any tracking error."""
+    the CoM) / `L_SCALE` + the mean base rotation RMS error (from the choreography's base orientation) /
+    `ROT_SCALE`; with its parts. Falls come first: one in the set outweighs any tracking error. A set with no
+    figure of a kind (every run failed; a table of an older hmpc without base_rot_rms_err) scores 10 for it."""
     n = len(rows)
     ok = [r for r in rows if r.get("status") not in FAILED]
     falls = sum(bool(r.get("fell")) for r in ok) + (n - len(ok))
-    com = [r["com_rms_err"] for r in ok if r.get("com_rms_err") is not None]
-    peaks = [r["L_peak_measured"] for r in ok if r.get("L_peak_measured") is not None]
-    com_mean = sum(com) / len(com) if com else None
-    l_mean = sum(peaks) / len(peaks) if peaks else None
-    value = (FALL_PENALTY * falls / max(n, 1) + (10.0 if com_mean is None else com_mean / COM_SCALE)
-             + (10.0 if l_mean is None else l_mean / L_SCALE))  # 10: no figure (every run failed)
+
+    def mean(key: str) -> float | None:
+        values = [r[key] for r in ok if r.get(key) is not None]
+        return sum(values) / len(values) if values else None
+
+    com_mean, l_mean, rot_mean = mean("com_rms_err"), mean("L_peak_measured"), mean("base_rot_rms_err")
+    value = FALL_PENALTY * falls / max(n, 1) + sum(10.0 if m is None else m / scale for m, scale in (
+        (com_mean, COM_SCALE), (l_mean, L_SCALE), (rot_mean, ROT_SCALE)))
     return {"score": value, "runs": n, "falls": falls, "failed": n - len(ok), "fall_rate": falls / max(n, 1),
-            "com_rms_err": com_mean, "L_peak": l_mean}
+            "com_rms_err": com_mean, "L_peak": l_mean, "base_rot_rms_err": rot_mean}
 
 
 def _profile(base: Mapping[str, Mapping[str, float]], params: Mapping[str, float]) -> dict[str, dict[str, float]]:
@@ -267,7 +272,7 @@ def _judge(spec: TuneSpec, study, out: Path, runner, progress: bool, session: Ra
               f"{best.value:.4f}, validation score {scores['best']['score']:.4f} (the starting weights: "
               f"{scores['baseline']['score']:.4f})\n# hmpc dance --weights {profile.name}\n")
     profile.write_text(header + yaml.safe_dump(best_w, sort_keys=True))
-    train_attrs = ("score", "runs", "falls", "failed", "fall_rate", "com_rms_err", "L_peak")
+    train_attrs = ("score", "runs", "falls", "failed", "fall_rate", "com_rms_err", "L_peak", "base_rot_rms_err")
     return {
         "best": {"trial": best.number, "weights": best_w, "train": {k: best.user_attrs.get(k) for k in train_attrs},
                  "validation": scores["best"]},
@@ -282,14 +287,15 @@ def _judge(spec: TuneSpec, study, out: Path, runner, progress: bool, session: Ra
 def _write_trials(study, path: Path) -> Path:
     """Every trial: number, state, score and its parts, the weights tried."""
     keys = sorted({k for t in study.trials for k in t.params})
-    cols = ["number", "state", "score", "falls", "runs", "fall_rate", "com_rms_err", "L_peak", *keys]
+    cols = ["number", "state", "score", "falls", "runs", "fall_rate", "com_rms_err", "L_peak", "base_rot_rms_err",
+            *keys]
     with path.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(cols)
         for t in study.trials:
             a = t.user_attrs
             w.writerow([t.number, t.state.name, "" if t.value is None else repr(t.value),
-                        *("" if a.get(k) is None else a.get(k) for k in cols[3:8]),
+                        *("" if a.get(k) is None else a.get(k) for k in cols[3:9]),
                         *(repr(t.params[k]) if k in t.params else "" for k in keys)])
     return path
 
@@ -307,8 +313,10 @@ def tune_text(r: Mapping[str, Any]) -> str:
     def line(name: str, s: Mapping | None) -> str:
         if not s:
             return f"    {name}: -"
+        rot = s.get("base_rot_rms_err")
         return (f"    {name}: score {s['score']:.3f} (falls {s['falls']}/{s['runs']}, CoM RMS {_m(s['com_rms_err'])}, "
-                f"|L| peak {'-' if s['L_peak'] is None else round(s['L_peak'], 2)} kg m^2/s)")
+                f"|L| peak {'-' if s['L_peak'] is None else round(s['L_peak'], 2)} kg m^2/s, base rotation RMS "
+                f"{'-' if rot is None else f'{rot:.4f} rad'})")
 
     return "\n".join([
         f"tune: {r['trials']} trials{' (interrupted)' if r['interrupted'] else ''}; best trial {b['trial']}, "
