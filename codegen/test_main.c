@@ -74,10 +74,10 @@
 
 #include "ddp.h"
 #include "hmpc_models.h"
-#ifdef HMPC_HAS_CD
+#ifdef HMPC_HAS_CD_STEP
 #include "cd_step.h"
 #endif
-#ifdef HMPC_HAS_WB
+#ifdef HMPC_HAS_WB_STEP
 #include "wb_problem.h"
 #include "wb_step.h"
 #endif
@@ -463,7 +463,7 @@ static int check_ddp_al(const char *prefix) {
     return failed;
 }
 
-#ifdef HMPC_HAS_CD
+#ifdef HMPC_HAS_CD_STEP
 static int check_cd_step(const char *name) {
     const long N = next_long(), shift = next_long(), max_iter = next_long();
     const long nx = HMPC_CD_NX, nu = HMPC_CD_NU, nc = HMPC_CD_NC;
@@ -540,7 +540,7 @@ static int check_cd_step(const char *name) {
 }
 #endif
 
-#ifdef HMPC_HAS_WB
+#ifdef HMPC_HAS_WB_STEP
 /* Read "KEY n v_1 .. v_n" into a new array; n in *n. */
 static double *read_sized(const char *key, long *n) {
     expect(key);
@@ -713,11 +713,11 @@ int main(int argc, char **argv) {
             failures += check_ddp(name);
         } else if (strcmp(word, "ddp_al") == 0) {
             failures += check_ddp_al(name);
-#ifdef HMPC_HAS_CD
+#ifdef HMPC_HAS_CD_STEP
         } else if (strcmp(word, "cd_step") == 0) {
             failures += check_cd_step(name);
 #endif
-#ifdef HMPC_HAS_WB
+#ifdef HMPC_HAS_WB_STEP
         } else if (strcmp(word, "wb_problem") == 0) {
             failures += check_wb_problem(name);
         } else if (strcmp(word, "wb_warm_start") == 0) {

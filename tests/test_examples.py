@@ -123,6 +123,24 @@ def test_ocp_tree_refuses_what_it_cannot_hold(tmp_path):
     assert not any(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize("name", ["cd", "wb"])
+def test_an_ocp_tree_may_take_the_name_of_a_robot_trees_family(tmp_path, name):
+    """A user's OCP named like the robot tree's MPCs builds and passes its check: the controllers' step checks of
+    test_main.c follow the hand-written parts a tree holds (HMPC_HAS_CD_STEP, ...), not its family names."""
+    import casadi as ca
+
+    from hmpc.deploy.ocp_tree import write_ocp_tree
+    from hmpc.ocp import OCP, StageModel, TerminalModel
+
+    x, u, p = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("p", 0)
+    stage = StageModel(ca.Function("f", [x, u, p], [x + 0.1 * u]), ca.Function("y", [x, u, p], [ca.vertcat(x, u)]),
+                       np.ones(2))
+    terminal = TerminalModel(ca.Function("t", [x, p], [x]), np.ones(1))
+    res = write_ocp_tree(OCP([stage] * 4, terminal, np.ones(1)), tmp_path / "tree", name=name)
+    assert "checks passed" in res.log and "FAIL" not in res.log
+    assert f"#define HMPC_HAS_{name.upper()} 1" in (tmp_path / "tree" / "hmpc_models.h").read_text()
+
+
 # ---------------------------------------------------------------- examples/cd_mpc_window.py
 
 
