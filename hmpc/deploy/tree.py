@@ -941,7 +941,7 @@ def cd_step_reference(robot: Robot, feet_offset: float = 1e-3) -> list[str]:
         first = prev is None
         ddp = DDP(ocp, replace(opt.ddp_options(), max_iter=opt.iteration_limit(first), tol=opt.tol))
         if not first:
-            ddp._al.last_violation = prev.violation  # the controller's solver remembers the last solve's violation
+            ddp.augmented_lagrangian.last_violation = prev.violation  # as the controller's solver remembers it
         sol = ddp.solve(xs0, us0, **start_al)
         lam0 = start_al["multipliers"][:-1] if start_al else [np.zeros(m.nc) for m in ocp.stages]
         rho0 = start_al["rho"] if start_al else opt.penalty

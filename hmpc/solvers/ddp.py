@@ -484,6 +484,12 @@ class DDP(Solver):
             self._al = AugmentedLagrangian(ocp)
             self._inner = DDP(self._al.inner_ocp(ocp, *self._al.start(None, None, self.options.rho0)), self.options)
 
+    @property
+    def augmented_lagrangian(self) -> AugmentedLagrangian | None:
+        """The outer loop of a constrained OCP (None without constraints): its `last_violation` is what the next
+        warm-started solve's first outer iteration must reduce (set it to repeat a solver's sequence of solves)."""
+        return self._al
+
     # -------------------------------------------------------- evaluation
 
     def _data(self, idx: Sequence[int]) -> list[np.ndarray]:
