@@ -91,7 +91,8 @@ def test_tiny_tune_writes_a_usable_profile_and_resumes(tmp_path, capsys):
     for n in range(2):
         (row,) = read_table(out / "trials" / f"{n:03d}" / "table.csv")
         assert row["status"] == "ok" and row["sim_time"] == 1.0
-        by_hand.append(FALL_PENALTY * row["fell"] + row["com_rms_err"] / COM_SCALE + row["L_peak_measured"] / L_SCALE)
+        by_hand.append(FALL_PENALTY * row["fell"] + row["com_rms_err"] / COM_SCALE + row["L_peak_measured"] / L_SCALE
+                       + row["base_rot_rms_err"] / ROT_SCALE)
         assert float(trials[n]["score"]) == pytest.approx(by_hand[n], rel=1e-12)
     best = r["best"]
     assert best["trial"] == min(range(2), key=by_hand.__getitem__)
