@@ -99,14 +99,8 @@ int hmpc_cd_solve(hmpc_cd_solver *s, int max_iter, const double *x0, const doubl
                   double previous, double *gains, hmpc_ddp_result *res, hmpc_ddp_al_result *ares) {
     const long long n = s->n;
     if (max_iter < 0 || max_iter > s->max_iter) return HMPC_DDP_EVAL_FAILED;
-    for (long long k = 0; k < n; ++k) { /* the inner problem: (p, lambda, rho), references (r, 0) */
-        double *p = s->params + s->p_offset[k];
-        memcpy(p, params + k * HMPC_CD_NP, sizeof(double) * HMPC_CD_NP);
-        memcpy(p + HMPC_CD_NP, lam + k * HMPC_CD_NC, sizeof(double) * HMPC_CD_NC);
-        p[NP_AL - 1] = *rho;
-        memcpy(s->refs + s->y_offset[k], refs + k * HMPC_CD_NY, sizeof(double) * HMPC_CD_NY);
-    }
-    memcpy(s->refs + s->y_offset[n], refs + n * HMPC_CD_NY, sizeof(double) * HMPC_CD_NY_N);
+    hmpc_ddp_al_inner_data(&s->pb, HMPC_CD_NP, HMPC_CD_NC, HMPC_CD_NY, HMPC_CD_NP_N, HMPC_CD_NY_N, params, lam, *rho,
+                           refs, s->params, s->refs); /* the inner problem: (p, lambda, rho), references (r, 0) */
     memcpy(s->lower, lower, sizeof(double) * (size_t)(n * HMPC_CD_NC));
     memcpy(s->upper, upper, sizeof(double) * (size_t)(n * HMPC_CD_NC));
     hmpc_ddp_options opt = hmpc_cd_ddp_options;
@@ -115,7 +109,6 @@ int hmpc_cd_solve(hmpc_cd_solver *s, int max_iter, const double *x0, const doubl
     res->alphas = s->alphas;
     int status = hmpc_ddp_solve_al(&s->ap, &opt, &hmpc_cd_al_options, x0, s->params, s->refs, s->weights, rho,
                                    previous, xs, us, gains, res, ares, s->work);
-    for (long long k = 0; k < n; ++k)
-        memcpy(lam + k * HMPC_CD_NC, s->params + s->p_offset[k] + HMPC_CD_NP, sizeof(double) * HMPC_CD_NC);
+    hmpc_ddp_al_multipliers(&s->pb, HMPC_CD_NP, HMPC_CD_NC, s->params, lam);
     return status;
 }

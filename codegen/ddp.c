@@ -750,3 +750,24 @@ int hmpc_ddp_solve_al(const hmpc_ddp_al_problem *pb, const hmpc_ddp_options *opt
     ares->rho = *rho = r;
     return status;
 }
+
+void hmpc_ddp_al_inner_data(const hmpc_ddp_problem *inner, int np, int nc, int ny, int np_N, int ny_N,
+                            const double *params, const double *lam, double rho, const double *refs,
+                            double *inner_params, double *inner_refs) {
+    const int N = inner->N;
+    const size_t D = sizeof(double);
+    for (int k = 0; k < N; ++k) {
+        double *p = inner_params + inner->p_offset[k];
+        memcpy(p, params + (size_t)k * np, D * (size_t)np);
+        memcpy(p + np, lam + (size_t)k * nc, D * (size_t)nc);
+        p[np + nc] = rho;
+        memcpy(inner_refs + inner->y_offset[k], refs + (size_t)k * ny, D * (size_t)ny);
+    }
+    memcpy(inner_params + inner->p_offset[N], params + (size_t)N * np, D * (size_t)np_N);
+    memcpy(inner_refs + inner->y_offset[N], refs + (size_t)N * ny, D * (size_t)ny_N);
+}
+
+void hmpc_ddp_al_multipliers(const hmpc_ddp_problem *inner, int np, int nc, const double *inner_params, double *lam) {
+    for (int k = 0; k < inner->N; ++k)
+        memcpy(lam + (size_t)k * nc, inner_params + inner->p_offset[k] + np, sizeof(double) * (size_t)nc);
+}

@@ -164,6 +164,18 @@ int hmpc_ddp_solve_al(const hmpc_ddp_al_problem *pb, const hmpc_ddp_options *opt
                       double previous, double *xs, double *us, double *gains, hmpc_ddp_result *res,
                       hmpc_ddp_al_result *ares, void *work);
 
+/*
+ * The inner problem's data of an OCP whose N stages have np parameters, nc constraint rows and ny outputs each (the
+ * terminal np_N parameters, ny_N outputs, no constraint), laid out by inner->p_offset and ->y_offset: stage k's
+ * (p_k, lambda_k, rho) from params (N x np, then np_N), lam (N x nc) and rho, its references from refs (N x ny,
+ * then ny_N; the nc zeros after a stage's references are left as they are). hmpc_ddp_al_multipliers copies the
+ * multipliers back out of the inner parameters (after a solve: the final ones) into lam.
+ */
+void hmpc_ddp_al_inner_data(const hmpc_ddp_problem *inner, int np, int nc, int ny, int np_N, int ny_N,
+                            const double *params, const double *lam, double rho, const double *refs,
+                            double *inner_params, double *inner_refs);
+void hmpc_ddp_al_multipliers(const hmpc_ddp_problem *inner, int np, int nc, const double *inner_params, double *lam);
+
 #ifdef __cplusplus
 }
 #endif

@@ -67,21 +67,12 @@ void hmpc_wb_cold_start(long long n, const double *x0, const double *targets, do
 int hmpc_wb_solve(hmpc_wb_solver *s, const double *x0, const double *params, const double *refs, double *xs,
                   double *us, double *lam, double *rho, double previous, double *gains, hmpc_ddp_result *res,
                   hmpc_ddp_al_result *ares) {
-    const long long n = s->n;
-    for (long long k = 0; k < n; ++k) { /* the inner problem: (p, lambda, rho), references (r, 0) */
-        double *p = s->params + s->p_offset[k];
-        memcpy(p, params + k * HMPC_WB_NP, sizeof(double) * HMPC_WB_NP);
-        memcpy(p + HMPC_WB_NP, lam + k * HMPC_WB_NC, sizeof(double) * HMPC_WB_NC);
-        p[NP_AL - 1] = *rho;
-        memcpy(s->refs + s->y_offset[k], refs + k * HMPC_WB_NY, sizeof(double) * HMPC_WB_NY);
-    }
-    memcpy(s->params + s->p_offset[n], params + n * HMPC_WB_NP, sizeof(double) * HMPC_WB_NP_N);
-    memcpy(s->refs + s->y_offset[n], refs + n * HMPC_WB_NY, sizeof(double) * HMPC_WB_NY_N);
+    hmpc_ddp_al_inner_data(&s->pb, HMPC_WB_NP, HMPC_WB_NC, HMPC_WB_NY, HMPC_WB_NP_N, HMPC_WB_NY_N, params, lam, *rho,
+                           refs, s->params, s->refs); /* the inner problem: (p, lambda, rho), references (r, 0) */
     memset(res, 0, sizeof *res);
     res->alphas = s->alphas;
     int status = hmpc_ddp_solve_al(&s->ap, &hmpc_wb_ddp_options, &hmpc_wb_al_options, x0, s->params, s->refs,
                                    s->weights, rho, previous, xs, us, gains, res, ares, s->work);
-    for (long long k = 0; k < n; ++k)
-        memcpy(lam + k * HMPC_WB_NC, s->params + s->p_offset[k] + HMPC_WB_NP, sizeof(double) * HMPC_WB_NC);
+    hmpc_ddp_al_multipliers(&s->pb, HMPC_WB_NP, HMPC_WB_NC, s->params, lam);
     return status;
 }
