@@ -278,8 +278,6 @@ def cd_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
     functions are those of the inner models of the augmented Lagrangian the controller solves the CD-MPC with
     (parameters (p, lambda, rho), output (y, r_c)), its stage constraint's h beside them; the samples' multipliers
     are small, their penalty the controller's."""
-    from formulations import centroidal as cd
-
     options = CDMPCOptions()
     models = mpc_models(robot.mass, robot.cd_length_scale, options)
     stand = standing(robot)
@@ -292,13 +290,13 @@ def cd_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
         contact = modes[k % len(modes)]
         x, u = _cd_operating_point(rng, contact, 0.2 * k, stand)
         inertias = np.array([stand.inertia + stand.inertia_noise(rng) for _ in range(models.n_substeps)])
-        p = cd.stage_parameters(contact, inertias, rng.normal(scale=0.3, size=(models.n_substeps, 3)),
+        p = cdm.stage_parameters(contact, inertias, rng.normal(scale=0.3, size=(models.n_substeps, 3)),
                                 charts=_charts(rng))
         samples.append(Sample(x, u, np.r_[p, 0.1 * rng.normal(size=outer.nc), options.penalty],
                               np.zeros(models.terminal.npar)))
     sizes = {"NX": stage.nx, "NU": stage.nu, "NP": outer.npar, "NY": outer.ny, "NP_N": models.terminal.npar,
              "NY_N": models.terminal.ny, "NC": outer.nc, "NP_AL": stage.npar, "NY_AL": stage.ny,
-             "X_LEFT_POS": cd.X["left_pos"].start, "X_RIGHT_POS": cd.X["right_pos"].start}
+             "X_LEFT_POS": cdm.X["left_pos"].start, "X_RIGHT_POS": cdm.X["right_pos"].start}
     data = {"weights": np.asarray(stage.weights, float), "weights_N": np.asarray(models.terminal.weights, float)}
     extras = {"constraint": outer.constraint.function}
     return Family("cd", stage, models.terminal, samples, sizes, extras, standing=stand, data=data)
