@@ -805,16 +805,23 @@ class WBProblemCase:
         return out
 
 
-def wb_problem_case(robot: Robot, seed: int = SEED) -> WBProblemCase:
-    """The robot's `WBProblemCase` (seeded)."""
+def _part1_cd_mpc(robot: Robot):
+    """The controller's CD-MPC (default options) of part 1 of the built-in dance on `robot`, before its first solve:
+    the source of the tree's CD-MPC and WB-MPC step checks."""
     from hmpc import choreography
     from hmpc.choreography.reference import ReferenceMotion
     from hmpc.mpc.cd import CentroidalMPC
+
+    return CentroidalMPC(ReferenceMotion(choreography.load("part1", robot), robot))
+
+
+def wb_problem_case(robot: Robot, seed: int = SEED) -> WBProblemCase:
+    """The robot's `WBProblemCase` (seeded)."""
     from hmpc.mpc.wb import WholeBodyMPC
     from hmpc.robot.state import RobotState
 
-    reference = ReferenceMotion(choreography.load("part1", robot), robot)
-    cd = CentroidalMPC(reference)
+    cd = _part1_cd_mpc(robot)
+    reference = cd.reference
     cd.solve(0)
     plan = cd.solve(1)
     wb = WholeBodyMPC(reference, cd)
@@ -921,11 +928,7 @@ def cd_step_reference(robot: Robot, feet_offset: float = 1e-3) -> list[str]:
     its plan, each with the stance soles measured `feet_offset` [m] off where the plan (the reference) puts them:
     the window's data (`CentroidalMPC.window_reference`, `cd_mpc_ocp`), the previous plan, the start
     (`CentroidalMPC.window_start`) and the solution of the Python DDP with the controller's options from there."""
-    from hmpc import choreography
-    from hmpc.choreography.reference import ReferenceMotion
-    from hmpc.mpc.cd import CentroidalMPC
-
-    mpc = CentroidalMPC(ReferenceMotion(choreography.load("part1", robot), robot))
+    mpc = _part1_cd_mpc(robot)
     opt, x = mpc.options, cdm.X
     feet_at = [x[f"{side}_pos"] for side in cdm.FEET]
     lines, prev = [], None
@@ -966,11 +969,7 @@ def cd_switch_ms(robot: Robot, runs: int = 50) -> float:
     """Median time [ms] of the controller's CD-MPC solve at the switch `cd_step_reference` checks (key frame 1 of
     part 1 from the plan of key frame 0, the soles where that plan puts them): `CentroidalMPC.solve`, its window's
     reference and OCP built in Python, the solve in C; beside `make bench`'s cd_step cd/switch."""
-    from hmpc import choreography
-    from hmpc.choreography.reference import ReferenceMotion
-    from hmpc.mpc.cd import CentroidalMPC
-
-    mpc = CentroidalMPC(ReferenceMotion(choreography.load("part1", robot), robot))
+    mpc = _part1_cd_mpc(robot)
     first = mpc.solve(0)
     times = []
     for _ in range(runs + 1):  # the first builds the window's solver
