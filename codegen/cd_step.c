@@ -31,17 +31,13 @@ int hmpc_cd_solver_init(hmpc_cd_solver *s, long long n) {
     if (!s->stage_model || !s->stage_c || !s->p_offset || !s->y_offset || !s->params || !s->refs || !s->weights ||
         !s->lower || !s->upper || !s->alphas)
         return -1;
-    for (long long k = 0; k <= n + 1; ++k) {
-        s->p_offset[k] = k <= n ? k * NP_AL : n * NP_AL + HMPC_CD_NP_N;
-        s->y_offset[k] = k <= n ? k * HMPC_CD_NY_AL : n * HMPC_CD_NY_AL + HMPC_CD_NY_N;
-    }
+    hmpc_ddp_uniform_layout(n, NP_AL, HMPC_CD_NP_N, HMPC_CD_NY_AL, HMPC_CD_NY_N, hmpc_cd_weights, hmpc_cd_weights_N,
+                            s->p_offset, s->y_offset, s->weights);
     for (long long k = 0; k < n; ++k) { /* one model of the same functions per stage, each with its bounds */
         s->stage_model[k] = (int)k;
         s->stage_c[k] = (hmpc_ddp_constraint){HMPC_CD_NC, (hmpc_casadi_fn)cd_constraint, s->lower + k * HMPC_CD_NC,
                                               s->upper + k * HMPC_CD_NC};
-        memcpy(s->weights + k * HMPC_CD_NY_AL, hmpc_cd_weights, sizeof(double) * HMPC_CD_NY_AL);
     }
-    memcpy(s->weights + n * HMPC_CD_NY_AL, hmpc_cd_weights_N, sizeof(double) * HMPC_CD_NY_N);
     hmpc_int sz[4] = {0, 0, 0, 0}, sz_h[4] = {0, 0, 0, 0};
     hmpc_max_work(cd_linearization_work, sz), hmpc_max_work(cd_rollout_work, sz);
     hmpc_max_work(cd_terminal_linearization_work, sz), hmpc_max_work(cd_terminal_cost_work, sz);

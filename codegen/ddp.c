@@ -771,3 +771,13 @@ void hmpc_ddp_al_multipliers(const hmpc_ddp_problem *inner, int np, int nc, cons
     for (int k = 0; k < inner->N; ++k)
         memcpy(lam + (size_t)k * nc, inner_params + inner->p_offset[k] + np, sizeof(double) * (size_t)nc);
 }
+
+void hmpc_ddp_uniform_layout(hmpc_int N, int np_al, int np_N, int ny_al, int ny_N, const double *w, const double *w_N,
+                             hmpc_int *p_offset, hmpc_int *y_offset, double *weights) {
+    for (hmpc_int k = 0; k <= N + 1; ++k) {
+        p_offset[k] = k <= N ? k * np_al : N * np_al + np_N;
+        y_offset[k] = k <= N ? k * ny_al : N * ny_al + ny_N;
+    }
+    for (hmpc_int k = 0; k < N; ++k) memcpy(weights + k * ny_al, w, sizeof(double) * (size_t)ny_al);
+    memcpy(weights + N * ny_al, w_N, sizeof(double) * (size_t)ny_N);
+}

@@ -176,6 +176,14 @@ void hmpc_ddp_al_inner_data(const hmpc_ddp_problem *inner, int np, int nc, int n
                             double *inner_params, double *inner_refs);
 void hmpc_ddp_al_multipliers(const hmpc_ddp_problem *inner, int np, int nc, const double *inner_params, double *lam);
 
+/*
+ * The layout of an inner problem whose N stages share one model's sizes (np_al parameters, ny_al outputs each; the
+ * terminal np_N, ny_N): p_offset and y_offset (N + 2 entries each, as hmpc_ddp_problem reads them) and the weights,
+ * w (ny_al) repeated for every stage, then w_N (ny_N).
+ */
+void hmpc_ddp_uniform_layout(hmpc_int N, int np_al, int np_N, int ny_al, int ny_N, const double *w, const double *w_N,
+                             hmpc_int *p_offset, hmpc_int *y_offset, double *weights);
+
 #ifdef __cplusplus
 }
 #endif

@@ -26,13 +26,8 @@ int hmpc_wb_solver_init(hmpc_wb_solver *s, long long n) {
                        (size_t)(hmpc_wb_al_options.max_outer + 1));
     if (!s->stage_model || !s->p_offset || !s->y_offset || !s->params || !s->refs || !s->weights || !s->alphas)
         return -1;
-    for (long long k = 0; k <= n + 1; ++k) {
-        s->p_offset[k] = k <= n ? k * NP_AL : n * NP_AL + HMPC_WB_NP_N;
-        s->y_offset[k] = k <= n ? k * HMPC_WB_NY_AL : n * HMPC_WB_NY_AL + HMPC_WB_NY_N;
-    }
-    for (long long k = 0; k < n; ++k)
-        memcpy(s->weights + k * HMPC_WB_NY_AL, hmpc_wb_weights, sizeof(double) * HMPC_WB_NY_AL);
-    memcpy(s->weights + n * HMPC_WB_NY_AL, hmpc_wb_weights_N, sizeof(double) * HMPC_WB_NY_N);
+    hmpc_ddp_uniform_layout(n, NP_AL, HMPC_WB_NP_N, HMPC_WB_NY_AL, HMPC_WB_NY_N, hmpc_wb_weights, hmpc_wb_weights_N,
+                            s->p_offset, s->y_offset, s->weights);
     hmpc_int sz[4] = {0, 0, 0, 0}, sz_h[4] = {0, 0, 0, 0};
     hmpc_max_work(wb_linearization_work, sz), hmpc_max_work(wb_rollout_work, sz);
     hmpc_max_work(wb_terminal_linearization_work, sz), hmpc_max_work(wb_terminal_cost_work, sz);

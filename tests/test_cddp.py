@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import subprocess
 import sys
 import threading
@@ -20,7 +21,7 @@ from test_solvers import (
     unicycle,
 )
 
-from hmpc.ocp import OCP, Solution, StageModel
+from hmpc.ocp import OCP, Constraint, Solution, StageModel
 from hmpc.solvers.cddp import CDDP
 from hmpc.solvers.ddp import DDP, DDPOptions
 
@@ -174,6 +175,30 @@ def test_a_second_cddp_on_the_same_models_compiles_nothing(tmp_path):
               f"print(CDDP(pendulum(mixed=True), cache=Path({str(tmp_path)!r})).compile_s)")
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
     assert float(out.split()[-1]) == 0.0  # a second process compiles nothing
+
+
+def _bounded(stage: StageModel, limit: float) -> StageModel:
+    """`stage` with its torque bounded to +-limit, the constraint's Function built anew."""
+    x, u, p = (ca.SX.sym(n, stage.dynamics.size1_in(i)) for i, n in enumerate("xup"))
+    h = Constraint(ca.Function("torque", [x, u, p], [u]), [-limit], [limit])
+    return StageModel(stage.dynamics, stage.output, stage.weights, constraint=h)
+
+
+def test_models_rebuilt_alike_share_their_built_functions():
+    """Models rebuilt from the same expressions (new Function objects, equal content) get the DDP functions and the
+    augmented Lagrangian's inner model built for the first, after the first is gone too; other content (another
+    output, other bounds) gets its own."""
+    from hmpc.solvers import ddp
+    from hmpc.solvers.base import content_key, model_key
+
+    (a, _), (b, _), (c, _) = _pendulum_models(), _pendulum_models(), _pendulum_models(extra_output=True)
+    assert model_key(a) != model_key(b) and content_key(a) == content_key(b) != content_key(c)
+    first = ddp.compiled(a)
+    inner = ddp.augmented(_bounded(a, 5.0)).output
+    del a
+    gc.collect()
+    assert ddp.compiled(b) is first and ddp.compiled(c) is not first
+    assert ddp.augmented(_bounded(b, 5.0)).output is inner and ddp.augmented(_bounded(b, 4.0)).output is not inner
 
 
 def test_two_threads_give_the_sequential_results(cache):

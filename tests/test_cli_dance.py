@@ -74,6 +74,8 @@ def test_dance_reports_deadlines_and_how_a_realtime_run_kept_pace(tmp_path):
     assert res.code == 0, res.stderr
     s = json.loads((run / "summary.json").read_text())
     assert f"deadline misses: {s['deadline_misses']} of {s['n_wb_solves']} WB-MPC solves" in res.stdout
+    skipped = s["realtime"]["skipped_turns"]
+    assert (f"{skipped} of the misses are turns skipped" in res.stdout) == (skipped > 0)
     assert f"realtime at speed 0.5: at most {1e3 * s['realtime']['max_lag_s']:.0f} ms" in res.stdout
 
 

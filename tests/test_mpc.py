@@ -353,7 +353,6 @@ def test_a_dance_records_the_weights_its_models_were_built_with(tmp_path, robot,
     assert np.array_equal(ctrl.wb.terminal_model.weights, wb_w[:ctrl.wb.layout.ny_terminal])
 
 
-@pytest.mark.slow
 def test_dances_the_first_seconds_of_the_builtin_dance(tmp_path, robot):
     result = dance(robot, choreography.load(None, robot), tmp_path / "dance", duration=3.0, progress=False)
     s = result.summary
@@ -366,7 +365,6 @@ def test_dances_the_first_seconds_of_the_builtin_dance(tmp_path, robot):
     assert s["startup_s"] > 0 and s["rtf"] == pytest.approx(s["sim_time"] / s["wall_time"])
 
 
-@pytest.mark.slow
 def test_dances_the_first_seconds_of_a_shared_sequence(tmp_path, robot):
     from conftest import reference_file
 

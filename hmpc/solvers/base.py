@@ -11,11 +11,13 @@ names what differs; `ocp` is read-only.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections import OrderedDict
 from collections.abc import Iterable
 from typing import Protocol
 
 import numpy as np
 
+from hmpc.native.build import function_digest
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
 from hmpc.solvers.callbacks import Callback, CallbackVerbose, Reporter
 
@@ -37,6 +39,35 @@ def model_key(stage: StageModel) -> tuple[int, int, int]:
 def terminal_key(terminal: TerminalModel) -> tuple[int, int]:
     """`model_key` of a terminal model: its output Function and its `Constraint`."""
     return id(terminal.output), id(terminal.constraint)
+
+
+def content_key(model: StageModel | TerminalModel) -> tuple:
+    """What a model's Functions compute, by content (`function_digest` of each, its constraint's bounds): models
+    rebuilt alike (the same robot and options, new Function objects) share it, where `model_key` tells Function
+    objects apart. A serialization of each Function (tens of ms for the WB-MPC's): for building, not solving."""
+    c = model.constraint
+    fns = (getattr(model, "dynamics", None), model.output, None if c is None else c.function)
+    bounds = () if c is None else (c.lower.tobytes(), c.upper.tobytes())
+    return (type(model).__name__, *(None if f is None else function_digest(f) for f in fns), *bounds)
+
+
+class Recent:
+    """The last `size` values put, by key (least recently used out first): what models rebuilt alike reuse once
+    the models that built it are gone."""
+
+    def __init__(self, size: int) -> None:
+        self.size, self._items = size, OrderedDict()
+
+    def get(self, key):
+        if key in self._items:
+            self._items.move_to_end(key)
+        return self._items.get(key)
+
+    def put(self, key, value) -> None:
+        self._items[key] = value
+        self._items.move_to_end(key)
+        while len(self._items) > self.size:
+            self._items.popitem(last=False)
 
 
 def _function_names(model: StageModel | TerminalModel) -> str:

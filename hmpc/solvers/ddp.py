@@ -79,7 +79,7 @@ import casadi as ca
 import numpy as np
 
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
-from hmpc.solvers.base import Solver, model_key
+from hmpc.solvers.base import Recent, Solver, content_key, model_key
 
 
 @dataclass
@@ -133,6 +133,7 @@ class _TerminalFunctions:
 
 
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # model -> its compiled functions (`compiled`)
+_RECENT = Recent(6)  # `content_key` -> the compiled functions of the last models built (the WB-MPC's: about 50 MB)
 
 
 def _symbols(sym: type, model: StageModel | TerminalModel) -> tuple:
@@ -194,16 +195,20 @@ def _functions_key(model: StageModel | TerminalModel) -> tuple:
 
 def compiled(model: StageModel | TerminalModel) -> _StageFunctions | _TerminalFunctions:
     """The DDP functions of a model (SX where the model expands, else MX), built once for all the models that
-    share its Functions (`model_key`)."""
+    share its Functions (`model_key`), and for those rebuilt alike since (`content_key`, the last few)."""
     if model not in _CACHE:
         key = _functions_key(model)  # the Functions of a cached model are alive: their ids are theirs
         twin = next((f for m, f in list(_CACHE.items()) if type(m) is type(model) and _functions_key(m) == key), None)
         if twin is None:
-            build = _build_stage if isinstance(model, StageModel) else _build_terminal
-            try:
-                twin = build(model, ca.SX)
-            except (RuntimeError, NotImplementedError):  # a model that does not expand to SX (e.g. an integrator)
-                twin = build(model, ca.MX)
+            content = content_key(model)
+            twin = _RECENT.get(content)
+            if twin is None:
+                build = _build_stage if isinstance(model, StageModel) else _build_terminal
+                try:
+                    twin = build(model, ca.SX)
+                except (RuntimeError, NotImplementedError):  # a model that does not expand to SX (an integrator)
+                    twin = build(model, ca.MX)
+            _RECENT.put(content, twin)
         _CACHE[model] = twin
     return _CACHE[model]
 
@@ -307,6 +312,7 @@ def shifted_residual(h: np.ndarray, lam: np.ndarray, rho: float, lower: np.ndarr
 
 
 _AUGMENTED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # model -> its inner model (`augmented`)
+_RECENT_AUGMENTED = Recent(6)  # `content_key` -> (dynamics, output) of the last inner models built
 
 
 def _augmented_functions(model: StageModel | TerminalModel) -> tuple[ca.Function | None, ca.Function]:
@@ -328,15 +334,19 @@ def _augmented_functions(model: StageModel | TerminalModel) -> tuple[ca.Function
 def augmented(model: StageModel | TerminalModel) -> StageModel | TerminalModel:
     """The inner model of the augmented Lagrangian of a model with a constraint (the model itself without):
     parameters (p, lambda (nc), rho), output (y, r_c), weights (w, 1), no constraint; built once for all the
-    models that share its Functions and constraint, as `compiled`."""
+    models that share its Functions and constraint, and for those rebuilt alike since, as `compiled`."""
     if model.constraint is None:
         return model
     if model not in _AUGMENTED:
         key = _functions_key(model)
         twin = next((a for m, a in list(_AUGMENTED.items()) if type(m) is type(model) and _functions_key(m) == key),
                     None)
-        dynamics, output = (_augmented_functions(model) if twin is None else
-                            (getattr(twin, "dynamics", None), twin.output))
+        if twin is None:
+            content = content_key(model)
+            dynamics, output = _RECENT_AUGMENTED.get(content) or _augmented_functions(model)
+            _RECENT_AUGMENTED.put(content, (dynamics, output))
+        else:
+            dynamics, output = getattr(twin, "dynamics", None), twin.output
         weights = np.r_[np.asarray(model.weights, dtype=float), np.ones(model.nc)]
         if isinstance(model, StageModel):
             _AUGMENTED[model] = StageModel(dynamics, output, weights, model.x_bounds, model.u_bounds)

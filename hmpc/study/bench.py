@@ -25,15 +25,15 @@ Active constraints need the right instances: along the built-in dance (flat feet
 CD-MPC's optimum, the wrench rows do in some WB-MPC problems; a choreography with toe or heel contacts
 (tests/data/choreo/toe_step.yaml, `keys`) makes the CMP rows of the toe line bind (`active_rows`).
 
-Every (instance, back-end) pair is solved twice from the same guess (the first run pays for loading
-and first-touch work), the second is timed, to convergence: the DDPs' augmented Lagrangian with up to `MAX_OUTER`
-outer iterations of `MAX_ITER` inner ones each, constraint_tol 1e-8 (not the MPCs' real-time few); FATROP from
-mu 1e-3 to tol 1e-6 (`FATROP_MU_INIT`, `BACKEND_TOL`: why). Cost, defects and constraint violation are evaluated
-by the OCP itself (`OCP.cost`, `OCP.defects`, `OCP.constraint_violation`: the max over the rows of their distance
-outside the bounds, in the rows' normalized units), so every back-end is judged the same way; the cost gap is
-relative to the lowest cost of the instance (same problem) among the feasible solutions (defects and violation
-within tolerance). Ipopt and FATROP enforce the models'
-input bounds; the DDP does not, but the CD dynamics mask the pinned inputs (their optimum is the
+Every (instance, back-end) pair is solved twice from the same guess (the first run pays for loading and
+first-touch work; a first run over `RETIME_S` is timed itself), the second is timed, to convergence: the DDPs'
+augmented Lagrangian with up to `MAX_OUTER` outer iterations of `MAX_ITER` inner ones each, constraint_tol 1e-8
+(not the MPCs' real-time few); FATROP from mu 1e-3 to tol 1e-6 (`FATROP_MU_INIT`, `BACKEND_TOL`: why). Cost,
+defects and constraint violation are evaluated by the OCP itself (`OCP.cost`, `OCP.defects`,
+`OCP.constraint_violation`: the max over the rows of their distance outside the bounds, in the rows' normalized
+units), so every back-end is judged the same way; the cost gap is relative to the lowest cost of the instance
+(same problem) among the feasible solutions (defects and violation within tolerance). Ipopt and FATROP enforce
+the models' input bounds; the DDP does not, but the CD dynamics mask the pinned inputs (their optimum is the
 reference, 0), so where no other bound is active the optima agree; every record carries its bound
 violation and the number of active (not pinned) bounds.
 
@@ -95,6 +95,10 @@ FATROP_MU_INIT = 1e-3
 BACKEND_TOL = {"fatrop": 1e-6}  # the back-ends' tolerances where not SOLVE_TOL
 VARIANTS = ("constrained", "unconstrained")  # the instance sets of each problem: the MPC's OCP with, without
 SEED = 0
+# a first solve longer than this [s] is the one timed, not solved again: loading and first touch take up to about a
+# second (measured, Ipopt on a WB-MPC problem at key frame 74: 6.0 s first, 4.7 s second; without its constraints, and
+# FATROP, equal), a few % of such a solve (FATROP's 500 iterations on the constrained one: 60 s, doubled by a second)
+RETIME_S = 10.0
 PERTURBATION = {"pos": 0.005, "rot": 0.01, "theta": 0.01, "vel": 0.02, "omega": 0.05, "dtheta": 0.05}  # SI
 
 
@@ -286,9 +290,12 @@ def solve_instances(instances: list[Instance], solvers: tuple[str, ...], tol: fl
             solver = built[key]
             solver.set_problem(inst.ocp)
             own_tol = BACKEND_TOL.get(name, tol)
-            solver.solve(inst.xs, inst.us, max_iter=max_iter, tol=own_tol)  # untimed: loading, first touch
+            sol: Solution = solver.solve(inst.xs, inst.us, max_iter=max_iter, tol=own_tol)  # loading, first touch
             setup_s = time.perf_counter() - start
-            sol: Solution = solver.solve(inst.xs, inst.us, max_iter=max_iter, tol=own_tol)
+            if sol.time_s < RETIME_S:
+                sol = solver.solve(inst.xs, inst.us, max_iter=max_iter, tol=own_tol)  # timed warm
+            else:
+                setup_s -= sol.time_s
             records.append({
                 "problem": inst.problem, "instance": inst.index, "label": inst.label, "solver": name, "tol": own_tol,
                 "constrained": inst.ocp.has_constraints,
