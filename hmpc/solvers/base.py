@@ -141,9 +141,11 @@ class Solver(ABC):
     def _check_models(self, ocp: OCP, who: str) -> None:
         """ValueError naming the first difference unless `ocp` has, stage by stage and at the terminal, the model
         Functions this solver was built for."""
+        stages, terminal = self._models
+        if ocp.terminal is terminal and tuple(ocp.stages) == stages:  # the same (immutable) models: compared in C
+            return
         if _models_key(ocp) == self._models_key:
             return
-        stages, terminal = self._models
         if ocp.N != len(stages):
             raise ValueError(f"{who}: the OCP has horizon N = {ocp.N}, the solver was built for N = {len(stages)}")
         for k, (new, old) in enumerate(zip(ocp.stages, stages)):
