@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import subprocess
 import sys
 from pathlib import Path
@@ -10,6 +11,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from hmpc.native import build
 from hmpc.native.build import BatchFunction, CFunction, compile_functions
 
 
@@ -35,6 +37,29 @@ def test_compiled_equals_sx_and_is_cached(tmp_path):
             assert np.max(np.abs(np.array(b) - np.array(f(x, y)[1]))) <= 1e-12
         (jac,) = CFunction(first.library, g)(x)
         assert np.max(np.abs(jac - np.array(g(x)))) <= 1e-12
+
+
+def test_a_large_source_compiles_in_parts_to_the_same_functions(tmp_path, monkeypatch):
+    """Above LARGE_SOURCE the functions compile in groups of about equal work (instruction counts), one compiler a
+    core, linked into one library: its functions compute bit for bit what one translation unit's do, and only the
+    library and the whole source stay in its folder."""
+    f, g = _functions()
+    flags = ("-O1", "-fPIC", "-shared", "-ffp-contract=off")
+    whole = compile_functions([f, g], "whole", flags, cache=tmp_path)
+    monkeypatch.setattr(build, "LARGE_SOURCE", 0)
+    monkeypatch.setattr(build.os, "cpu_count", lambda: 2)
+    assert [[fn.name() for fn in group] for group in build.balanced_groups([g, f], 2)] == [["f"], ["g"]]
+    parts = compile_functions([f, g], "parts", flags, cache=tmp_path)
+    assert parts.compile_s > 0.0 and sorted(p.name for p in parts.library.parent.iterdir()) == ["libparts.so",
+                                                                                                "parts.c"]
+    two = ctypes.CDLL(str(parts.library))  # each translation unit's own symbols
+    assert two.parts_part0_casadi_int_size() == two.parts_part1_casadi_int_size() == 8
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        x, y = rng.normal(size=3), rng.normal(size=(2, 2)).ravel()
+        for fn, args in ((f, (x, y)), (g, (x,))):
+            for a, b in zip(CFunction(whole.library, fn)(*args), CFunction(parts.library, fn)(*args)):
+                assert np.array_equal(a, b)
 
 
 def test_a_second_process_compiles_nothing(tmp_path):
