@@ -62,6 +62,25 @@ def test_a_large_source_compiles_in_parts_to_the_same_functions(tmp_path, monkey
                 assert np.array_equal(a, b)
 
 
+def test_processes_compiling_one_library_in_parts_at_once_both_load_it(tmp_path):
+    """Two processes that compile the same parted library into one cache at the same time (a study's workers on
+    an empty cache) each write parts of their own, and both load the library."""
+    here = Path(__file__).parent
+    script = (
+        f"import sys; sys.path.insert(0, {str(here)!r}); from pathlib import Path; "
+        "from test_codegen import _functions; from hmpc.native import build; "
+        "build.LARGE_SOURCE = 0; build.os.cpu_count = lambda: 2; "
+        f"lib = build.compile_functions(list(_functions()), 'race', cache=Path({str(tmp_path)!r})); "
+        "print(lib.functions['f'](1.0, 2.0)[0])"
+    )
+    runs = [subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True) for _ in range(2)]
+    outs = [r.communicate() for r in runs]
+    assert [r.returncode for r in runs] == [0, 0], outs
+    (folder,) = (tmp_path / "codegen").iterdir()
+    assert sorted(p.name for p in folder.iterdir()) == ["librace.so", "race.c"]
+
+
 def test_a_second_process_compiles_nothing(tmp_path):
     here = Path(__file__).parent
     script = (

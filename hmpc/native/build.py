@@ -157,24 +157,25 @@ def compile_source(source: str, name: str, flags: tuple[str, ...] = DEFAULT_FLAG
     elapsed = 0.0
     if not library.is_file():
         folder.mkdir(parents=True, exist_ok=True)
-        src = folder / f"{name}.c"
-        src.write_text(source)
+        src, tmp_src = folder / f"{name}.c", folder / f".{name}.{os.getpid()}.c"
+        tmp_src.write_text(source)
+        os.replace(tmp_src, src)  # whole: another process may be compiling it
         tmp_lib = folder / f".lib{name}.{os.getpid()}.so"
         start = time.perf_counter()
         inputs = [src]
         if parts is not None:
             part_sources = parts()
-            inputs = [folder / f"{name}_part{i}.c" for i in range(len(part_sources))]
+            inputs = [folder / f".{name}_part{i}.{os.getpid()}.c" for i in range(len(part_sources))]  # a process's own
             for path, text in zip(inputs, part_sources):
                 path.write_text(text)
-            objects = [path.with_suffix(f".{os.getpid()}.o") for path in inputs]
+            objects = [path.with_suffix(".o") for path in inputs]
             object_flags = [f for f in flags if f != "-shared"]
             _run_all([[cc, *object_flags, "-c", str(c), "-o", str(o)] for c, o in zip(inputs, objects)], inputs)
             inputs = objects
         _run_all([[cc, *flags, *map(str, inputs), "-o", str(tmp_lib), *libraries]], [src])
         elapsed = time.perf_counter() - start
         if parts is not None:  # the parts are `source` again, which stays beside the library
-            for path in (*inputs, *(folder / f"{name}_part{i}.c" for i in range(len(inputs)))):
+            for path in (*inputs, *(path.with_suffix(".c") for path in inputs)):
                 path.unlink()
         os.replace(tmp_lib, library)
     return library, elapsed
