@@ -10,6 +10,7 @@ names what differs; `ocp` is read-only.
 
 from __future__ import annotations
 
+import threading
 from abc import ABC, abstractmethod
 from collections import OrderedDict
 from collections.abc import Iterable
@@ -52,22 +53,24 @@ def content_key(model: StageModel | TerminalModel) -> tuple:
 
 
 class Recent:
-    """The last `size` values put, by key (least recently used out first): what models rebuilt alike reuse once
-    the models that built it are gone."""
+    """The last `size` values put, by key (least recently used out first; safe to share between threads): what
+    models rebuilt alike reuse once the models that built it are gone."""
 
     def __init__(self, size: int) -> None:
-        self.size, self._items = size, OrderedDict()
+        self.size, self._items, self._lock = size, OrderedDict(), threading.Lock()
 
     def get(self, key):
-        if key in self._items:
-            self._items.move_to_end(key)
-        return self._items.get(key)
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+            return self._items.get(key)
 
     def put(self, key, value) -> None:
-        self._items[key] = value
-        self._items.move_to_end(key)
-        while len(self._items) > self.size:
-            self._items.popitem(last=False)
+        with self._lock:
+            self._items[key] = value
+            self._items.move_to_end(key)
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
 
 
 def _function_names(model: StageModel | TerminalModel) -> str:
