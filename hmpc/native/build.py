@@ -80,15 +80,6 @@ class CompiledLibrary:
     compile_s: float
 
 
-def function_digest(fn: ca.Function) -> str:
-    """SHA-256 of what `fn` computes: its serialized form (name, inputs, outputs, operations), which Functions
-    built alike (the same model of the same robot, rebuilt) share. Serializing takes about 1/20 of generating C."""
-    return hashlib.sha256(fn.serialize().encode()).hexdigest()
-
-
-_LOADED: dict[tuple, CompiledLibrary] = {}  # compile_functions' libraries in this process, by their functions' digests
-
-
 def generate_source(functions: list[ca.Function], name: str) -> str:
     """The C source of `functions` in one translation unit."""
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
@@ -101,12 +92,7 @@ def generate_source(functions: list[ca.Function], name: str) -> str:
 
 def compile_functions(functions: list[ca.Function], name: str, flags: tuple[str, ...] = DEFAULT_FLAGS,
                       cache: Path | None = None) -> CompiledLibrary:
-    """Compile (or fetch from the cache) and load `functions`; see the module docstring. Functions this process
-    loaded before (equal `function_digest`s) are served without generating their C again."""
-    key = (name, flags, str(cache or cache_root()), *map(function_digest, functions))
-    known = _LOADED.get(key)
-    if known is not None and known.library.is_file():
-        return CompiledLibrary(dict(known.functions), known.library, known.source, 0.0)
+    """Compile (or fetch from the cache) and load `functions`; see the module docstring."""
     source = generate_source(functions, name)
     parts = None
     if len(source) > LARGE_SOURCE:
@@ -117,8 +103,7 @@ def compile_functions(functions: list[ca.Function], name: str, flags: tuple[str,
                 return [generate_source(group, f"{name}_part{i}") for i, group in enumerate(groups)]
     library, elapsed = compile_source(source, name, flags, cache, key=(ca.__version__,), parts=parts)
     loaded = {fn.name(): ca.external(fn.name(), str(library)) for fn in functions}
-    _LOADED[key] = CompiledLibrary(loaded, library, library.with_name(f"{name}.c"), elapsed)
-    return _LOADED[key]
+    return CompiledLibrary(loaded, library, library.with_name(f"{name}.c"), elapsed)
 
 
 def balanced_groups(functions: list[ca.Function], n: int) -> list[list[ca.Function]]:

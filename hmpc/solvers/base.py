@@ -10,6 +10,7 @@ names what differs; `ocp` is read-only.
 
 from __future__ import annotations
 
+import hashlib
 import threading
 from abc import ABC, abstractmethod
 from collections import OrderedDict
@@ -18,7 +19,6 @@ from typing import Protocol
 
 import numpy as np
 
-from hmpc.native.build import function_digest
 from hmpc.ocp import OCP, Solution, StageModel, TerminalModel
 from hmpc.solvers.callbacks import Callback, CallbackVerbose, Reporter
 
@@ -43,13 +43,15 @@ def terminal_key(terminal: TerminalModel) -> tuple[int, int]:
 
 
 def content_key(model: StageModel | TerminalModel) -> tuple:
-    """What a model's Functions compute, by content (`function_digest` of each, its constraint's bounds): models
-    rebuilt alike (the same robot and options, new Function objects) share it, where `model_key` tells Function
-    objects apart. A serialization of each Function (tens of ms for the WB-MPC's): for building, not solving."""
+    """What a model's Functions compute, by content (the SHA-256 of each one's serialized form: name, inputs,
+    outputs, operations; its constraint's bounds): models rebuilt alike (the same robot and options, new Function
+    objects) share it, where `model_key` tells Function objects apart. A serialization of each Function (about 40
+    ms for the WB-MPC's, a fortieth of building its DDP functions): for building, not solving."""
     c = model.constraint
     fns = (getattr(model, "dynamics", None), model.output, None if c is None else c.function)
     bounds = () if c is None else (c.lower.tobytes(), c.upper.tobytes())
-    return (type(model).__name__, *(None if f is None else function_digest(f) for f in fns), *bounds)
+    digests = (None if f is None else hashlib.sha256(f.serialize().encode()).hexdigest() for f in fns)
+    return (type(model).__name__, *digests, *bounds)
 
 
 class Recent:
