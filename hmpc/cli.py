@@ -277,10 +277,9 @@ def _dance(args: argparse.Namespace) -> tuple[dict, str]:
             lines.append(f"  {kind.upper()}-MPC solve: mean {t['mean_ms']:.1f} ms, max {t['max_ms']:.1f} ms "
                          f"({s[f'n_{kind}_solves']} solves)")
     skipped = s.get("realtime", {}).get("skipped_turns", 0)
+    skips = f"; {skipped} of the misses are turns skipped, their thread still busy" if skipped else ""
     lines.append(f"  deadline misses: {s['deadline_misses']} of {s['n_wb_solves']} WB-MPC solves "
-                 f"(deadline {s['deadline_ms']:.0f} ms" + (f"; {skipped} of the misses are turns skipped, their "
-                                                          "thread still busy" if skipped else "")
-                 + f"), solve failures: {s['solve_failures']}")
+                 f"(deadline {s['deadline_ms']:.0f} ms{skips}), solve failures: {s['solve_failures']}")
     if "realtime" in s:
         lines.append(_pace_line(s["realtime"], round(s["sim_time"] * 1000)))
     if s["perturbations"]:

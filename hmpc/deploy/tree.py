@@ -291,7 +291,7 @@ def cd_family(robot: Robot, cases: int = CASES, seed: int = SEED) -> Family:
         x, u = _cd_operating_point(rng, contact, 0.2 * k, stand)
         inertias = np.array([stand.inertia + stand.inertia_noise(rng) for _ in range(models.n_substeps)])
         p = cdm.stage_parameters(contact, inertias, rng.normal(scale=0.3, size=(models.n_substeps, 3)),
-                                charts=_charts(rng))
+                                 charts=_charts(rng))
         samples.append(Sample(x, u, np.r_[p, 0.1 * rng.normal(size=outer.nc), options.penalty],
                               np.zeros(models.terminal.npar)))
     sizes = {"NX": stage.nx, "NU": stage.nu, "NP": outer.npar, "NY": outer.ny, "NP_N": models.terminal.npar,
